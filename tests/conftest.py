@@ -1,0 +1,31 @@
+"""Shared fixtures: where the real SAMP data lives (skipped with a message where it is absent)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def shared_data_dir() -> Path:
+    """`$HOIGEN_DATA` or `../shared/data` next to the repository."""
+    return Path(os.environ.get("HOIGEN_DATA", REPO.parent / "shared" / "data"))
+
+
+@pytest.fixture(scope="session")
+def samp_dir() -> Path:
+    d = shared_data_dir() / "samp"
+    if not (d / "index.json").exists():
+        pytest.skip(f"SAMP clips not found at {d} (set HOIGEN_DATA to the folder holding samp/)")
+    return d
+
+
+@pytest.fixture(scope="session")
+def objects_dir() -> Path:
+    d = shared_data_dir() / "objects"
+    if not (d / "index.json").exists():
+        pytest.skip(f"furniture objects not found at {d} (set HOIGEN_DATA to the folder holding objects/)")
+    return d

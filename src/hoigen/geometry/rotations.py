@@ -1,0 +1,132 @@
+"""Rotation conversions, numpy (batch over any leading axes).
+
+Conventions (the whole project):
+- right-handed, +Y up, metres, seconds;
+- rotation matrices act on column vectors: v_world = R @ v_local; shape (..., 3, 3);
+- quaternions are (x, y, z, w);
+- Euler angles are radians here; degrees appear only at the BVH boundary. An Euler order string
+  such as "YZX" means R = R_Y(a) @ R_Z(b) @ R_X(c) for angles (a, b, c), i.e. the BVH channel order
+  (intrinsic rotations applied in the order listed);
+- a joint's "forward" axis is its local -Z axis and its "up" axis its local +Y axis: in the BVH rest
+  pose of the SAMP skeleton every joint frame is the world frame and the body faces -Z, so "forward"
+  is the facing direction (see ``mat_to_forward_up``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FORWARD_LOCAL = np.array([0.0, 0.0, -1.0])  # local axis called "forward"
+UP_LOCAL = np.array([0.0, 1.0, 0.0])  # local axis called "up"
+
+
+def axis_angle_to_mat(axis: str, angle: np.ndarray) -> np.ndarray:
+    """Rotation about a principal axis 'X', 'Y' or 'Z'. angle (...,) radians -> (..., 3, 3)."""
+    angle = np.asarray(angle, dtype=np.float64)
+    c, s = np.cos(angle), np.sin(angle)
+    one, zero = np.ones_like(c), np.zeros_like(c)
+    if axis == "X":
+        rows = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
+    elif axis == "Y":
+        rows = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
+    elif axis == "Z":
+        rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
+    else:
+        raise ValueError(f"axis must be X, Y or Z, got {axis!r}")
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def euler_to_mat(angles: np.ndarray, order: str) -> np.ndarray:
+    """Euler angles (..., 3) radians in ``order`` (e.g. "YZX": R = Ry(a) Rz(b) Rx(c)) -> (..., 3, 3)."""
+    angles = np.asarray(angles, dtype=np.float64)
+    r = axis_angle_to_mat(order[0], angles[..., 0])
+    r = r @ axis_angle_to_mat(order[1], angles[..., 1])
+    return r @ axis_angle_to_mat(order[2], angles[..., 2])
+
+
+def mat_to_euler(mat: np.ndarray, order: str) -> np.ndarray:
+    """Inverse of ``euler_to_mat`` for any of the 6 proper orders. (..., 3, 3) -> (..., 3) radians.
+
+    The middle angle lies in [-pi/2, pi/2]; at gimbal lock the last angle is set to 0.
+    """
+    from scipy.spatial.transform import Rotation
+
+    mat = np.asarray(mat, dtype=np.float64)
+    flat = mat.reshape(-1, 3, 3)
+    # scipy's upper-case sequence is intrinsic with the same left-to-right meaning
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # gimbal-lock warning: handled by scipy's convention
+            eul = Rotation.from_matrix(flat).as_euler(order.upper())
+    return eul.reshape(mat.shape[:-2] + (3,))
+
+
+def quat_to_mat(quat: np.ndarray) -> np.ndarray:
+    """Unit quaternions (..., 4) xyzw -> rotation matrices (..., 3, 3)."""
+    q = np.asarray(quat, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    rows = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def mat_to_quat(mat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) xyzw with w >= 0."""
+    from scipy.spatial.transform import Rotation
+
+    mat = np.asarray(mat, dtype=np.float64)
+    q = Rotation.from_matrix(mat.reshape(-1, 3, 3)).as_quat()  # xyzw
+    q = np.where(q[:, 3:4] < 0, -q, q)
+    return q.reshape(mat.shape[:-2] + (4,))
+
+
+def mat_to_forward_up(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two axes that the pose feature stores: forward = R @ (0,0,-1), up = R @ (0,1,0).
+
+    (..., 3, 3) -> ((..., 3), (..., 3)).
+    """
+    return -mat[..., :, 2], mat[..., :, 1]
+
+
+def forward_up_to_mat(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Rotation whose local -Z is ``forward`` and local +Y is ``up`` (Gram-Schmidt; up wins).
+
+    Inputs need not be unit or orthogonal. (..., 3), (..., 3) -> (..., 3, 3).
+    """
+    y = up / np.maximum(np.linalg.norm(up, axis=-1, keepdims=True), 1e-9)
+    z = -forward
+    z = z - np.sum(z * y, axis=-1, keepdims=True) * y
+    z = z / np.maximum(np.linalg.norm(z, axis=-1, keepdims=True), 1e-9)
+    x = np.cross(y, z)
+    return np.stack([x, y, z], axis=-1)  # columns (..., 3, 3)
+
+
+def yaw_to_mat(yaw: np.ndarray) -> np.ndarray:
+    """Rotation about +Y by ``yaw`` radians (counter-clockwise seen from above). (...,) -> (..., 3, 3).
+
+    It maps +Z to (sin yaw, 0, cos yaw): yaw 0 faces +Z.
+    """
+    return axis_angle_to_mat("Y", yaw)
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Spherical interpolation of unit quaternions (..., 4) xyzw with weights w (...,) in [0, 1]."""
+    q0 = np.asarray(q0, dtype=np.float64)
+    q1 = np.asarray(q1, dtype=np.float64)
+    w = np.asarray(w, dtype=np.float64)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)  # shortest arc
+    dot = np.clip(np.abs(dot), -1.0, 1.0)
+    theta = np.arccos(dot)
+    sin = np.sin(theta)
+    small = sin < 1e-6
+    a = np.where(small, 1 - w, np.sin((1 - w) * theta) / np.where(small, 1, sin))
+    b = np.where(small, w, np.sin(w * theta) / np.where(small, 1, sin))
+    q = a * q0 + b * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)

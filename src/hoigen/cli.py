@@ -45,6 +45,24 @@ def _cmd_data_show(args) -> None:
     print(path)
 
 
+def _cmd_train(args) -> None:
+    from hoigen.train.loop import train_all, train_stage
+
+    kw = dict(
+        preset_name=args.preset,
+        steps=args.steps,
+        resume=args.resume,
+        device=args.device,
+        progress=not args.quiet,
+    )
+    if args.stage == "all":
+        objects = Path(args.objects) if args.objects else None
+        result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
+    else:
+        result = train_stage(args.stage, Path(args.data), Path(args.out), **kw)
+    print(json.dumps(result, indent=1))
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="hoigen", description="Hierarchical generation of human-object interactions."
@@ -75,6 +93,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, help="PNG file")
     s.add_argument("--frames", type=int, default=4, help="number of frames shown")
     s.set_defaults(func=_cmd_data_show)
+
+    from hoigen.train import PRESET_NAMES, STAGES
+
+    t = sub.add_parser("train", help="train one stage (or all, in dependency order)")
+    t.add_argument("stage", choices=[*STAGES, "all"])
+    t.add_argument("--data", required=True, help="feature cache (furniture folder for goalnet)")
+    t.add_argument("--preset", default="cpu", choices=list(PRESET_NAMES))
+    t.add_argument("--out", required=True, help="run folder; each stage goes to RUN_DIR/<stage>/")
+    t.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    t.add_argument("--device", default="cpu")
+    t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=_cmd_train)
     return p
 
 

@@ -87,6 +87,7 @@ def show_clip(data_dir: Path, clip_name: str, out: Path, frames: int = 4) -> Pat
                 if p >= 0:
                     ax.plot(pos[f, [p, j], a], pos[f, [p, j], b], "k-", lw=1.5)
             if row == 0:
+                ax.invert_yaxis()  # seen from above: +X right, +Z down the page
                 r = roots[f]
                 ax.arrow(r[0], r[1], 0.4 * r[2], 0.4 * r[3], width=0.015, color="tab:green")
                 label = ACTIONS[clip.labels[f]] if clip.labels[f] >= 0 else "none"

@@ -1,0 +1,212 @@
+"""One training loop for every stage: seeded, resumable, optionally EMA and DDP (``torchrun``).
+
+Data order is a pure function of (seed, step): epoch e uses the permutation drawn from
+``default_rng([seed, e])``, batches are taken in order and the last partial batch is dropped. So a
+resumed run sees exactly the batches the uninterrupted run would have seen, and with the restored
+RNG states (torch global, the loss generator) continues the same loss curve. Under DDP
+(WORLD_SIZE > 1) every rank takes its strided share of each batch; rank 0 logs and checkpoints.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hoigen.diffusion.scheduler import DiffusionScheduler, SchedulerConfig
+from hoigen.errors import HoigenError
+from hoigen.train.checkpoint import MODEL_CLASSES, load_train_state, save_checkpoint
+from hoigen.train.presets import STAGES, TrainConfig, preset
+from hoigen.train.stages import stage_data, stage_loss, to_torch
+
+MODEL_FOR_STAGE = {
+    "milestone": "MilestoneDenoiser",
+    "milestone-pose": "MilestonePoseDenoiser",
+    "trajectory": "TrajectoryDenoiser",
+    "motion": "MotionDenoiser",
+    "goalpose-vqvae": "PartVQVAE",
+    "goalpose-prior": "CodePrior",
+    "goalnet": "GoalNet",
+}
+DIFFUSION_STAGES = ("milestone", "milestone-pose", "trajectory", "motion")
+
+
+def batch_indices(seed: int, step: int, num_samples: int, batch_size: int) -> np.ndarray:
+    """The sample indices of global batch ``step`` (see the module docstring)."""
+    batch_size = min(batch_size, num_samples)
+    per_epoch = num_samples // batch_size
+    epoch, k = divmod(step, per_epoch)
+    perm = np.random.default_rng([seed, epoch]).permutation(num_samples)
+    return perm[k * batch_size : (k + 1) * batch_size]
+
+
+def _dist_info() -> tuple[int, int]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    if world > 1 and not torch.distributed.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        torch.distributed.init_process_group(backend)
+    return rank, world
+
+
+def _make_optimizer(model, tc: TrainConfig):
+    cls = torch.optim.AdamW if tc.optimizer == "adamw" else torch.optim.Adam
+    return cls(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+
+
+def _trim_metrics(path: Path, step: int) -> None:
+    """Drop the log lines past the resumed step: those steps are run (and logged) again."""
+    if not path.exists():
+        return
+    keep = [ln for ln in path.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= step]
+    path.write_text("".join(ln + "\n" for ln in keep))
+
+
+def train_stage(
+    stage: str,
+    data: Path,
+    run_dir: Path,
+    preset_name: str = "cpu",
+    steps: int | None = None,
+    resume: bool = False,
+    device: str = "cpu",
+    progress: bool = True,
+) -> dict:
+    """Train one stage into ``run_dir/<stage>/``; returns the last logged metrics."""
+    from tqdm import tqdm
+
+    if stage not in STAGES:
+        raise HoigenError(f"unknown stage {stage!r}; choose from {', '.join(STAGES)} or all")
+    model_cfg, tc = preset(preset_name, stage, steps)
+    rank, world = _dist_info()
+    out = Path(run_dir) / stage
+    state = load_train_state(out) if resume else None
+    if not resume and (out / "config.json").exists():
+        raise HoigenError(
+            "already holds a checkpoint: pass --resume to continue or choose another --out", out
+        )
+    # 1. Seeds, data, model, optimiser, scheduler (every rank builds the same initial weights).
+    torch.manual_seed(tc.seed)
+    data_ = stage_data(stage, Path(data), Path(run_dir), device)
+    if data_.num_samples == 0:
+        raise HoigenError(f"no training samples for stage {stage}", data)
+    cls, _ = MODEL_CLASSES[MODEL_FOR_STAGE[stage]]
+    model = cls(model_cfg).to(device)
+    torch.manual_seed(tc.seed + rank)  # dropout etc. differ per rank
+    optimizer = _make_optimizer(model, tc)
+    scheduler = DiffusionScheduler(SchedulerConfig()) if stage in DIFFUSION_STAGES else None
+    generator = torch.Generator(device=device).manual_seed(tc.seed + 1000 + rank)
+    ema = {k: v.detach().clone() for k, v in model.state_dict().items()} if tc.ema_decay else None
+    start = 0
+    if state is not None:  # 2. Resume: weights, optimiser, EMA, RNGs.
+        model.load_state_dict(state["model"])
+        optimizer.load_state_dict(state["optimizer"])
+        ema = state.get("ema")
+        torch.set_rng_state(state["torch_rng"])
+        generator.set_state(state["generator"])
+        start = int(state["step"])
+    if world > 1:  # the same start on every rank, whatever happened before
+        for v in model.state_dict().values():
+            torch.distributed.broadcast(v, 0)
+    extra = {
+        "preset": preset_name,
+        "train_config": asdict(tc),
+        "data": data_.info,
+        "world_size": world,
+        "scheduler_config": asdict(scheduler.config) if scheduler else None,
+    }
+    metrics_path = out / "metrics.jsonl"
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        _trim_metrics(metrics_path, start)
+
+    def checkpoint(step):
+        if rank != 0:
+            return
+        train_state = {
+            "model": model.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "ema": ema,
+            "torch_rng": torch.get_rng_state(),
+            "generator": generator.get_state(),
+        }
+        save_checkpoint(out, stage, model, data_.stats, step, extra, train_state, weights=ema)
+
+    # 3. The loop.
+    last: dict = {}
+    bar = tqdm(total=tc.steps, initial=start, desc=stage, unit="step", disable=not progress or rank != 0)
+    t_log, n_log = time.perf_counter(), 0
+    model.train()
+    for step in range(start, tc.steps):
+        idx = batch_indices(tc.seed, step, data_.num_samples, tc.batch_size)[rank::world]
+        batch = to_torch(data_.batch(idx), device)
+        losses = stage_loss(stage, model, batch, scheduler, generator, step)
+        losses["loss"].backward()
+        if world > 1:
+            # data parallel: average the gradients over ranks, as DDP does (the stage losses call model
+            # methods other than forward, which DDP's hooks would not see)
+            for p in model.parameters():
+                if p.grad is not None:
+                    torch.distributed.all_reduce(p.grad)
+                    p.grad /= world
+        if tc.grad_clip:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
+        optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
+        if ema is not None:
+            with torch.no_grad():
+                for k, v in model.state_dict().items():
+                    if v.dtype.is_floating_point:
+                        ema[k].mul_(tc.ema_decay).add_(v, alpha=1 - tc.ema_decay)
+                    else:
+                        ema[k].copy_(v)
+        n_log += len(idx) * world
+        done = step + 1
+        if done % tc.log_every == 0 or done == tc.steps:
+            dt = time.perf_counter() - t_log
+            last = {
+                "step": done,
+                **{k: round(float(v), 6) for k, v in losses.items()},
+                "samples_per_s": round(n_log / max(dt, 1e-9), 1),
+                "lr": tc.lr,
+            }
+            t_log, n_log = time.perf_counter(), 0
+            if rank == 0:
+                with metrics_path.open("a") as f:
+                    f.write(json.dumps(last) + "\n")
+                bar.set_postfix(loss=f"{last['loss']:.4f}", sps=last["samples_per_s"])
+        bar.update()
+        if done % tc.ckpt_every == 0 or done == tc.steps:
+            checkpoint(done)
+    bar.close()
+    if start >= tc.steps and rank == 0 and not (out / "model.safetensors").exists():
+        checkpoint(start)
+    return last
+
+
+def train_all(
+    data: Path,
+    run_dir: Path,
+    preset_name: str = "cpu",
+    steps: int | None = None,
+    resume: bool = False,
+    device: str = "cpu",
+    progress: bool = True,
+    objects: Path | None = None,
+) -> dict[str, dict]:
+    """Every stage in dependency order into ``run_dir/<stage>/`` (goalnet only with ``objects``)."""
+    results = {}
+    for stage in STAGES:
+        if stage == "goalnet":
+            if objects is None:
+                continue
+            src = objects
+        else:
+            src = data
+        results[stage] = train_stage(stage, src, run_dir, preset_name, steps, resume, device, progress)
+    return results

@@ -1,0 +1,111 @@
+"""Training presets as Python objects: ``tiny`` (tests), ``cpu`` (the shipped weights), ``paper``.
+
+Each preset maps a stage name to (model config, TrainConfig). ``paper`` has the published sizes
+(d 256, 4 layers, batch 256) with steps = the reference's epochs x (samples / batch) on the
+SAMP clips here; ``cpu`` is sized so that the whole chain trains in about two hours on two cores.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+from hoigen.models.code_prior import CodePriorConfig
+from hoigen.models.goalnet import GoalNetConfig
+from hoigen.models.milestone import MilestoneConfig
+from hoigen.models.milestone_pose import MilestonePoseConfig
+from hoigen.models.motion import MotionConfig
+from hoigen.models.part_vqvae import PartVQVAEConfig
+from hoigen.models.trajectory import TrajectoryConfig
+from hoigen.train import PRESET_NAMES, STAGES
+
+PresetName = Literal["tiny", "cpu", "paper"]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    steps: int
+    batch_size: int
+    lr: float = 1e-4
+    optimizer: Literal["adam", "adamw"] = "adam"
+    weight_decay: float = 0.0
+    ema_decay: float | None = None  # EMA of weights (None: off); the checkpoint then holds the EMA weights
+    grad_clip: float | None = None
+    log_every: int = 25
+    ckpt_every: int = 250
+    seed: int = 0
+
+
+_DENOISERS = {
+    "milestone": MilestoneConfig,
+    "milestone-pose": MilestonePoseConfig,
+    "trajectory": TrajectoryConfig,
+    "motion": MotionConfig,
+}
+
+
+def _tiny() -> dict:
+    small = dict(d_model=32, num_layers=1, num_heads=2, ffn_dim=64)
+    out = {
+        s: (cfg(**small), TrainConfig(steps=30, batch_size=8, lr=1e-3, log_every=5, ckpt_every=15))
+        for s, cfg in _DENOISERS.items()
+    }
+    out["goalpose-vqvae"] = (
+        PartVQVAEConfig(hidden=32),
+        TrainConfig(30, 16, 1e-3, "adamw", log_every=5, ckpt_every=15),
+    )
+    out["goalpose-prior"] = (
+        CodePriorConfig(dim=32, n_layers=1, n_heads=2, ffn_dim=64),
+        TrainConfig(30, 16, 1e-3, "adamw", log_every=5, ckpt_every=15),
+    )
+    out["goalnet"] = (
+        GoalNetConfig(hidden=32),
+        TrainConfig(30, 16, 1e-3, "adamw", log_every=5, ckpt_every=15),
+    )
+    return out
+
+
+def _cpu() -> dict:
+    mid = dict(d_model=128, num_layers=3, num_heads=4, ffn_dim=512)
+    out = {
+        "milestone": (MilestoneConfig(**mid), TrainConfig(4000, 64, 3e-4, ema_decay=0.999)),
+        "milestone-pose": (MilestonePoseConfig(**mid), TrainConfig(3000, 64, 3e-4, ema_decay=0.999)),
+        "trajectory": (TrajectoryConfig(**mid), TrainConfig(4000, 64, 3e-4, ema_decay=0.999)),
+        "motion": (MotionConfig(**mid), TrainConfig(5000, 32, 3e-4, ema_decay=0.999)),
+        "goalpose-vqvae": (PartVQVAEConfig(), TrainConfig(3000, 256, 1e-3, "adamw")),
+        "goalpose-prior": (
+            CodePriorConfig(dim=128, n_layers=3, n_heads=4, ffn_dim=512),
+            TrainConfig(2000, 256, 3e-4, "adamw"),
+        ),
+        "goalnet": (GoalNetConfig(), TrainConfig(4000, 128, 1e-3, "adamw")),
+    }
+    return out
+
+
+def _paper() -> dict:
+    # steps = epochs x samples / 256 for the 59 training clips (about 36k milestone windows, 56k frames)
+    return {
+        "milestone": (MilestoneConfig(), TrainConfig(35000, 256)),
+        "milestone-pose": (MilestonePoseConfig(), TrainConfig(14000, 256)),
+        "trajectory": (TrajectoryConfig(), TrainConfig(52000, 256)),
+        "motion": (MotionConfig(), TrainConfig(10500, 256)),
+        "goalpose-vqvae": (PartVQVAEConfig(), TrainConfig(3000, 256, 1e-4, "adamw")),
+        "goalpose-prior": (CodePriorConfig(), TrainConfig(600, 256, 1e-4, "adamw")),
+        "goalnet": (GoalNetConfig(), TrainConfig(10000, 256, 1e-4, "adamw")),
+    }
+
+
+PRESETS = {"tiny": _tiny, "cpu": _cpu, "paper": _paper}
+assert tuple(PRESETS) == PRESET_NAMES
+
+
+def preset(name: str, stage: str, steps: int | None = None):
+    """(model config, TrainConfig) of ``stage`` in preset ``name``; ``steps`` overrides the step count."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
+    if stage not in STAGES:
+        raise ValueError(f"unknown stage {stage!r}; choose from {', '.join(STAGES)}")
+    model_cfg, train_cfg = PRESETS[name]()[stage]
+    if steps is not None:
+        train_cfg = replace(train_cfg, steps=steps, ckpt_every=min(train_cfg.ckpt_every, max(1, steps)))
+    return model_cfg, train_cfg

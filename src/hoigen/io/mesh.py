@@ -1,0 +1,155 @@
+"""Mesh loading with one-line errors, and object placements on the floor.
+
+Conventions: right-handed, +Y up, metres. A placement puts an object (given in its own frame, floor at
+y = 0) on the floor at (x, 0, z), turned by ``yaw`` degrees about +Y (counter-clockwise seen from above,
+0 = the object's own axes, so its front keeps facing +Z) and scaled uniformly. Degrees appear only here,
+at the user-input boundary. Matrices are 4x4 and act on column vectors.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hoigen.errors import HoigenError
+from hoigen.geometry.rotations import yaw_to_mat
+
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf")
+
+
+def _read_any(path: Path):
+    import trimesh
+
+    try:
+        return trimesh.load(str(path), process=False)
+    except HoigenError:
+        raise
+    except Exception as exc:  # trimesh raises many types on corrupt input; all are user-input errors
+        reason = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        raise HoigenError(f"cannot read mesh ({reason})", path) from exc
+
+
+def _as_single_mesh(loaded, path: Path):
+    """A Trimesh, or a Scene concatenated with its node transforms applied, -> one Trimesh."""
+    import trimesh
+
+    if isinstance(loaded, trimesh.Scene):
+        parts = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+        if not parts:
+            raise HoigenError("the file holds no triangle faces", path)
+        return trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
+    if isinstance(loaded, trimesh.Trimesh):
+        return loaded
+    raise HoigenError(f"the file holds no triangle mesh (got {type(loaded).__name__})", path)
+
+
+def _validate(mesh, path: Path) -> None:
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise HoigenError(f"the mesh vertices are not 3-D points (shape {vertices.shape})", path)
+    if faces.ndim != 2 or len(faces) == 0:
+        raise HoigenError("the mesh has no faces", path)
+    if faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
+        raise HoigenError("the mesh has face indices outside its vertex list", path)
+    if not np.all(np.isfinite(vertices)):
+        raise HoigenError("the mesh has NaN or infinite vertex coordinates", path)
+    used = vertices[np.unique(faces)]
+    extent = used.max(axis=0) - used.min(axis=0)
+    if np.any(extent <= 1e-9):
+        raise HoigenError(
+            f"the mesh is degenerate (bounding box extents {extent.tolist()} have no volume)", path
+        )
+    tri = vertices[faces]
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=-1)
+    if not np.any(area2 > 1e-14 * max(float(extent.max()) ** 2, 1e-30)):
+        raise HoigenError("the mesh is degenerate (every face has zero area)", path)
+
+
+def load_mesh(path: str | Path):
+    """Read a triangle mesh from OBJ, PLY, STL, GLB or glTF.
+
+    Scenes (glTF/GLB, multi-object OBJ) are concatenated into one mesh with their node transforms applied.
+
+    Parameters
+    ----------
+    path : str or Path
+        The mesh file.
+
+    Returns
+    -------
+    trimesh.Trimesh
+        Vertices (V, 3) float64 and faces (F, 3) int64, unprocessed (vertices not merged).
+
+    Raises
+    ------
+    HoigenError
+        One line naming the file: missing, unsupported suffix, unreadable or corrupt, no faces,
+        NaN/infinite vertices, or degenerate (zero-volume bounding box or every face of zero area).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise HoigenError("mesh file not found", path)
+    if not path.is_file():
+        raise HoigenError("not a file", path)
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise HoigenError(
+            f"unsupported mesh format {path.suffix!r} (use one of {', '.join(MESH_SUFFIXES)})", path
+        )
+    mesh = _as_single_mesh(_read_any(path), path)
+    try:
+        _validate(mesh, path)
+    except HoigenError:
+        raise
+    except Exception as exc:  # malformed arrays from a half-parsed file
+        raise HoigenError(f"cannot read mesh ({type(exc).__name__})", path) from exc
+    return mesh
+
+
+def placement_matrix(x: float, z: float, yaw_deg: float, scale: float = 1.0) -> np.ndarray:
+    """Object-to-world 4x4 = T(x, 0, z) @ R_Y(yaw) @ scale (uniform).
+
+    Parameters
+    ----------
+    x, z : float
+        Floor position of the object's origin, metres.
+    yaw_deg : float
+        Rotation about +Y in degrees, counter-clockwise seen from above; 0 keeps the object's +Z front on +Z.
+    scale : float
+        Uniform scale factor, > 0.
+
+    Returns
+    -------
+    np.ndarray
+        (4, 4) float64.
+    """
+    if not scale > 0 or not np.isfinite(scale):
+        raise ValueError(f"scale must be a positive finite number, got {scale}")
+    m = np.eye(4)
+    m[:3, :3] = yaw_to_mat(np.deg2rad(float(yaw_deg))) * float(scale)
+    m[0, 3], m[2, 3] = float(x), float(z)
+    return m
+
+
+def parse_placement(text: str) -> np.ndarray:
+    """Parse ``"x,z,yaw[,scale]"`` (metres, degrees, factor) into a (4, 4) object-to-world matrix.
+
+    Raises
+    ------
+    HoigenError
+        When the text does not hold 3 or 4 finite numbers, or the scale is not positive.
+    """
+    fields = [f.strip() for f in str(text).split(",")]
+    if len(fields) not in (3, 4):
+        raise HoigenError(f"placement {text!r} must be 'x,z,yaw' or 'x,z,yaw,scale'")
+    try:
+        values = [float(f) for f in fields]
+    except ValueError as exc:
+        raise HoigenError(f"placement {text!r} must hold numbers: 'x,z,yaw[,scale]'") from exc
+    if not all(np.isfinite(values)):
+        raise HoigenError(f"placement {text!r} must hold finite numbers")
+    scale = values[3] if len(values) == 4 else 1.0
+    if scale <= 0:
+        raise HoigenError(f"placement {text!r}: the scale must be positive")
+    return placement_matrix(values[0], values[1], values[2], scale)

@@ -1,0 +1,114 @@
+"""Step 1 of the chain: where the pelvis goes on the object (method_spec.md 1.11, 2.9 step 1).
+
+Two sources: the learned GoalNet (a cVAE over the object grid in the object-centre frame) and the
+geometric goal finder (``hoigen.pipeline.goal_finder``). ``"auto"`` uses GoalNet for sitting when it
+is in the weights and its sample is plausible (a pelvis 0.25-1.0 m above the floor, outside the
+object, with a surface within 0.3 m below), the geometric finder otherwise; lying always uses the
+finder (GoalNet has no action input and the data has only six lie objects).
+Conventions: right-handed, +Y up, metres; a goal root is the planar (x, z, fx, fz) below the pelvis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+
+from hoigen.errors import HoigenError
+from hoigen.geometry.object_field import ObjectField
+from hoigen.geometry.sensors import object_centre_to_world, object_grid_local
+from hoigen.pipeline.weights import ChainWeights
+
+GoalSource = Literal["auto", "goalnet", "geometric"]
+
+
+@dataclass
+class ChosenGoal:
+    position: np.ndarray  # (3,) world pelvis position
+    forward: np.ndarray  # (3,) unit horizontal facing direction
+    source: str  # "goalnet" or "geometric"
+
+    @property
+    def root(self) -> np.ndarray:
+        """(4,) the goal root on the floor."""
+        return np.array([self.position[0], self.position[2], self.forward[0], self.forward[2]])
+
+
+def plausible(field: ObjectField, position: np.ndarray) -> bool:
+    """A pelvis 0.25-1.0 m high, not inside the object, with a supporting surface within 0.3 m below."""
+    if not 0.25 <= position[1] <= 1.0 or field.inside(position[None])[0]:
+        return False
+    below = position[None] - np.linspace(0.0, 0.3, 16)[:, None] * np.array([0.0, 1.0, 0.0])
+    return bool(field.distance(below).min() < 0.03)
+
+
+def goalnet_goals(
+    w: ChainWeights, field: ObjectField, n: int, generator: torch.Generator | None
+) -> list[ChosenGoal]:
+    """n GoalNet samples in world coordinates (not filtered)."""
+    from hoigen.models.goalnet import goal_to_position_forward
+
+    stage = w["goalnet"]
+    grid = stage.stats["goal_grid"].z(object_grid_local(field))[None]
+    with torch.inference_mode():
+        g = stage.model.sample(
+            torch.as_tensor(grid, dtype=torch.float32, device=w.device), generator=generator, n=n
+        )
+    goals = stage.stats["goal"].unz(g[0].cpu().numpy().astype(np.float64))  # (n, 6) object-centre frame
+    pos, fwd = goal_to_position_forward(goals)
+    m = object_centre_to_world(field)
+    pos_w = np.asarray(pos) @ m[:3, :3].T + m[:3, 3]
+    fwd_w = np.asarray(fwd) @ m[:3, :3].T
+    fwd_w[:, 1] = 0.0
+    fwd_w /= np.maximum(np.linalg.norm(fwd_w, axis=1, keepdims=True), 1e-9)
+    return [ChosenGoal(p, f, "goalnet") for p, f in zip(pos_w, fwd_w, strict=True)]
+
+
+def geometric_goals(mesh_world, field: ObjectField, action: str, mesh_path=None) -> list[ChosenGoal]:
+    """Goals of the geometric finder, best first (raises HoigenError when there is no surface)."""
+    from hoigen.pipeline.goal_finder import find_goals
+
+    goals = find_goals(mesh_world, action, field=field)
+    if not goals:
+        raise HoigenError(f"the object has no surface to {action} on", mesh_path)
+    return [
+        ChosenGoal(np.asarray(g.position, float), np.asarray(g.forward, float), "geometric") for g in goals
+    ]
+
+
+def choose_goals(
+    w: ChainWeights,
+    mesh_world,
+    field: ObjectField,
+    action: str,
+    k: int,
+    source: GoalSource,
+    rng: np.random.Generator,
+    generator: torch.Generator | None,
+    mesh_path=None,
+) -> list[ChosenGoal]:
+    """One goal per sample (K). Several seats of one object are spread over the samples."""
+    use_net = source == "goalnet" or (source == "auto" and action == "sit" and w.has("goalnet"))
+    if source == "goalnet" and not w.has("goalnet"):
+        raise HoigenError("the weights have no goalnet stage (use --goal geometric)", w.folder)
+    chosen: list[ChosenGoal] = []
+    if use_net:
+        cands = [g for g in goalnet_goals(w, field, 8 * k, generator) if plausible(field, g.position)]
+        chosen = cands[:k]
+        if source == "goalnet" and len(chosen) < k:
+            chosen += goalnet_goals(w, field, k - len(chosen), generator)  # take what it gives
+    if len(chosen) < k:
+        geo = geometric_goals(mesh_world, field, action, mesh_path)
+        picks = rng.choice(
+            len(geo), size=k - len(chosen), replace=len(geo) < k - len(chosen), p=_weights(geo)
+        )
+        chosen += [geo[i] for i in picks]
+    return chosen
+
+
+def _weights(goals: list[ChosenGoal]) -> np.ndarray:
+    """Prefer the finder's better goals: weights falling off with rank."""
+    p = 1.0 / (1.0 + np.arange(len(goals)))
+    return p / p.sum()

@@ -1,0 +1,118 @@
+"""From 264-d pose features back to a consistent 22-joint skeleton (positions + rotations).
+
+Conventions: right-handed, +Y up, metres. The pose features (``hoigen.data.features``) give, per
+joint and in the root frame, a position, a forward axis (local -Z), an up axis (local +Y) and a
+velocity. Positions and axes are predicted separately, so they disagree slightly; we keep the
+predicted rotations but swing each one minimally so that its bone toward the joint's main child
+points where the predicted positions say, and then run forward kinematics with the data's bone
+offsets from the predicted pelvis position. The result is a rigid skeleton whose joints follow the
+predicted positions (bone directions exactly along main chains) with smooth, valid rotations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hoigen.data import skeleton as sk
+from hoigen.geometry import planar
+from hoigen.geometry.kinematics import forward_kinematics
+from hoigen.geometry.rotations import forward_up_to_mat
+
+# the child whose bone direction fixes each joint's swing (-1: leaf, keep the predicted rotation)
+MAIN_CHILD = {
+    sk.PELVIS: sk.SPINE1,
+    sk.LEFT_HIP: sk.LEFT_KNEE,
+    sk.LEFT_KNEE: sk.LEFT_ANKLE,
+    sk.LEFT_ANKLE: sk.LEFT_FOOT,
+    sk.RIGHT_HIP: sk.RIGHT_KNEE,
+    sk.RIGHT_KNEE: sk.RIGHT_ANKLE,
+    sk.RIGHT_ANKLE: sk.RIGHT_FOOT,
+    sk.SPINE1: sk.SPINE2,
+    sk.SPINE2: sk.SPINE3,
+    sk.SPINE3: sk.NECK,
+    sk.NECK: sk.HEAD,
+    sk.LEFT_COLLAR: sk.LEFT_SHOULDER,
+    sk.LEFT_SHOULDER: sk.LEFT_ELBOW,
+    sk.LEFT_ELBOW: sk.LEFT_WRIST,
+    sk.RIGHT_COLLAR: sk.RIGHT_SHOULDER,
+    sk.RIGHT_SHOULDER: sk.RIGHT_ELBOW,
+    sk.RIGHT_ELBOW: sk.RIGHT_WRIST,
+}
+
+
+def unpack_pose(pose: np.ndarray, roots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World positions (T, 22, 3), rotations (T, 22, 3, 3) and velocities (T, 22, 3) of pose features.
+
+    pose : (T, 264) features in the root frame of each frame; roots : (T, 4).
+    """
+    p = pose.reshape(len(pose), 22, 12).astype(np.float64)  # (T, 22, 12)
+    pos = planar.root_to_world(p[..., 0:3], roots)
+    fwd = planar.vectors_to_world(p[..., 3:6], roots)
+    up = planar.vectors_to_world(p[..., 6:9], roots)
+    vel = planar.vectors_to_world(p[..., 9:12], roots)
+    return pos, forward_up_to_mat(fwd, up), vel
+
+
+def _align(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Smallest rotations taking unit vectors u (..., 3) onto v (..., 3): (..., 3, 3) (Rodrigues)."""
+    axis = np.cross(u, v)
+    s = np.linalg.norm(axis, axis=-1, keepdims=True)
+    c = np.sum(u * v, axis=-1, keepdims=True)
+    k = axis / np.maximum(s, 1e-12)
+    kx = np.zeros(u.shape + (3,))
+    kx[..., 0, 1], kx[..., 0, 2] = -k[..., 2], k[..., 1]
+    kx[..., 1, 0], kx[..., 1, 2] = k[..., 2], -k[..., 0]
+    kx[..., 2, 0], kx[..., 2, 1] = -k[..., 1], k[..., 0]
+    eye = np.broadcast_to(np.eye(3), kx.shape)
+    r = eye + s[..., None] * kx + (1 - c)[..., None] * (kx @ kx)
+    # antiparallel vectors: any half turn about an axis orthogonal to u (rare for real motion)
+    flip = (c[..., 0] < -0.9999) & (s[..., 0] < 1e-6)
+    if np.any(flip):
+        ortho = np.cross(u[flip], np.array([1.0, 0.0, 0.0]))
+        ortho /= np.maximum(np.linalg.norm(ortho, axis=-1, keepdims=True), 1e-9)
+        r[flip] = 2 * ortho[..., :, None] * ortho[..., None, :] - np.eye(3)
+    return r
+
+
+def fit_skeleton(
+    positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """A rigid skeleton following predicted joints.
+
+    Parameters
+    ----------
+    positions : (T, 22, 3) predicted world joint positions.
+    rotations : (T, 22, 3, 3) predicted world joint rotations.
+    offsets : (22, 3) bone offsets of the skeleton (child in the parent's rest frame).
+
+    Returns
+    -------
+    positions (T, 22, 3) by forward kinematics and world rotations (T, 22, 3, 3), both float64.
+    """
+    rot = rotations.copy()
+    for j, c in MAIN_CHILD.items():
+        bone = positions[:, c] - positions[:, j]  # (T, 3) predicted bone
+        want = bone / np.maximum(np.linalg.norm(bone, axis=-1, keepdims=True), 1e-9)
+        have = rot[:, j] @ offsets[c]  # (T, 3) the bone the rotation implies
+        have = have / max(np.linalg.norm(offsets[c]), 1e-9)
+        rot[:, j] = _align(have, want) @ rot[:, j]
+    parents = np.asarray(sk.BODY_PARENTS)
+    local = _local_from_world(parents, rot)
+    trans = np.broadcast_to(offsets, positions.shape).copy()
+    trans[:, 0] = positions[:, 0]
+    world_pos, world_rot = forward_kinematics(parents, trans, local)
+    return world_pos, world_rot
+
+
+def _local_from_world(parents: np.ndarray, world: np.ndarray) -> np.ndarray:
+    local = world.copy()
+    for j, p in enumerate(parents):
+        if p >= 0:
+            local[:, j] = np.swapaxes(world[:, p], -1, -2) @ world[:, j]
+    return local
+
+
+def lift_above_floor(positions: np.ndarray, clearance: float = 0.0) -> np.ndarray:
+    """Translate each frame up so that no joint lies below ``clearance`` (T, 22, 3) -> (T, 22, 3)."""
+    low = positions[..., 1].min(axis=-1)  # (T,)
+    return positions + np.maximum(clearance - low, 0.0)[:, None, None] * np.array([0.0, 1.0, 0.0])

@@ -1,0 +1,77 @@
+"""Trajectory post-processing of the inference chain (method_spec.md 1.12 and 2.9 steps 3-6).
+
+Conventions: roots are planar (x, z, fx, fz) 4-vectors, +Y up, metres, 30 fps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import savgol_filter
+
+from hoigen.geometry import planar
+
+
+def blend_roots(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Per element blend of two root tracks (..., N, 4) with weights w (N,) from a (0) to b (1).
+
+    Position: (1 - w) a + w b; heading: spherical interpolation of the yaw (2D slerp).
+    """
+    yaw_a, yaw_b = planar.root_yaw(a), planar.root_yaw(b)
+    d = np.angle(np.exp(1j * (yaw_b - yaw_a)))  # shortest signed difference in (-pi, pi]
+    yaw = yaw_a + w * d
+    pos = (1 - w)[..., None] * a[..., :2] + w[..., None] * b[..., :2]
+    return np.concatenate([pos, np.sin(yaw)[..., None], np.cos(yaw)[..., None]], axis=-1)
+
+
+def milestone_blend_weights(n: int, n_interaction: int) -> np.ndarray:
+    """Weights (n,) from the absolute (0) to the inverse (1) milestone track (2.9 step 3).
+
+    k = floor((n - n_interaction) / 3) + 1; the first k weights are 0, the last k + n_interaction are 1,
+    linear in between.
+    """
+    k = (n - n_interaction) // 3 + 1
+    w = np.zeros(n)
+    lo, hi = min(k, n), max(n - k - n_interaction, 0)
+    if hi > lo:
+        w[lo:hi] = np.linspace(0, 1, hi - lo + 2)[1:-1]
+    w[max(hi, lo) :] = 1.0
+    return w
+
+
+def straight_segment(a: np.ndarray, b: np.ndarray, frames: int) -> np.ndarray:
+    """Linear positions and slerped headings from root a (4,) to b (4,): (frames, 4)."""
+    w = np.linspace(0, 1, frames)
+    return blend_roots(np.broadcast_to(a, (frames, 4)), np.broadcast_to(b, (frames, 4)), w)
+
+
+def smooth_trajectory(
+    roots: np.ndarray, sigma: float = 2.6, savgol_window: int = 15, savgol_order: int = 5
+) -> np.ndarray:
+    """Gaussian (sigma frames) on x, z, fx, fz then Savitzky-Golay on x, z; endpoints kept. (T, 4)."""
+    out = roots.astype(np.float64).copy()
+    if len(out) < 3:
+        return out
+    out = gaussian_filter1d(out, sigma, axis=0, mode="nearest")
+    if len(out) >= savgol_window:
+        out[:, :2] = savgol_filter(out[:, :2], savgol_window, savgol_order, axis=0, mode="interp")
+    out[0], out[-1] = roots[0], roots[-1]
+    return planar.normalize_root(out)
+
+
+def smooth_keep_ends(x: np.ndarray, sigma: float = 2.6) -> np.ndarray:
+    """Gaussian filter along axis 0 of (T, D), first and last rows kept."""
+    if len(x) < 3:
+        return x.copy()
+    y = gaussian_filter1d(x.astype(np.float64), sigma, axis=0, mode="nearest")
+    y[0], y[-1] = x[0], x[-1]
+    return y
+
+
+def crossfade_weights(length: int, overlap: int) -> np.ndarray:
+    """Per-frame weight (length,) of one window in a linear cross-fade with ``overlap`` frames each side."""
+    w = np.ones(length)
+    ramp = np.arange(1, overlap + 1) / (overlap + 1)
+    w[:overlap] = ramp
+    w[length - overlap :] = ramp[::-1]
+    return w

@@ -1,0 +1,98 @@
+"""The trained chain: every stage's model and statistics, loaded from one weights folder.
+
+A weights folder holds one checkpoint folder per stage (``<stage>/config.json`` +
+``<stage>/model.safetensors``, as ``hoigen train`` writes them into RUN_DIR) and optionally
+``skeleton.npz`` (bone offsets and the default standing pose; the package's copy otherwise).
+GoalNet is optional: without it the geometric goal finder is used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hoigen.data.stats import Stats
+from hoigen.diffusion.scheduler import DiffusionScheduler, SchedulerConfig
+from hoigen.errors import HoigenError
+from hoigen.train.checkpoint import load_checkpoint
+
+REQUIRED_STAGES = ("goalpose-vqvae", "goalpose-prior", "milestone", "milestone-pose", "trajectory", "motion")
+OPTIONAL_STAGES = ("goalnet",)
+
+
+@dataclass
+class Stage:
+    model: torch.nn.Module
+    stats: Stats
+    config: dict
+
+
+@dataclass
+class ChainWeights:
+    stages: dict[str, Stage]
+    scheduler: DiffusionScheduler
+    offsets: np.ndarray  # (22, 3)
+    standing_pose: np.ndarray  # (264,) pose features of a still standing person in its root frame
+    folder: Path
+    device: torch.device
+
+    def __getitem__(self, stage: str) -> Stage:
+        return self.stages[stage]
+
+    def has(self, stage: str) -> bool:
+        return stage in self.stages
+
+
+def default_weights_dir() -> Path:
+    """The shipped weights inside the package."""
+    return Path(str(resources.files("hoigen") / "weights"))
+
+
+def load_skeleton(folder: Path | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(offsets (22, 3), standing_pose (264,)) from ``folder/skeleton.npz`` or the package asset."""
+    path = folder / "skeleton.npz" if folder is not None and (folder / "skeleton.npz").exists() else None
+    path = path or Path(str(resources.files("hoigen") / "assets" / "skeleton.npz"))
+    with np.load(path) as f:
+        return f["offsets"].astype(np.float64), f["standing_pose"].astype(np.float64)
+
+
+def load_weights(folder: str | Path | None = None, device: str = "cpu") -> ChainWeights:
+    """Load every stage of a weights folder (default: the shipped weights)."""
+    folder = Path(folder) if folder is not None else default_weights_dir()
+    if not folder.is_dir():
+        raise HoigenError("weights folder does not exist", folder)
+    missing = [s for s in REQUIRED_STAGES if not (folder / s / "config.json").exists()]
+    if missing:
+        raise HoigenError(
+            f"weights folder lacks the stages {', '.join(missing)} (train them with `hoigen train all`)",
+            folder,
+        )
+    stages = {}
+    scheduler_config = None
+    for s in REQUIRED_STAGES + OPTIONAL_STAGES:
+        if not (folder / s / "config.json").exists():
+            continue
+        model, stats, config = load_checkpoint(folder / s, device, expect_stage=s)
+        if stats is None:
+            raise HoigenError("checkpoint has no normalisation statistics", folder / s / "model.safetensors")
+        stages[s] = Stage(model, stats, config)
+        if config.get("scheduler_config"):
+            sc = SchedulerConfig(**config["scheduler_config"])
+            if scheduler_config is not None and sc != scheduler_config:
+                raise HoigenError(
+                    "stages were trained with different noise schedules", folder / s / "config.json"
+                )
+            scheduler_config = sc
+    offsets, standing = load_skeleton(folder)
+    return ChainWeights(
+        stages,
+        DiffusionScheduler(scheduler_config or SchedulerConfig()),
+        offsets,
+        standing,
+        folder,
+        torch.device(device),
+    )

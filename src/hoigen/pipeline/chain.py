@@ -248,7 +248,7 @@ def trajectory_stage(
     absolute[:, 0], inverse[:, -1] = a, b
     segs = traj_ops.blend_roots(absolute, inverse, np.linspace(0, 1, W.TRAJ_WINDOW))
     roots, states = [], []
-    for i, r in enumerate(ms.roots):
+    for i in range(len(ms.roots)):
         idx = [p for p, (ii, _) in enumerate(pairs) if ii == i]
         track, stt = [], []
         for n, p in enumerate(idx):

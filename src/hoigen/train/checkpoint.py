@@ -116,7 +116,7 @@ def load_checkpoint(
     cls, cfg_cls = MODEL_CLASSES[config["model_class"]]
     try:
         model_config = cfg_cls(**config["model_config"])
-    except TypeError as e:
+    except (TypeError, ValueError) as e:
         raise HoigenError(
             f"model_config does not match {cfg_cls.__name__}: {e}", folder / "config.json"
         ) from None

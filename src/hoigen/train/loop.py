@@ -171,7 +171,7 @@ def train_stage(
             dt = time.perf_counter() - t_log
             last = {
                 "step": done,
-                **{k: round(float(v), 6) for k, v in losses.items()},
+                **{k: round(float(v.detach()), 6) for k, v in losses.items()},
                 "samples_per_s": round(n_log / max(dt, 1e-9), 1),
                 "lr": tc.lr,
             }

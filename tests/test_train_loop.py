@@ -1,0 +1,159 @@
+"""The training loop: every stage trains (tiny), resume continues the same curve, checkpoints round trip."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from hoigen.data.build import BuildOptions, build_cache
+from hoigen.errors import HoigenError
+from hoigen.train.checkpoint import load_checkpoint
+from hoigen.train.loop import batch_indices, train_stage
+
+STAGES_FROM_CACHE = (
+    "goalpose-vqvae",
+    "goalpose-prior",
+    "milestone",
+    "milestone-pose",
+    "trajectory",
+    "motion",
+)
+
+
+@pytest.fixture(scope="module")
+def tiny_cache(samp_dir, tmp_path_factory):
+    d = tmp_path_factory.mktemp("samp1")
+    (d / "sofa").symlink_to(samp_dir / "sofa")
+    out = tmp_path_factory.mktemp("cache1")
+    build_cache([d], out, BuildOptions(holdout=()), jobs=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tiny_cache, tmp_path_factory):
+    run = tmp_path_factory.mktemp("run")
+    torch.set_num_threads(1)
+    for s in STAGES_FROM_CACHE:
+        train_stage(s, tiny_cache, run, "tiny", steps=12, progress=False)
+    return run
+
+
+def test_batch_order_is_a_function_of_seed_and_step():
+    a = [batch_indices(3, s, 100, 32) for s in range(7)]
+    b = [batch_indices(3, s, 100, 32) for s in range(7)]
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    epoch0 = np.concatenate(a[:3])
+    assert len(np.unique(epoch0)) == 96  # no repeats inside an epoch
+    assert not np.array_equal(a[0], a[3])  # a new permutation next epoch
+
+
+def test_every_stage_trains_and_reloads(tiny_run, tiny_cache):
+    for s in STAGES_FROM_CACHE:
+        model, stats, config = load_checkpoint(tiny_run / s, expect_stage=s)
+        assert config["step"] == 12 and stats is not None
+        lines = [json.loads(ln) for ln in (tiny_run / s / "metrics.jsonl").read_text().splitlines()]
+        assert lines[-1]["step"] == 12 and np.isfinite(lines[-1]["loss"])
+
+
+def test_checkpoint_round_trip_gives_identical_outputs(tiny_run):
+    m1, _, _ = load_checkpoint(tiny_run / "trajectory")
+    m2, _, _ = load_checkpoint(tiny_run / "trajectory")
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(2, 61, 134, generator=g)
+    cond = {
+        k: torch.randn(2, d, generator=g)
+        for k, d in (
+            ("start_state", 122),
+            ("end_state", 122),
+            ("grid_start", 2048),
+            ("grid_end", 2048),
+            ("root_token", 9),
+            ("goal_token", 9),
+            ("cyl_start", 315),
+            ("cyl_end", 315),
+        )
+    }
+    t = torch.tensor([10, 500])
+    with torch.no_grad():
+        assert torch.equal(m1(x, t, cond), m2(x, t, cond))
+
+
+def test_resume_after_kill_continues_the_same_curve(tiny_cache, tmp_path):
+    torch.set_num_threads(1)
+    full, part = tmp_path / "full", tmp_path / "part"
+    train_stage("trajectory", tiny_cache, full, "tiny", steps=30, progress=False)
+    train_stage("trajectory", tiny_cache, part, "tiny", steps=15, progress=False)  # "killed" after step 15
+    train_stage("trajectory", tiny_cache, part, "tiny", steps=30, resume=True, progress=False)
+    a = [json.loads(ln)["loss"] for ln in (full / "trajectory" / "metrics.jsonl").read_text().splitlines()]
+    b = [json.loads(ln)["loss"] for ln in (part / "trajectory" / "metrics.jsonl").read_text().splitlines()]
+    np.testing.assert_allclose(a, b, rtol=1e-5)
+    ma, _, _ = load_checkpoint(full / "trajectory")
+    mb, _, _ = load_checkpoint(part / "trajectory")
+    for (ka, va), (_, vb) in zip(ma.state_dict().items(), mb.state_dict().items(), strict=True):
+        torch.testing.assert_close(va, vb, rtol=1e-5, atol=1e-6, msg=ka)
+
+
+def test_fresh_run_refuses_to_overwrite(tiny_run, tiny_cache):
+    with pytest.raises(HoigenError, match="--resume"):
+        train_stage("motion", tiny_cache, tiny_run, "tiny", steps=2, progress=False)
+
+
+def test_prior_needs_the_vqvae(tiny_cache, tmp_path):
+    with pytest.raises(HoigenError, match="goalpose-vqvae first"):
+        train_stage("goalpose-prior", tiny_cache, tmp_path, "tiny", steps=2, progress=False)
+
+
+def test_bad_checkpoints_give_clear_errors(tiny_run, tmp_path):
+    bad = tmp_path / "bad"
+    shutil.copytree(tiny_run / "motion", bad)
+    (bad / "model.safetensors").write_bytes((bad / "model.safetensors").read_bytes()[:1000])
+    with pytest.raises(HoigenError, match="truncated or corrupt"):
+        load_checkpoint(bad)
+    cfg = json.loads((bad / "config.json").read_text())
+    cfg["model_config"]["d_model"] = 999
+    (bad / "config.json").write_text(json.dumps(cfg))
+    shutil.copy(tiny_run / "motion" / "model.safetensors", bad / "model.safetensors")
+    with pytest.raises(HoigenError):
+        load_checkpoint(bad)
+    (bad / "config.json").unlink()
+    with pytest.raises(HoigenError, match="config.json"):
+        load_checkpoint(bad)
+    (tmp_path / "x").mkdir()
+    with pytest.raises(HoigenError, match="missing"):
+        load_checkpoint(tmp_path / "x")
+
+
+def test_two_process_data_parallel_training(tiny_cache, tmp_path):
+    """torchrun with 2 CPU processes (gloo): ranks stay in sync and rank 0 writes the checkpoint."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc_per_node",
+        "2",
+        "--master_port",
+        "29533",
+        "-m",
+        "hoigen.cli",
+        "train",
+        "trajectory",
+        "--data",
+        str(tiny_cache),
+        "--preset",
+        "tiny",
+        "--out",
+        str(tmp_path),
+        "--steps",
+        "6",
+        "--quiet",
+    ]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    cfg = json.loads((tmp_path / "trajectory" / "config.json").read_text())
+    assert cfg["world_size"] == 2 and cfg["step"] == 6

@@ -1,0 +1,100 @@
+"""The reverse-diffusion loop shared by the four stage denoisers (method_spec 2.0).
+
+A denoiser offers `encode_conditions(cond) -> memory` and
+`denoise(x_t, t, memory, self_cond, mask=..., lengths=...) -> prediction`; `drop_memory(memory, drop)`
+gives the null condition for classifier-free guidance, and a denoiser with a length head also offers
+`sample_lengths(memory, generator) -> (B,)`. The conditions are encoded once, before the loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from hoigen.diffusion.scheduler import DiffusionScheduler
+
+
+@dataclass
+class Samples:
+    """Result of `sample`: x0 (B, N, D), and for padded stages mask (B, N) bool and lengths (B,)."""
+
+    x0: torch.Tensor
+    mask: torch.Tensor | None = None
+    lengths: torch.Tensor | None = None
+
+
+@contextmanager
+def eval_mode(module: nn.Module) -> Iterator[None]:
+    """Run in eval mode (no dropout), restoring the previous mode afterwards."""
+    was_training = module.training
+    module.eval()
+    try:
+        yield
+    finally:
+        module.train(was_training)
+
+
+def _keep(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """Zero the padded positions of (B, N, D) x where mask (B, N) is False."""
+    return x if mask is None else x * mask[..., None].to(x.dtype)  # (B, N, D) * (B, N, 1)
+
+
+def sample(denoiser: nn.Module, scheduler: DiffusionScheduler, cond: dict[str, torch.Tensor],
+           shape: Sequence[int], steps: int, eta: float = 1.0, mask: torch.Tensor | None = None,
+           lengths: torch.Tensor | None = None, generator: torch.Generator | None = None,
+           self_condition: bool = True, guidance_scale: float | None = None, clip: bool = True) -> Samples:
+    """Draw x0 samples by `steps` reverse steps (DDIM with `eta`; DDPM ancestral when steps = T, eta = 1).
+
+    Parameters
+    ----------
+    denoiser : a stage denoiser (see the module docstring); run in eval mode, its mode restored after.
+    scheduler : the scheduler it was trained with; `set_timesteps(steps)` is called on it.
+    cond : the stage's condition dict (contracts.md), on the denoiser's device.
+    shape : (B, N, D) of x0, e.g. (B, 19, 134) for milestones.
+    mask : (B, N) bool, True for real milestones; built from `lengths` when only those are given.
+    lengths : (B,) long; for a denoiser with a length head, drawn from it when neither is given.
+    generator : torch.Generator on the denoiser's device; the result is deterministic given its seed.
+    self_condition : feed the previous step's x0 estimate as the self-condition.
+    guidance_scale : classifier-free guidance s (off when None): pred = null + s (cond - null), with the
+        null condition = all condition tokens zeroed (the training-time condition dropout).
+    clip : clamp the x0 estimate to [-1, 1] at every step (2.0).
+
+    Returns
+    -------
+    Samples with x0 (B, N, D) (zeros at padded positions), mask and lengths (None where unused).
+    """
+    param = next(denoiser.parameters())
+    device, dtype = param.device, param.dtype
+    B, N = shape[0], shape[1]
+    with torch.inference_mode(), eval_mode(denoiser):
+        # 1. Encode the conditions once.
+        memory = denoiser.encode_conditions(cond)
+        null = None
+        if guidance_scale is not None:
+            null = denoiser.drop_memory(memory, torch.ones(B, dtype=torch.bool, device=device))
+        # 2. Lengths and padding mask (the milestone stages).
+        if mask is None and lengths is None and hasattr(denoiser, "sample_lengths"):
+            lengths = denoiser.sample_lengths(memory, generator)
+        if mask is None and lengths is not None:
+            mask = torch.arange(N, device=device)[None] < lengths[:, None]  # (B, N)
+        if mask is not None and lengths is None:
+            lengths = mask.sum(1)
+        # 3. x_T ~ N(0, I), padded milestones kept at zero.
+        x = _keep(torch.randn(tuple(shape), generator=generator, device=device, dtype=dtype), mask)
+        x0 = None
+        scheduler.set_timesteps(steps)
+        # 4. Reverse loop: predict, guide, step (scheduler.step), re-apply the mask.
+        for t in scheduler.timesteps.tolist():
+            tt = torch.full((B,), t, dtype=torch.long, device=device)
+            sc = x0 if self_condition else None
+            pred = denoiser.denoise(x, tt, memory, sc, mask=mask, lengths=lengths)
+            if null is not None:
+                pred_null = denoiser.denoise(x, tt, null, sc, mask=mask, lengths=lengths)
+                pred = pred_null + guidance_scale * (pred - pred_null)
+            x, x0 = scheduler.step(pred, t, x, eta=eta, clip=clip, generator=generator)
+            x, x0 = _keep(x, mask), _keep(x0, mask)
+    return Samples(x0=x, mask=mask, lengths=lengths)

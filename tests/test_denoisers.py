@@ -1,0 +1,237 @@
+"""The four stage denoisers: contract shapes, padding, overfitting, the length head, sampling."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+
+from hoigen.diffusion.sampling import sample
+from hoigen.diffusion.scheduler import DiffusionScheduler
+from hoigen.models.milestone import MilestoneConfig, MilestoneDenoiser, lengths_to_mask, sample_lengths
+from hoigen.models.milestone_pose import MilestonePoseConfig, MilestonePoseDenoiser
+from hoigen.models.motion import MotionConfig, MotionDenoiser
+from hoigen.models.trajectory import TrajectoryConfig, TrajectoryDenoiser
+
+B = 3
+# Contract shapes (docs/contracts.md): x0 shape, condition shapes, whether the stage is padded.
+STAGES = {
+    "milestone": (
+        MilestoneDenoiser, MilestoneConfig, (19, 134),
+        {"start_pose": (264,), "goal_pose": (264,), "grid_start": (2048,), "grid_goal": (2048,),
+         "cyl_start": (315,), "cyl_goal": (315,), "root_token": (9,), "goal_token": (9,)}, True,
+    ),
+    "milestone_pose": (
+        MilestonePoseDenoiser, MilestonePoseConfig, (19, 264),
+        {"start_pose": (264,), "goal_pose": (264,), "grid": (19, 2048), "state": (19, 122), "cyl": (19, 315)},
+        True,
+    ),
+    "trajectory": (
+        TrajectoryDenoiser, TrajectoryConfig, (61, 134),
+        {"start_state": (122,), "end_state": (122,), "grid_start": (2048,), "grid_end": (2048,),
+         "root_token": (9,), "goal_token": (9,), "cyl_start": (315,), "cyl_end": (315,)}, False,
+    ),
+    "motion": (
+        MotionDenoiser, MotionConfig, (91, 264),
+        {"grid": (91, 2048), "cyl": (91, 315), "state": (91, 122), "keyframe_pose": (91, 264)}, False,
+    ),
+}
+
+
+def make_model(stage: str, **overrides):
+    cls, cfg, *_ = STAGES[stage]
+    torch.manual_seed(0)
+    return cls(cfg.tiny(**overrides))
+
+
+def make_batch(stage: str, b: int = B, seed: int = 0, lengths=None, low_rank: bool = False):
+    """Random conditions and x0 in [-1, 1]; `low_rank` x0 is smooth in time with rank 8 over features."""
+    _, _, x_shape, cond_shapes, padded = STAGES[stage]
+    g = torch.Generator().manual_seed(seed)
+    cond = {k: torch.randn((b,) + s, generator=g) for k, s in cond_shapes.items()}
+    x0 = torch.rand((b,) + x_shape, generator=g) * 2 - 1
+    if low_rank:
+        n = torch.linspace(0, 1, x_shape[0])[None, :, None]  # (1, N, 1)
+        freq, phase = torch.rand(b, 1, 4, generator=g) * 6, torch.rand(b, 1, 4, generator=g) * 6
+        basis = torch.cat([torch.sin(freq * n + phase), torch.cos(freq * n + phase)], -1)  # (B, N, 8)
+        x0 = basis @ torch.randn(8, x_shape[1], generator=g)  # (B, N, D)
+        x0 = x0 / x0.abs().amax()
+    batch = {"x0": x0, "cond": cond}
+    if padded:
+        if lengths is None:
+            lengths = torch.randint(3, x_shape[0] + 1, (b,), generator=g)
+        batch["lengths"] = lengths
+        batch["mask"] = lengths_to_mask(lengths, x_shape[0])
+        batch["x0"] = x0 * batch["mask"][..., None]
+    return batch
+
+
+def _pred(out):
+    return out[0] if isinstance(out, tuple) else out
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+@pytest.mark.parametrize("stage", list(STAGES))
+def test_contract_shapes(stage):
+    model = make_model(stage).eval()
+    batch = make_batch(stage)
+    x_shape = STAGES[stage][2]
+    t = torch.tensor([0, 500, 999])
+    out = model(batch["x0"], t, batch["cond"], mask=batch.get("mask"), lengths=batch.get("lengths"))
+    assert _pred(out).shape == (B,) + x_shape
+    if stage == "milestone":
+        assert out[1].shape == (B, 20)
+    with torch.no_grad():
+        sc = model(batch["x0"], t, batch["cond"], self_cond=batch["x0"], mask=batch.get("mask"))
+    assert torch.isfinite(_pred(sc)).all()
+    losses = model.train().loss(batch, DiffusionScheduler(), torch.Generator().manual_seed(0))
+    assert losses["loss"].ndim == 0 and torch.isfinite(losses["loss"])
+    losses["loss"].backward()
+
+
+@pytest.mark.parametrize("stage", ["milestone", "milestone_pose"])
+def test_padding_does_not_leak(stage):
+    model = make_model(stage).eval()
+    batch = make_batch(stage, lengths=torch.tensor([3, 7, 19]))
+    mask, cond = batch["mask"], batch["cond"]
+    t = torch.tensor([10, 400, 900])
+    x_t = torch.randn_like(batch["x0"]) * mask[..., None]
+    pad = ~mask[..., None]
+    x_t2 = x_t + 5.0 * torch.randn_like(x_t) * pad
+    sc2 = 3.0 * torch.randn_like(x_t) * pad
+    cond2 = dict(cond)
+    if stage == "milestone_pose":  # per-milestone conditions at padded positions change too
+        for k in ("grid", "state", "cyl"):
+            cond2[k] = cond[k] + 7.0 * torch.randn_like(cond[k]) * pad
+    with torch.no_grad():
+        a = _pred(model(x_t, t, cond, None, mask=mask, lengths=batch["lengths"]))
+        b = _pred(model(x_t2, t, cond2, sc2, mask=mask, lengths=batch["lengths"]))
+    assert not torch.allclose(a[~mask], b[~mask])  # padded outputs do change ...
+    torch.testing.assert_close(a[mask], b[mask], rtol=1e-5, atol=1e-5)  # ... valid ones do not
+
+
+@pytest.mark.parametrize("stage", list(STAGES))
+def test_overfits_one_batch(stage):
+    torch.manual_seed(0)
+    model = make_model(stage, dropout=0.0, cond_drop=0.0).train()
+    batch = make_batch(stage, b=4, seed=1, low_rank=True)
+    sched = DiffusionScheduler()
+    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
+    g = torch.Generator().manual_seed(0)
+    history = []
+    for _ in range(250):
+        loss = model.loss(batch, sched, g)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        history.append(loss.item())
+    first, last = sum(history[:10]) / 10, sum(history[-20:]) / 20
+    print(f"{stage}: {first:.3f} -> {last:.3f}")
+    assert last < first / 10, (first, last)
+
+
+def test_sample_lengths_masks_short_classes():
+    logits = torch.zeros(1000, 20)
+    logits[:, :3] = 50.0  # almost all mass on the forbidden classes 0, 1, 2
+    n = sample_lengths(logits, torch.Generator().manual_seed(0), min_length=3)
+    assert n.min() >= 3 and n.max() <= 19
+
+
+def test_length_target_is_ground_truth():
+    """method_spec 6 item 4: replacing the fed length must not change the CE target."""
+    model = make_model("milestone", dropout=0.0, cond_drop=0.0, length_replace_prob=1.0).train()
+    batch = make_batch("milestone", b=16)
+    losses = model.loss(batch, DiffusionScheduler(), torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        logits = model.length_logits(model.encode_conditions(batch["cond"]))
+    torch.testing.assert_close(losses["ce_length"], F.cross_entropy(logits, batch["lengths"]))
+
+
+def _train_length_head(model, make_lengths, steps=150, b=32):
+    """Adam on the length cross-entropy alone (the head and the condition encoders it reads)."""
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    sched = torch.optim.lr_scheduler.MultiStepLR(opt, [100], gamma=0.1)
+    g = torch.Generator().manual_seed(0)
+    for step in range(steps):
+        cond = make_batch("milestone", b=b, seed=100 + step)["cond"]
+        ce = F.cross_entropy(model.length_logits(model.encode_conditions(cond)), make_lengths(cond, g))
+        opt.zero_grad()
+        ce.backward()
+        opt.step()
+        sched.step()
+    return model.eval()
+
+
+def test_length_head_learns_distribution():
+    """Lengths uniform on {4, 5, 6}, independent of the conditions -> p close to 1/3 each."""
+    model = _train_length_head(make_model("milestone"), lambda c, g: torch.randint(4, 7, (32,), generator=g))
+    with torch.no_grad():
+        cond = make_batch("milestone", b=256, seed=7)["cond"]
+        p = torch.softmax(model.length_logits(model.encode_conditions(cond)), -1)  # (256, 20)
+    torch.testing.assert_close(p.mean(0)[4:7], torch.full((3,), 1 / 3), rtol=0, atol=0.05)
+    assert p[:, 4:7].sum(-1).min() > 0.95
+
+
+def test_length_head_reads_conditions():
+    """N = 4 if goal_token[0] > 0 else 12: the head must use the condition tokens."""
+    rule = lambda c: torch.where(c["goal_token"][:, 0] > 0, 4, 12)  # noqa: E731
+    model = _train_length_head(make_model("milestone"), lambda c, g: rule(c))
+    with torch.no_grad():
+        cond = make_batch("milestone", b=256, seed=7)["cond"]
+        logits = model.length_logits(model.encode_conditions(cond))
+    assert (logits.argmax(-1) == rule(cond)).float().mean() > 0.95
+
+
+@pytest.mark.parametrize("stage", list(STAGES))
+def test_sample_end_to_end_deterministic(stage):
+    model = make_model(stage)
+    batch = make_batch(stage, b=2)
+    shape = (2,) + STAGES[stage][2]
+    padded = STAGES[stage][4]
+    mask = batch["mask"] if stage == "milestone_pose" else None  # the milestone stage samples N itself
+    sched = DiffusionScheduler()
+    gens = [torch.Generator().manual_seed(s) for s in (0, 0, 1)]
+    runs = [sample(model, sched, batch["cond"], shape, steps=3, mask=mask, generator=g) for g in gens]
+    assert runs[0].x0.shape == shape and torch.isfinite(runs[0].x0).all()
+    assert runs[0].x0.abs().max() <= 1.0
+    torch.testing.assert_close(runs[0].x0, runs[1].x0, rtol=0, atol=0)
+    assert not torch.allclose(runs[0].x0, runs[2].x0)
+    assert model.training  # mode restored
+    if padded:
+        r = runs[0]
+        assert r.mask.shape == shape[:2] and torch.equal(r.lengths, r.mask.sum(1)) and r.lengths.min() >= 3
+        assert torch.all(r.x0[~r.mask] == 0)
+
+
+@pytest.mark.parametrize("stage", ["milestone", "trajectory"])
+@pytest.mark.parametrize("eta", [0.0, 1.0])
+def test_encode_once_equals_reencoding(stage, eta):
+    """sample() (conditions encoded once) == a loop that calls forward (re-encoding) at every step."""
+    model = make_model(stage).eval()
+    batch = make_batch(stage, b=2, lengths=torch.tensor([4, 19]))
+    shape = (2,) + STAGES[stage][2]
+    mask, lengths = batch.get("mask"), batch.get("lengths")
+    sched = DiffusionScheduler()
+    got = sample(model, sched, batch["cond"], shape, steps=4, eta=eta, mask=mask,
+                 generator=torch.Generator().manual_seed(3))
+    g = torch.Generator().manual_seed(3)
+    keep = (lambda v: v) if mask is None else (lambda v: v * mask[..., None])
+    x, x0 = keep(torch.randn(shape, generator=g)), None
+    sched.set_timesteps(4)
+    with torch.no_grad():
+        for t in sched.timesteps.tolist():
+            out = _pred(model(x, torch.full((2,), t), batch["cond"], x0, mask=mask, lengths=lengths))
+            x, x0 = sched.step(out, t, x, eta=eta, generator=g)
+            x, x0 = keep(x), keep(x0)
+    torch.testing.assert_close(got.x0, x, rtol=1e-6, atol=1e-6)
+    # Guidance with scale 1 is the conditional prediction itself.
+    guided = sample(model, sched, batch["cond"], shape, steps=4, eta=eta, mask=mask,
+                    generator=torch.Generator().manual_seed(3), guidance_scale=1.0)
+    torch.testing.assert_close(guided.x0, x, rtol=1e-5, atol=1e-5)

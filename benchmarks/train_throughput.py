@@ -67,10 +67,13 @@ def main():
     p.add_argument("--device", default="cpu")
     p.add_argument("--run-dir", type=Path, default=None, help="needed for goalpose-prior (uses its VQ-VAE)")
     p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     a = p.parse_args()
+    if a.threads:
+        torch.set_num_threads(a.threads)
     run_dir = a.run_dir or Path(tempfile.mkdtemp())
     rows = []
-    print(f"machine: {machine()}")
+    print(f"machine: {machine()}, torch threads {torch.get_num_threads()}")
     print(f"{'stage':16s} {'preset':6s} {'batch':>6s} {'params':>10s} {'samples/s':>10s}")
     for stage in a.stages.split(","):
         for pr in a.presets.split(","):

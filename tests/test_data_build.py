@@ -88,7 +88,8 @@ def test_stage_batches_have_contract_shapes(cache):
         win = {k: f[k] for k in f.files}
     idx = np.arange(4)
     b = milestone_batch(store, stats, win["milestone"][idx, :2])
-    assert b["x0"].shape == (4, 19, 134) and b["mask"].shape == (4, 19)
+    n = int(b["lengths"].max())  # the milestone axis is cut to the longest window of the batch
+    assert b["x0"].shape == (4, n, 134) and b["mask"].shape == (4, n) and 2 <= n <= 19
     assert np.all(np.abs(b["x0"]) <= 1.0 + 1e-4)  # targets in [-1, 1] over the training samples
     assert b["cond"]["grid_goal"].shape == (4, 2048) and b["cond"]["root_token"].shape == (4, 9)
     assert milestone_pose_batch(store, stats, win["milestone"][idx, :2])["cond"]["grid"].shape == (

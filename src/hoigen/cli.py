@@ -63,6 +63,96 @@ def _cmd_train(args) -> None:
     print(json.dumps(result, indent=1))
 
 
+def _xz_yaw(text: str, what: str, n: int = 3) -> tuple[float, ...]:
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise HoigenError(f"--{what} must be {n} comma-separated numbers, got {text!r}") from None
+    if len(v) != n:
+        raise HoigenError(f"--{what} must be {n} comma-separated numbers, got {text!r}")
+    return v
+
+
+def _start_pose(path: str | None):
+    """Pose features (264,) of the first frame of a BVH, in its own root frame."""
+    if path is None:
+        return None
+    from hoigen.data import features as F
+    from hoigen.data.skeleton import load_body_motion
+
+    m = load_body_motion(path)
+    roots = F.root_from_joints(m.positions[:2])
+    return F.pose_features(m.positions[:2], m.rotations[:2], roots, m.fps)[0].astype(float)
+
+
+def _run_generation(args, mesh, placement, mesh_path) -> None:
+    from hoigen.pipeline.generate import Request, generate
+    from hoigen.pipeline.outputs import summary_dict, write_result
+    from hoigen.pipeline.weights import load_weights
+
+    weights = load_weights(args.weights, device=args.device)
+    req = Request(
+        mesh=mesh,
+        placement=placement,
+        action=args.action,
+        start=_xz_yaw(args.start, "start"),
+        end=None if args.end in (None, "none") else _xz_yaw(args.end, "end"),
+        start_pose=_start_pose(getattr(args, "start_pose", None)),
+        samples=args.samples,
+        seed=args.seed,
+        steps=args.steps,
+        goal_source=getattr(args, "goal_source", "auto"),
+        goal=None if getattr(args, "goal", None) is None else _xz_yaw(args.goal, "goal", 4),
+        mesh_path=mesh_path,
+    )
+    res = generate(req, weights)
+    out = write_result(req, res, Path(args.out))
+    s = summary_dict(req, res)
+    print(json.dumps({"out": str(out), "frames": s["frames"], "seconds": s["seconds"]}, indent=1))
+
+
+def _cmd_generate(args) -> None:
+    from hoigen.io.mesh import load_mesh, parse_placement
+
+    mesh = load_mesh(args.object)
+    _run_generation(args, mesh, parse_placement(args.object_pose), args.object)
+
+
+def _cmd_demo(args) -> None:
+    from hoigen.geometry.furniture import chair
+    from hoigen.io.mesh import placement_matrix
+
+    mesh, _ = chair()
+    _run_generation(args, mesh, placement_matrix(0.0, 0.0, 0.0), "bundled chair")
+
+
+def _cmd_view(args) -> None:
+    from hoigen.viz.viewer import view_dir
+
+    print(view_dir(Path(args.dir)))
+
+
+def _cmd_render(args) -> None:
+    from hoigen.io.export import read_npz
+    from hoigen.io.mesh import load_mesh
+    from hoigen.viz.render import render_gif
+
+    mesh = load_mesh(args.object) if args.object else None
+    print(render_gif(Path(args.out), [read_npz(p) for p in args.npz], mesh, fps=args.fps))
+
+
+def _add_generation_args(g, demo: bool) -> None:
+    g.add_argument("--action", default="sit", choices=["sit", "lie"])
+    g.add_argument("--start", default="0.4,3.0,190" if demo else "0,3,180", help="x,z,yaw (m, m, degrees)")
+    g.add_argument("--end", default="2.5,2.5,60" if demo else None, help="x,z,yaw to walk to afterwards")
+    g.add_argument("--samples", type=int, default=3)
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--steps", type=int, default=50, help="DDIM sampling steps per stage")
+    g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
+    g.add_argument("--device", default="cpu")
+    g.add_argument("--out", default="demo_out" if demo else None, required=not demo, help="output folder")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="hoigen", description="Hierarchical generation of human-object interactions."
@@ -107,6 +197,30 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=_cmd_train)
+
+    g = sub.add_parser("generate", help="generate motions on an object mesh")
+    g.add_argument("--object", required=True, help="mesh file (OBJ, PLY, STL, GLB)")
+    g.add_argument("--object-pose", default="0,0,0", help="x,z,yaw[,scale] placement of the mesh")
+    g.add_argument("--start-pose", default=None, help="BVH whose first frame is the start pose")
+    g.add_argument("--goal", default=None, help="explicit pelvis goal x,y,z,yaw instead of finding one")
+    g.add_argument("--goal-source", default="auto", choices=["auto", "goalnet", "geometric"])
+    _add_generation_args(g, demo=False)
+    g.set_defaults(func=_cmd_generate)
+
+    d = sub.add_parser("demo", help="3 samples of sitting down on a bundled chair and walking away")
+    _add_generation_args(d, demo=True)
+    d.set_defaults(func=_cmd_demo)
+
+    v = sub.add_parser("view", help="write viewer.html for a folder of sample_*.npz")
+    v.add_argument("dir")
+    v.set_defaults(func=_cmd_view)
+
+    r = sub.add_parser("render", help="a GIF of generated motions, without a browser")
+    r.add_argument("npz", nargs="+")
+    r.add_argument("--object", default=None)
+    r.add_argument("--out", required=True)
+    r.add_argument("--fps", type=int, default=15)
+    r.set_defaults(func=_cmd_render)
     return p
 
 

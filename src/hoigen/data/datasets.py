@@ -81,6 +81,14 @@ def milestone_samples(store: FeatureStore, windows: np.ndarray) -> dict[str, np.
     return {"traj": traj.astype(np.float32), "frames": frames, "mask": mask, "lengths": n.astype(np.int64)}
 
 
+def trim_to_longest(batch: dict) -> dict:
+    """Cut the milestone axis to the batch's longest window (padding costs compute, changes nothing)."""
+    n = int(batch["lengths"].max())
+    cut = {k: v[:, :n] for k, v in batch.items() if k in ("x0", "mask")}
+    cond = {k: v[:, :n] if v.ndim == 3 else v for k, v in batch["cond"].items()}
+    return {**batch, **cut, "cond": cond}
+
+
 def milestone_batch(store: FeatureStore, stats: Stats, windows: np.ndarray) -> dict:
     """Milestone-point stage batch (contracts.md). windows (B, 2) global (start, end)."""
     s = milestone_samples(store, windows)
@@ -101,7 +109,7 @@ def milestone_batch(store: FeatureStore, stats: Stats, windows: np.ndarray) -> d
         "root_token": stats["token"].z(root_tok),
         "goal_token": stats["token"].z(goal_tok),
     }
-    return {"x0": x0, "mask": mask, "lengths": s["lengths"], "cond": _f32(cond)}
+    return trim_to_longest({"x0": x0, "mask": mask, "lengths": s["lengths"], "cond": _f32(cond)})
 
 
 def milestone_pose_batch(store: FeatureStore, stats: Stats, windows: np.ndarray) -> dict:

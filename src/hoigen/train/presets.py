@@ -66,20 +66,28 @@ def _tiny() -> dict:
 
 
 def _cpu() -> dict:
-    mid = dict(d_model=128, num_layers=3, num_heads=4, ffn_dim=512)
-    out = {
-        "milestone": (MilestoneConfig(**mid), TrainConfig(4000, 64, 3e-4, ema_decay=0.999)),
-        "milestone-pose": (MilestonePoseConfig(**mid), TrainConfig(3000, 64, 3e-4, ema_decay=0.999)),
-        "trajectory": (TrajectoryConfig(**mid), TrainConfig(4000, 64, 3e-4, ema_decay=0.999)),
-        "motion": (MotionConfig(**mid), TrainConfig(5000, 32, 3e-4, ema_decay=0.999)),
-        "goalpose-vqvae": (PartVQVAEConfig(), TrainConfig(3000, 256, 1e-3, "adamw")),
-        "goalpose-prior": (
-            CodePriorConfig(dim=128, n_layers=3, n_heads=4, ffn_dim=512),
-            TrainConfig(2000, 256, 3e-4, "adamw"),
+    # sized for two single-threaded processes on the 2-core machine, about an hour each
+    # (scripts/train_cpu_weights.sh): 1-thread throughput measured by benchmarks/train_throughput.py
+    # no dropout: a budget this small is far from overfitting; condition dropout stays (for guidance)
+    mid = dict(d_model=128, num_layers=3, num_heads=4, ffn_dim=512, dropout=0.0)
+    return {
+        "milestone": (MilestoneConfig(**mid), TrainConfig(8000, 64, 3e-4, ema_decay=0.999, ckpt_every=500)),
+        "milestone-pose": (
+            MilestonePoseConfig(**mid),
+            TrainConfig(6000, 64, 3e-4, ema_decay=0.999, ckpt_every=500),
         ),
-        "goalnet": (GoalNetConfig(), TrainConfig(4000, 128, 1e-3, "adamw")),
+        "trajectory": (TrajectoryConfig(**mid), TrainConfig(6000, 64, 3e-4, ema_decay=0.999, ckpt_every=500)),
+        "motion": (MotionConfig(**mid), TrainConfig(5000, 32, 3e-4, ema_decay=0.999, ckpt_every=500)),
+        "goalpose-vqvae": (
+            PartVQVAEConfig(dropout=0.0),
+            TrainConfig(3000, 256, 1e-3, "adamw", ckpt_every=1000),
+        ),
+        "goalpose-prior": (
+            CodePriorConfig(dim=128, n_layers=3, n_heads=4, ffn_dim=512, dropout=0.0),
+            TrainConfig(2000, 256, 3e-4, "adamw", ckpt_every=500),
+        ),
+        "goalnet": (GoalNetConfig(), TrainConfig(4000, 128, 1e-3, "adamw", ckpt_every=1000)),
     }
-    return out
 
 
 def _paper() -> dict:

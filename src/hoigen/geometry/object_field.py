@@ -41,6 +41,7 @@ from scipy import ndimage
 from hoigen.errors import HoigenError
 
 GRID_CELLS = 8  # per axis of the object box (method_spec 1.7)
+MAX_VOXELS = 40_000_000  # about 1 GB of float32 work arrays: anything larger is a unit mistake
 _VERSION = 1  # bump when the construction changes: it is part of the cache key
 _CHUNK = 1 << 18  # query points per trilinear pass (bounds memory)
 
@@ -151,6 +152,12 @@ class ObjectField:
         self.box_min, self.box_max = used.min(axis=0), used.max(axis=0)
         self.origin = self.box_min - self.margin  # centre of fine voxel (0, 0, 0)
         shape = np.ceil((self.box_max - self.box_min + 2 * self.margin) / self.resolution).astype(int) + 1
+        if np.prod(shape.astype(np.float64)) > MAX_VOXELS:
+            raise ValueError(
+                f"object of size {np.round(self.box_max - self.box_min, 2).tolist()} m needs "
+                f"{int(np.prod(shape.astype(np.float64)))} voxels at {self.resolution} m "
+                f"(more than {MAX_VOXELS}): wrong units?"
+            )
         self.sdf, solid, samples = self._build_sdf(local[faces], tuple(shape))
         self.grid_occupancy = self._grid_occupancy(solid, samples)
 

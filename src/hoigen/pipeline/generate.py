@@ -62,18 +62,22 @@ def root_from_xz_yaw_deg(xzy) -> np.ndarray:
     return planar.root_from_xz_yaw(x, z, np.radians(yaw))
 
 
-def _validate(req: Request, field_: ObjectField) -> None:
+def _validate_request(req: Request, mesh_world) -> None:
+    """Checks that need no object field (run first: a huge object would not fit a field)."""
     if req.action not in ACTION_INDEX:
         raise HoigenError(f"unknown action {req.action!r}: choose sit or lie")
     if req.samples < 1 or req.steps < 1:
         raise HoigenError("samples and steps must be at least 1")
-    size = field_.box_max - field_.box_min
+    size = np.ptp(np.asarray(mesh_world.vertices), axis=0)
     if not 0.2 <= float(np.linalg.norm(size)) <= 12.0:
         raise HoigenError(
             f"object is {size.round(2).tolist()} m: absurdly {'small' if size.max() < 1 else 'large'}"
             " (wrong units or scale?)",
             req.mesh_path,
         )
+
+
+def _validate_points(req: Request, field_: ObjectField) -> None:
     for name, xzy in (("start", req.start), ("end", req.end)):
         if xzy is None:
             continue
@@ -157,8 +161,9 @@ def generate(req: Request, w: ChainWeights) -> Result:
     timer = _Timer()
     mesh_world = req.mesh.copy()
     mesh_world.apply_transform(req.placement)
+    _validate_request(req, mesh_world)
     field_ = timer("sensing", ObjectField, mesh_world, req.placement)
-    _validate(req, field_)
+    _validate_points(req, field_)
     torch.manual_seed(req.seed)
     gen = torch.Generator(device=w.device).manual_seed(req.seed)
     rng = np.random.default_rng(req.seed)

@@ -1,0 +1,170 @@
+"""The generation chain end to end with tiny random-ish weights: shapes, frame counts, determinism,
+exports and bad input. (Quality is the evaluation's business, not this file's.)"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from hoigen.data.build import BuildOptions, build_cache
+from hoigen.errors import HoigenError
+from hoigen.geometry import furniture
+from hoigen.io.mesh import placement_matrix
+from hoigen.pipeline.generate import Request, generate
+from hoigen.pipeline.outputs import write_result
+from hoigen.pipeline.weights import load_weights
+from hoigen.train.loop import train_stage
+
+STAGES = ("goalpose-vqvae", "goalpose-prior", "milestone", "milestone-pose", "trajectory", "motion")
+
+
+@pytest.fixture(scope="module")
+def tiny_weights(samp_dir, tmp_path_factory):
+    d = tmp_path_factory.mktemp("samp1")
+    (d / "sofa").symlink_to(samp_dir / "sofa")
+    cache = tmp_path_factory.mktemp("cache")
+    build_cache([d], cache, BuildOptions(holdout=()), jobs=1, progress=False)
+    run = tmp_path_factory.mktemp("weights")
+    torch.set_num_threads(1)
+    for s in STAGES:
+        train_stage(s, cache, run, "tiny", steps=6, progress=False)
+    return run
+
+
+def chair_request(**kw):
+    mesh, goals = furniture.chair()
+    g = goals[0]
+    yaw = float(np.degrees(np.arctan2(g["pelvis_forward"][0], g["pelvis_forward"][2])))
+    base = dict(
+        mesh=mesh,
+        placement=placement_matrix(1.0, -0.5, 30.0),
+        action="sit",
+        start=(0.0, 3.0, 180.0),
+        end=(2.5, 2.5, 90.0),
+        samples=2,
+        steps=3,
+        seed=5,
+        hold_seconds=1.0,
+    )
+    base.update(kw)
+    req = Request(**base)
+    if "goal" not in kw:  # the chair's own annotated goal, placed like the chair
+        p = req.placement @ np.array([*g["pelvis_position"], 1.0])
+        req.goal = (p[0], p[1], p[2], yaw + 30.0)
+    return req
+
+
+def test_chain_shapes_frames_and_phases(tiny_weights):
+    w = load_weights(tiny_weights)
+    res = generate(chair_request(), w)
+    assert len(res.sequences) == 2
+    for s in res.sequences:
+        a0, a1 = s.phases["approach"]
+        i0, i1 = s.phases["interaction"]
+        l0, l1 = s.phases["leave"]
+        assert a0 == 0 and (a1 - a0) % 60 == 0 and a1 > 0  # 60 (N - 1) frames: milestones 60 apart
+        assert i0 == a1 and i1 - i0 == 30 and l0 == i1 and l1 == s.num_frames - 1 and (l1 - l0) % 60 == 0
+        assert s.positions.shape == (s.num_frames, 22, 3) and s.rotations.shape == (s.num_frames, 22, 3, 3)
+        assert np.all(np.isfinite(s.positions))
+        # the root starts at the start and ends at the end point
+        np.testing.assert_allclose(s.root[0, :2], [0.0, 3.0], atol=1e-6)
+        np.testing.assert_allclose(s.root[-1, :2], [2.5, 2.5], atol=1e-6)
+        # a rigid skeleton: bone lengths equal the offsets
+        bones = np.linalg.norm(s.positions[:, 1:] - s.positions[:, s.parents[1:]], axis=-1)
+        np.testing.assert_allclose(
+            bones, np.broadcast_to(np.linalg.norm(s.offsets[1:], axis=-1), bones.shape), atol=1e-6
+        )
+    assert set(res.seconds) >= {"milestones", "trajectory", "milestone_poses", "motion", "total"}
+
+
+def test_same_seed_same_motion(tiny_weights):
+    w = load_weights(tiny_weights)
+    a = generate(chair_request(end=None), w).sequences[0]
+    b = generate(chair_request(end=None), w).sequences[0]
+    np.testing.assert_array_equal(a.positions, b.positions)
+    c = generate(chair_request(end=None, seed=6), w).sequences[0]
+    assert c.num_frames != a.num_frames or not np.allclose(c.positions, a.positions)
+
+
+def test_outputs_round_trip(tiny_weights, tmp_path):
+    from hoigen.data.skeleton import load_body_motion
+    from hoigen.io.export import read_npz
+
+    w = load_weights(tiny_weights)
+    req = chair_request(samples=1)
+    res = generate(req, w)
+    out = write_result(req, res, tmp_path / "out")
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [
+        "object.obj",
+        "sample_0.bvh",
+        "sample_0.glb",
+        "sample_0.npz",
+        "summary.json",
+        "viewer.html",
+    ]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["samples"] == 1 and summary["frames"] == [res.sequences[0].num_frames]
+    back = load_body_motion(out / "sample_0.bvh")
+    np.testing.assert_allclose(back.positions, res.sequences[0].positions, atol=5e-4)  # 4-decimal BVH
+    np.testing.assert_allclose(
+        read_npz(out / "sample_0.npz").positions, res.sequences[0].positions, atol=1e-5
+    )
+    assert (out / "sample_0.glb").read_bytes()[:4] == b"glTF"
+
+
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        (dict(start=(1.0, -0.5, 0.0)), "inside or against the object"),
+        (dict(action="fly"), "unknown action"),
+        (dict(placement=placement_matrix(0, 0, 0, 100.0)), "absurdly large"),
+    ],
+)
+def test_bad_requests(tiny_weights, change, match):
+    w = load_weights(tiny_weights)
+    with pytest.raises(HoigenError, match=match):
+        generate(chair_request(**change), w)
+
+
+def test_missing_weights_and_nothing_written(tmp_path):
+    obj = tmp_path / "chair.obj"
+    furniture.chair()[0].export(obj)
+    (tmp_path / "w").mkdir()
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hoigen.cli",
+            "generate",
+            "--object",
+            str(obj),
+            "--weights",
+            str(tmp_path / "w"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2 and "lacks the stages" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hoigen.cli",
+            "generate",
+            "--object",
+            str(tmp_path / "none.obj"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2 and "none.obj" in r.stderr and not out.exists()

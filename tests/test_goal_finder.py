@@ -1,0 +1,131 @@
+"""Geometric goal finder on objects with known answers: boxes, a box chair, a bed, a pole, a placed chair."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hoigen.errors import HoigenError
+from hoigen.io.mesh import placement_matrix
+from hoigen.pipeline.goal_finder import find_goals
+
+trimesh = pytest.importorskip("trimesh")
+
+
+def _box(size, centre):
+    box = trimesh.creation.box(extents=np.asarray(size, float))
+    box.apply_translation(np.asarray(centre, float))
+    return box
+
+
+def _bench():
+    """Backless box bench 1.2 (x) x 0.45 (y) x 0.45 (z), top at 0.45 m."""
+    return _box((1.2, 0.45, 0.45), (0.0, 0.225, 0.0))
+
+
+def _chair():
+    """Box chair: seat slab 0.45 x 0.45 with top at 0.45 m on four legs, backrest on the -Z side."""
+    parts = [_box((0.04, 0.41, 0.04), (sx * 0.205, 0.205, sz * 0.205)) for sx in (-1, 1) for sz in (-1, 1)]
+    parts.append(_box((0.45, 0.04, 0.45), (0.0, 0.43, 0.0)))
+    parts.append(_box((0.45, 0.5, 0.04), (0.0, 0.7, -0.205)))
+    return trimesh.util.concatenate(parts)
+
+
+def test_bench_goal_above_top_surface():
+    goals = find_goals(_bench(), "sit")
+    assert goals and all(g.action == "sit" for g in goals)
+    g = goals[0]
+    assert g.position == pytest.approx([g.position[0], 0.55, g.position[2]], abs=0.03)
+    assert abs(g.position[0]) < 0.6 and abs(g.position[2]) < 0.225  # over the top, not beside it
+    assert np.linalg.norm(g.forward) == pytest.approx(1.0) and g.forward[1] == 0.0
+    assert [x.score for x in goals] == sorted((x.score for x in goals), reverse=True)
+
+
+def test_chair_faces_away_from_backrest():
+    goals = find_goals(_chair(), "sit")
+    g = goals[0]
+    assert g.forward @ np.array([0.0, 0.0, 1.0]) > 0.99
+    assert g.yaw == pytest.approx(0.0, abs=1e-9)
+    assert g.position[1] == pytest.approx(0.55, abs=0.03)
+    assert abs(g.position[0]) < 0.05 and -0.15 < g.position[2] < 0.15  # over the seat, in front of the back
+    # facing the backrest is never offered
+    assert all(x.forward[2] > -0.5 for x in goals)
+
+
+def test_bed_lie_goal_along_long_axis():
+    bed = _box((2.0, 0.5, 1.4), (0.0, 0.25, 0.0))
+    goals = find_goals(bed, "lie")
+    g = goals[0]
+    assert abs(g.forward[0]) > 0.99  # along x, the long axis
+    assert g.position[1] == pytest.approx(0.556, abs=0.03)
+    assert abs(g.position[0]) < 0.2 and abs(g.position[2]) < 0.1
+
+
+def test_bed_with_headboard_faces_the_foot_end():
+    bed = trimesh.util.concatenate([_box((1.4, 0.5, 2.0), (0.0, 0.25, 0.0)),
+                                    _box((1.4, 1.0, 0.06), (0.0, 0.5, -1.03))])  # headboard at -Z
+    g = find_goals(bed, "lie")[0]
+    assert g.forward[2] > 0.99
+    assert g.position[2] < 0.0  # pelvis shifted toward the head
+
+
+def test_pole_raises(tmp_path):
+    pole = trimesh.creation.cylinder(radius=0.03, height=2.0)
+    pole.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+    pole.apply_translation([0.0, 1.0, 0.0])
+    with pytest.raises(HoigenError, match="no surface to sit on"):
+        find_goals(pole, "sit")
+    with pytest.raises(HoigenError, match="no surface to lie on"):
+        find_goals(pole, "lie")
+    path = tmp_path / "pole.obj"
+    pole.export(path)
+    with pytest.raises(HoigenError, match="pole.obj: no surface to sit on"):
+        find_goals(path, "sit")
+
+
+def test_placed_object_gives_transformed_goal():
+    chair = _chair()
+    local = find_goals(chair, "sit")[0]
+    to_world = placement_matrix(1.5, -2.0, 90.0)
+    placed = chair.copy()
+    placed.apply_transform(to_world)
+    g = find_goals(placed, "sit", object_to_world=to_world)[0]
+    expected = to_world[:3, :3] @ local.position + to_world[:3, 3]
+    assert g.position == pytest.approx(expected, abs=1e-3)
+    assert g.forward == pytest.approx([1.0, 0.0, 0.0], abs=1e-6)  # +Z turned 90 degrees CCW: +X
+
+
+def test_reuses_a_field():
+    from hoigen.geometry.object_field import ObjectField
+
+    chair = _chair()
+    from_mesh = find_goals(chair, "sit")[0]
+    from_field = find_goals(None, "sit", field=ObjectField(chair, None))[0]
+    assert np.linalg.norm(from_field.position - from_mesh.position) < 0.06
+    assert from_field.forward @ from_mesh.forward > 0.99
+
+
+def test_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="action"):
+        find_goals(_bench(), "stand")
+    with pytest.raises(ValueError, match="max_goals"):
+        find_goals(_bench(), "sit", max_goals=0)
+
+
+def test_real_chair_top_goal_near_annotation(objects_dir):
+    from hoigen.io.mesh import load_mesh
+
+    rows = json.loads((objects_dir / "index.json").read_text())["objects"]
+    row = next((r for r in rows if r["category"] == "straight_chair" and r["checks_passed"]
+                and r["metric_plausible"]), None)
+    if row is None:
+        pytest.skip("no straight chair in the furniture folder")
+    meta = json.loads((objects_dir / row["name"] / "object.json").read_text())
+    g = find_goals(load_mesh(objects_dir / row["name"] / "object.obj"), "sit")[0]
+    true_pos = np.array([t["pelvis_position"] for t in meta["goals"]])
+    true_fwd = np.array([t["pelvis_forward"] for t in meta["goals"]])
+    near = np.linalg.norm(true_pos - g.position, axis=1) < 0.3
+    assert near.any()
+    assert np.max(true_fwd[near] @ g.forward) > np.cos(np.deg2rad(45))

@@ -141,6 +141,23 @@ def _cmd_render(args) -> None:
     print(render_gif(Path(args.out), [read_npz(p) for p in args.npz], mesh, fps=args.fps))
 
 
+def _cmd_evaluate(args) -> None:
+    from hoigen.eval.protocol import evaluate, markdown_table
+
+    report = evaluate(
+        [Path(d) for d in args.data],
+        Path(args.weights) if args.weights else None,
+        [m for m in args.method.split(",") if m],
+        Path(args.out),
+        samples=args.samples,
+        seed=args.seed,
+        steps=args.steps,
+        train_data=[Path(d) for d in args.train_data] if args.train_data else None,
+        progress=not args.quiet,
+    )
+    print(markdown_table(report))
+
+
 def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--action", default="sit", choices=["sit", "lie"])
     g.add_argument("--start", default="0.4,3.0,190" if demo else "0,3,180", help="x,z,yaw (m, m, degrees)")
@@ -214,6 +231,20 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("view", help="write viewer.html for a folder of sample_*.npz")
     v.add_argument("dir")
     v.set_defaults(func=_cmd_view)
+
+    e = sub.add_parser(
+        "evaluate", help="the benchmark protocol on clip folders -> REPORT_DIR/report.{json,md}"
+    )
+    e.add_argument("--data", action="append", required=True, help="clip folder(s) to evaluate on")
+    e.add_argument("--weights", default=None)
+    e.add_argument("--samples", type=int, default=10)
+    e.add_argument("--method", default="hoigen,gt", help="comma-separated: hoigen, gt, no-goalpose, ...")
+    e.add_argument("--out", required=True)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--steps", type=int, default=50)
+    e.add_argument("--train-data", action="append", default=None, help="training clips for the FD reference")
+    e.add_argument("--quiet", action="store_true")
+    e.set_defaults(func=_cmd_evaluate)
 
     r = sub.add_parser("render", help="a GIF of generated motions, without a browser")
     r.add_argument("npz", nargs="+")

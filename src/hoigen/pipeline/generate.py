@@ -21,7 +21,8 @@ from hoigen.data.sequence import MotionSequence
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
-from hoigen.pipeline import chain
+from hoigen.pipeline import ablations, chain
+from hoigen.pipeline.ablations import Ablation
 from hoigen.pipeline.goal import ChosenGoal, GoalSource, choose_goals
 from hoigen.pipeline.skeleton_fit import fit_skeleton, unpack_pose
 from hoigen.pipeline.weights import ChainWeights
@@ -47,6 +48,7 @@ class Request:
     goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
     hold_seconds: float = 3.0
     mesh_path: str | None = None  # for error messages
+    ablation: Ablation | None = None  # swap one stage for a stand-in (the evaluation's ablations)
 
 
 @dataclass
@@ -109,9 +111,11 @@ def run_chain(
     goal_action: int,
     s: chain.Sampling,
     timer: _Timer,
+    ablation: Ablation | None = None,
 ):
     """One pass of milestones -> trajectory -> milestone poses -> motion for K samples.
 
+    ``ablation`` swaps a stage for its stand-in (``hoigen.pipeline.ablations``).
     Returns per sample (roots (T, 4), poses (T, 264), states (T, 122)).
     """
     ms = timer(
@@ -127,8 +131,14 @@ def run_chain(
         goal_action,
         s,
     )
-    tr = timer("trajectory", chain.trajectory_stage, w, field_, ms, s)
-    mp = timer("milestone_poses", chain.milestone_pose_stage, w, field_, tr, start_pose, goal_pose, s)
+    if ablation == "no-trajectory-completion":
+        tr = timer("trajectory", ablations.straight_trajectory, ms)
+    else:
+        tr = timer("trajectory", chain.trajectory_stage, w, field_, ms, s)
+    if ablation == "no-milestone-poses":
+        mp = timer("milestone_poses", ablations.endpoint_milestone_poses, tr, start_pose, goal_pose)
+    else:
+        mp = timer("milestone_poses", chain.milestone_pose_stage, w, field_, tr, start_pose, goal_pose, s)
     poses = timer("motion", chain.motion_stage, w, field_, tr, mp, start_pose, s)
     return [(tr.roots[i], poses[i], tr.states[i]) for i in range(len(poses))]
 
@@ -189,22 +199,25 @@ def generate(req: Request, w: ChainWeights) -> Result:
             req.mesh_path,
         )
     goal_root = np.stack([g.root for g in goals])  # (K, 4)
-    goal_pose, _ = timer(
-        "goal_pose",
-        chain.goal_pose_stage,
-        w,
-        field_,
-        goal_root,
-        np.array([g.position[1] for g in goals]),
-        action,
-        s,
-    )
+    if req.ablation == "no-goalpose":
+        goal_pose = ablations.standing_goal_pose(w, goals)
+    else:
+        goal_pose, _ = timer(
+            "goal_pose",
+            chain.goal_pose_stage,
+            w,
+            field_,
+            goal_root,
+            np.array([g.position[1] for g in goals]),
+            action,
+            s,
+        )
     # 2. approach and interaction
     start_root = np.repeat(root_from_xz_yaw_deg(req.start)[None], k, 0)
     start_pose = np.repeat((w.standing_pose if req.start_pose is None else req.start_pose)[None], k, 0)
     start_action = np.repeat(chain.one_hot(IDLE)[None], k, 0)
     approach = run_chain(
-        w, field_, start_root, start_pose, start_action, goal_root, goal_pose, action, s, timer
+        w, field_, start_root, start_pose, start_action, goal_root, goal_pose, action, s, timer, req.ablation
     )
     hold = int(round(req.hold_seconds * FPS))
     parts = [[(r, p, st)] for r, p, st in approach]
@@ -229,6 +242,7 @@ def generate(req: Request, w: ChainWeights) -> Result:
             IDLE,
             s,
             timer,
+            req.ablation,
         )
         for i, (r, p, st) in enumerate(leave):
             parts[i].append((r[1:], p[1:], st[1:]))

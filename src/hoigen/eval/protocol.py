@@ -1,0 +1,309 @@
+"""The benchmark protocol (method_spec.md section 3): methods x held-out clips -> report.json / report.md.
+
+For each clip folder (SAMP format): the start is the clip's first valid frame (position, heading,
+pose), the end its last frame, the object its mesh (placed by ``object_to_world``), the action
+``lie`` when it has any Liedown frame else ``sit``, and the PE/RE goal its annotated pelvis goal.
+Every method gets the same seeds and starts (paired comparison). Finished (method, clip) results are
+saved under ``REPORT_DIR/samples/`` and not redone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hoigen.data import features as F
+from hoigen.data.clips import LIEDOWN, SIT, find_clips, load_clip
+from hoigen.data.sequence import MotionSequence
+from hoigen.errors import HoigenError
+from hoigen.eval import metrics as M
+from hoigen.geometry.object_field import ObjectField, rigid_part
+from hoigen.io.mesh import load_mesh
+
+METHODS = ("hoigen", "gt", "no-goalpose", "no-trajectory-completion", "no-milestone-poses")
+PAPER_SAMP = {
+    "FD": 22.34,
+    "APD_M": 4.06,
+    "APD_P": 4.52,
+    "APD_T": 91.38,
+    "PE": 0.39,
+    "RE": 0.32,
+    "penetration": 4.00,
+    "sliding": 0.50,
+}
+
+
+@dataclass
+class Case:
+    """One evaluation clip."""
+
+    name: str
+    action: str  # "sit" | "lie"
+    start: tuple[float, float, float]  # x, z, yaw degrees
+    end: tuple[float, float, float]
+    start_pose: np.ndarray  # (264,)
+    mesh_local: object  # trimesh in the object's rigid local frame
+    placement: np.ndarray  # (4, 4) rigid object -> world
+    goal_position: np.ndarray  # (3,)
+    goal_forward: np.ndarray  # (3,)
+    gt: MotionSequence
+
+
+def _xz_yaw(root: np.ndarray) -> tuple[float, float, float]:
+    return float(root[0]), float(root[1]), float(np.degrees(np.arctan2(root[2], root[3])))
+
+
+def load_case(folder: Path) -> Case:
+    clip = load_clip(folder)
+    m = clip.motion
+    roots = F.root_from_joints(m.positions)
+    pose = F.pose_features(m.positions, m.rotations, roots, clip.fps)
+    placement = rigid_part(clip.object_to_world)
+    mesh = load_mesh(clip.mesh_path)
+    mesh.apply_transform(np.linalg.inv(placement))
+    action = "lie" if np.any(clip.actions[:, LIEDOWN] >= 1.0) else "sit"
+    if clip.goal_pelvis_to_world is not None:
+        g = clip.goal_pelvis_to_world
+        goal_pos, goal_fwd = g[:3, 3].copy(), -g[:3, 2] / np.linalg.norm(g[:3, 2])
+    else:  # the mid-interaction frame of the clip itself
+        t = M.mid_interaction_frame(clip.labels, SIT if action == "sit" else LIEDOWN)
+        goal_pos, goal_fwd = m.positions[t, 0], np.array([roots[t, 2], 0.0, roots[t, 3]])
+    if action == "lie":  # lie goals face along the body: use the root heading at the goal
+        t = clip.goal_frame if clip.goal_frame is not None else M.mid_interaction_frame(clip.labels, LIEDOWN)
+        goal_fwd = np.array([roots[t, 2], 0.0, roots[t, 3]])
+    goal_fwd[1] = 0.0
+    goal_fwd /= np.linalg.norm(goal_fwd)
+    gt = MotionSequence(
+        m.positions,
+        m.rotations,
+        roots,
+        clip.labels,
+        clip.contacts if clip.contacts is not None else np.zeros((clip.num_frames, 5)),
+        m.offsets,
+        clip.fps,
+    )
+    return Case(
+        clip.name,
+        action,
+        _xz_yaw(roots[0]),
+        _xz_yaw(roots[-1]),
+        pose[0].astype(np.float64),
+        mesh,
+        placement,
+        goal_pos,
+        goal_fwd,
+        gt,
+    )
+
+
+def run_method(method: str, case: Case, weights, samples: int, seed: int, steps: int) -> list[MotionSequence]:
+    """The K sequences of one method on one clip."""
+    if method == "gt":
+        return [case.gt]
+    from hoigen.pipeline.generate import Request, generate
+
+    req = Request(
+        mesh=case.mesh_local,
+        placement=case.placement,
+        action=case.action,
+        start=case.start,
+        end=case.end,
+        start_pose=case.start_pose,
+        samples=samples,
+        seed=seed,
+        steps=steps,
+        ablation=None if method == "hoigen" else method,
+        mesh_path=case.name,
+    )
+    return generate(req, weights).sequences
+
+
+def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps) -> list[MotionSequence]:
+    from hoigen.io.export import read_npz, write_npz
+
+    folder = report_dir / "samples" / method / case.name
+    done = folder / "done.json"
+    if done.exists():
+        n = json.loads(done.read_text())["samples"]
+        return [read_npz(folder / f"sample_{k}.npz") for k in range(n)]
+    seqs = run_method(method, case, weights, samples, seed, steps)
+    folder.mkdir(parents=True, exist_ok=True)
+    for k, s in enumerate(seqs):
+        write_npz(folder / f"sample_{k}.npz", s)
+    done.write_text(json.dumps({"samples": len(seqs)}))
+    return seqs
+
+
+def reference_stats(train_folders: list[Path], cache: Path) -> dict:
+    """FD reference statistics (mu, sigma per FD key) of the training clips, cached in ``cache``."""
+    if cache.exists():
+        with np.load(cache) as f:
+            return {k: (f[f"{k}.mu"], f[f"{k}.sigma"]) for k in {n.rsplit(".", 1)[0] for n in f.files}}
+    seqs = [load_case(f).gt for f in train_folders]
+    stats, _ = M.phase_feature_stats(seqs, cap=120, drop=0, boundary="mirror")
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    tmp = cache.with_name(f".{cache.name}.tmp.npz")
+    np.savez(
+        tmp, **{f"{k}.mu": v[0] for k, v in stats.items()}, **{f"{k}.sigma": v[1] for k, v in stats.items()}
+    )
+    os.replace(tmp, cache)
+    return stats
+
+
+def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> dict:
+    """Per-clip metrics of one method's K sequences."""
+    act = SIT if case.action == "sit" else LIEDOWN
+    pe, re, pen, pen_depth, slide, slide_c, ok = [], [], [], [], [], [], []
+    for s in seqs:
+        p, r = M.pe_re(s, case.goal_position, case.goal_forward)
+        pe.append(p)
+        re.append(r)
+        pr = M.penetration(s, field)
+        pen.append(pr.ratio)
+        pen_depth.append(pr.depth_mean)
+        slide.append(M.foot_sliding(s, M.locomotion_frames(s)))
+        slide_c.append(M.foot_sliding_contact(s, frames=M.locomotion_frames(s)))
+        ok.append(M.success(s.labels, act))
+    out = {
+        "PE": pe,
+        "RE": re,
+        "penetration": pen,
+        "penetration_depth_cm": pen_depth,
+        "sliding": slide,
+        "sliding_contact": slide_c,
+        "success": [float(x) for x in ok],
+    }
+    if len(seqs) > 1:
+        out["APD_P"] = [M.apd_pose(seqs, interaction_action=act)["rot"]]
+        out["APD_T"] = [M.apd_trajectory(seqs, interaction_action=act)["pos"]]
+        out["APD_M"] = [M.apd_motion(seqs, interaction_action=act)]
+    return out
+
+
+def evaluate(
+    data: list[Path],
+    weights_dir: Path | None,
+    methods: list[str],
+    report_dir: Path,
+    samples: int = 10,
+    seed: int = 0,
+    steps: int = 50,
+    train_data: list[Path] | None = None,
+    progress: bool = True,
+) -> dict:
+    """Run the protocol; writes report.json, report.md and plots into ``report_dir``; returns the report."""
+    from tqdm import tqdm
+
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise HoigenError(f"unknown methods {', '.join(unknown)}; choose from {', '.join(METHODS)}")
+    folders = find_clips(data)
+    weights = None
+    if any(m != "gt" for m in methods):
+        from hoigen.pipeline.weights import load_weights
+
+        weights = load_weights(weights_dir)
+    report_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    per: dict[str, dict[str, dict]] = {m: {} for m in methods}
+    all_seqs: dict[str, list[MotionSequence]] = {m: [] for m in methods}
+    cases = []
+    for folder in tqdm(folders, desc="clips", disable=not progress):
+        case = load_case(folder)
+        cases.append(case)
+        field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
+        for m in methods:
+            seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps)
+            per[m][case.name] = case_metrics(case, seqs, field_world)
+            all_seqs[m].extend(seqs)
+    report = {"methods": {}, "per_clip": per}
+    ref = None
+    if train_data:
+        ref = reference_stats(find_clips(train_data), report_dir / "fd_reference.npz")
+    for m in methods:
+        row = {}
+        for key in (
+            "FD",
+            "APD_M",
+            "APD_P",
+            "APD_T",
+            "PE",
+            "RE",
+            "penetration",
+            "penetration_depth_cm",
+            "sliding",
+            "sliding_contact",
+            "success",
+        ):
+            vals = (
+                np.concatenate([np.asarray(per[m][c].get(key, []), float) for c in per[m]]) if per[m] else []
+            )
+            vals = np.asarray(vals, float)
+            vals = vals[np.isfinite(vals)]
+            if len(vals):
+                lo, hi = M.bootstrap_ci(vals, seed=seed)
+                row[key] = round(float(vals.mean()), 4)
+                row[f"{key}_ci95"] = [round(float(lo), 4), round(float(hi), 4)]
+        if ref is not None:
+            fd = M.fd_report(all_seqs[m], ref, method="eigh")
+            row["FD"] = round(float(fd.get("all/average", fd.get("all/overall", np.nan))), 4)
+            row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
+        if "success" in row:
+            row["success"] = round(row["success"] * 100.0, 2)  # percent
+        report["methods"][m] = row
+    report["protocol"] = {
+        "clips": [c.name for c in cases],
+        "samples_per_clip": samples,
+        "seed": seed,
+        "steps": steps,
+        "weights": None if weights is None else str(weights.folder),
+        "units": {
+            "PE": "cm",
+            "RE": "degrees",
+            "penetration": "% of frames with a body point >2 cm inside",
+            "penetration_depth_cm": "cm",
+            "sliding": "cm/frame (lower foot, approach+leave)",
+            "sliding_contact": "cm/frame when the lower foot is below 5 cm",
+            "success": "%",
+            "APD_T": "cm",
+            "APD_P": "6D axes distance",
+            "APD_M": "mixed (m, axes)",
+            "FD": "all-features Gaussian Frechet distance, reference 'Average'",
+        },
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
+    (report_dir / "report.json").write_text(json.dumps(report, indent=1))
+    (report_dir / "report.md").write_text(markdown_table(report))
+    try:
+        from hoigen.eval.plots import plot_report
+
+        plot_report(report, report_dir, cases, all_seqs)
+    except ImportError:
+        pass
+    return report
+
+
+def markdown_table(report: dict) -> str:
+    cols = ("FD", "APD_M", "APD_P", "APD_T", "PE", "RE", "penetration", "sliding", "success")
+    lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for m, row in report["methods"].items():
+        lines.append(f"| {m} | " + " | ".join("-" if c not in row else f"{row[c]:.2f}" for c in cols) + " |")
+    lines.append(
+        "| paper (SAMP) | "
+        + " | ".join(f"{PAPER_SAMP[c]:.2f}" if c in PAPER_SAMP else "-" for c in cols)
+        + " |"
+    )
+    p = report["protocol"]
+    lines += [
+        "",
+        f"{len(p['clips'])} clips ({', '.join(p['clips'])}), {p['samples_per_clip']} samples each, "
+        f"{p['steps']} DDIM steps, seed {p['seed']}. Units: "
+        + "; ".join(f"{k} {v}" for k, v in p["units"].items())
+        + ".",
+    ]
+    return "\n".join(lines) + "\n"

@@ -76,7 +76,7 @@ def _cpu() -> dict:
             MilestonePoseConfig(**mid),
             TrainConfig(6000, 64, 3e-4, ema_decay=0.999, ckpt_every=500),
         ),
-        "trajectory": (TrajectoryConfig(**mid), TrainConfig(6000, 64, 3e-4, ema_decay=0.999, ckpt_every=500)),
+        "trajectory": (TrajectoryConfig(**mid), TrainConfig(3500, 64, 3e-4, ema_decay=0.999, ckpt_every=250)),
         "motion": (MotionConfig(**mid), TrainConfig(5000, 32, 3e-4, ema_decay=0.999, ckpt_every=500)),
         "goalpose-vqvae": (
             PartVQVAEConfig(dropout=0.0),

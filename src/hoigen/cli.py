@@ -158,6 +158,21 @@ def _cmd_evaluate(args) -> None:
     print(markdown_table(report))
 
 
+def _cmd_bench(args) -> None:
+    from hoigen.pipeline.bench import format_table, run_bench, write_json
+
+    b = run_bench(
+        Path(args.weights) if args.weights else None,
+        steps=args.steps,
+        runs=args.runs,
+        reference_steps=args.reference_steps,
+        device=args.device,
+    )
+    print(format_table(b))
+    if args.json:
+        write_json(b, Path(args.json))
+
+
 def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--action", default="sit", choices=["sit", "lie"])
     g.add_argument("--start", default="0.4,3.0,190" if demo else "0,3,180", help="x,z,yaw (m, m, degrees)")
@@ -245,6 +260,15 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--train-data", action="append", default=None, help="training clips for the FD reference")
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(func=_cmd_evaluate)
+
+    bn = sub.add_parser("bench", help="seconds per stage for a 720-frame interaction (and a batch of 10)")
+    bn.add_argument("--weights", default=None)
+    bn.add_argument("--steps", type=int, default=50)
+    bn.add_argument("--reference-steps", type=int, default=250)
+    bn.add_argument("--runs", type=int, default=5)
+    bn.add_argument("--device", default="cpu")
+    bn.add_argument("--json", default=None)
+    bn.set_defaults(func=_cmd_bench)
 
     r = sub.add_parser("render", help="a GIF of generated motions, without a browser")
     r.add_argument("npz", nargs="+")

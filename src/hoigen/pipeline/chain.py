@@ -16,7 +16,7 @@ import torch
 
 from hoigen.data import features as F
 from hoigen.data import windows as W
-from hoigen.diffusion.sampling import sample
+from hoigen.diffusion.sampling import eval_mode, sample
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.sensors import cylinder_occupancy, object_grid
@@ -134,11 +134,13 @@ def milestone_stage(
     goal_action: int,
     s: Sampling,
     snap: bool = True,
+    num_milestones: int | None = None,
 ) -> Milestones:
     """Milestones of K samples from their starts to their goals (2.9 step 3).
 
     start_root, goal_root : (K, 4) world; start_pose, goal_pose : (K, 264) in their own root frames;
-    start_action : (K, 5) weights; goal_action : the goal's action index.
+    start_action : (K, 5) weights; goal_action : the goal's action index; num_milestones : force N
+    (default: drawn from the length head, N >= 3).
     """
     st = w["milestone"].stats
     k = len(start_pose)
@@ -152,13 +154,20 @@ def milestone_stage(
         goal_pose,
         np.repeat(one_hot(goal_action)[None], k, 0),
     )
+    model, cond_t = w["milestone"].model, {n: _t(v, w) for n, v in cond.items()}
+    if num_milestones is None:  # draw N first, so that sampling runs on the longest N only
+        with torch.inference_mode(), eval_mode(model):
+            n_t = model.sample_lengths(model.encode_conditions(cond_t), s.generator)
+    else:
+        n_t = torch.full((k,), int(num_milestones), dtype=torch.long, device=w.device)
     out = sample(
-        w["milestone"].model,
+        model,
         w.scheduler,
-        {n: _t(v, w) for n, v in cond.items()},
-        (k, W.MAX_MILESTONES, F.TRAJ_DIM + F.STATE_DIM),
+        cond_t,
+        (k, int(n_t.max()), F.TRAJ_DIM + F.STATE_DIM),
         s.steps,
         s.eta,
+        lengths=n_t,
         generator=s.generator,
     )
     x0, lengths = _np(out.x0), out.lengths.cpu().numpy()

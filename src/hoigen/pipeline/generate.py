@@ -49,6 +49,7 @@ class Request:
     hold_seconds: float = 3.0
     mesh_path: str | None = None  # for error messages
     ablation: Ablation | None = None  # swap one stage for a stand-in (the evaluation's ablations)
+    milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
 
 
 @dataclass
@@ -112,6 +113,7 @@ def run_chain(
     s: chain.Sampling,
     timer: _Timer,
     ablation: Ablation | None = None,
+    num_milestones: int | None = None,
 ):
     """One pass of milestones -> trajectory -> milestone poses -> motion for K samples.
 
@@ -130,6 +132,7 @@ def run_chain(
         goal_pose,
         goal_action,
         s,
+        num_milestones=num_milestones,
     )
     if ablation == "no-trajectory-completion":
         tr = timer("trajectory", ablations.straight_trajectory, ms)
@@ -217,7 +220,18 @@ def generate(req: Request, w: ChainWeights) -> Result:
     start_pose = np.repeat((w.standing_pose if req.start_pose is None else req.start_pose)[None], k, 0)
     start_action = np.repeat(chain.one_hot(IDLE)[None], k, 0)
     approach = run_chain(
-        w, field_, start_root, start_pose, start_action, goal_root, goal_pose, action, s, timer, req.ablation
+        w,
+        field_,
+        start_root,
+        start_pose,
+        start_action,
+        goal_root,
+        goal_pose,
+        action,
+        s,
+        timer,
+        req.ablation,
+        None if req.milestones is None else req.milestones[0],
     )
     hold = int(round(req.hold_seconds * FPS))
     parts = [[(r, p, st)] for r, p, st in approach]
@@ -243,6 +257,7 @@ def generate(req: Request, w: ChainWeights) -> Result:
             s,
             timer,
             req.ablation,
+            None if req.milestones is None else req.milestones[1],
         )
         for i, (r, p, st) in enumerate(leave):
             parts[i].append((r[1:], p[1:], st[1:]))

@@ -1,0 +1,117 @@
+"""``hoigen bench``: seconds per stage for one 720-frame interaction and for a batch of 10.
+
+The scene is fixed: the bundled chair, a start 3 m away, sit, hold, leave to an end point; the
+milestone counts are forced (6 and 6) and the hold set so that every sample has exactly 720 frames
+(301 approach + 119 hold + 300 leave). Each setting runs once to warm up, then ``runs`` times; the
+table shows medians. The reference's 250 DDIM steps run in the same process, so their ratio to the
+default holds on a noisy machine.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import statistics
+from pathlib import Path
+
+import torch
+
+FRAMES = 720
+APPROACH_N, LEAVE_N = 6, 6
+HOLD_FRAMES = FRAMES - (APPROACH_N - 1) * 60 - 1 - (LEAVE_N - 1) * 60  # 119
+
+
+def machine() -> str:
+    if torch.cuda.is_available():
+        return f"{torch.cuda.get_device_name(0)}, torch {torch.__version__}"
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, torch {torch.__version__} ({torch.get_num_threads()} threads)"
+
+
+def _request(samples: int, steps: int, seed: int):
+    from hoigen.geometry.furniture import chair
+    from hoigen.io.mesh import placement_matrix
+    from hoigen.pipeline.generate import Request
+
+    mesh, _ = chair()
+    return Request(
+        mesh=mesh,
+        placement=placement_matrix(0.0, 0.0, 0.0),
+        action="sit",
+        start=(0.4, 3.0, 190.0),
+        end=(2.5, 2.5, 60.0),
+        samples=samples,
+        seed=seed,
+        steps=steps,
+        hold_seconds=HOLD_FRAMES / 30.0,
+        milestones=(APPROACH_N, LEAVE_N),
+    )
+
+
+def _time(weights, samples: int, steps: int, runs: int) -> dict:
+    from hoigen.pipeline.generate import generate
+
+    generate(_request(samples, steps, 0), weights)  # warm-up
+    results = [generate(_request(samples, steps, r + 1), weights) for r in range(runs)]
+    frames = {s.num_frames for res in results for s in res.sequences}
+    assert frames == {FRAMES}, frames
+    stages = sorted({k for res in results for k in res.seconds if k != "total"})
+    return {
+        "steps": steps,
+        "samples": samples,
+        "total_s": round(statistics.median(r.seconds["total"] for r in results), 4),
+        "stages_s": {k: round(statistics.median(r.seconds.get(k, 0.0) for r in results), 4) for k in stages},
+    }
+
+
+def run_bench(
+    weights_dir: Path | None, steps: int = 50, runs: int = 5, reference_steps: int = 250, device: str = "cpu"
+) -> dict:
+    from hoigen.pipeline.weights import load_weights
+
+    w = load_weights(weights_dir, device=device)
+    out = {"machine": machine(), "frames": FRAMES, "runs": runs}
+    out["default"] = _time(w, 1, steps, runs)
+    out["batch10"] = _time(w, 10, steps, runs)
+    out["reference_250"] = _time(w, 1, reference_steps, runs)
+    out["speedup_vs_250"] = round(out["reference_250"]["total_s"] / out["default"]["total_s"], 2)
+    out["batch10_over_single"] = round(out["batch10"]["total_s"] / out["default"]["total_s"], 2)
+    out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
+    return out
+
+
+def format_table(b: dict) -> str:
+    rows = [("default", b["default"]), ("batch10", b["batch10"]), ("reference_250", b["reference_250"])]
+    stages = list(b["default"]["stages_s"])
+    head = (
+        f"{'setting':14s} {'K':>3s} {'steps':>5s} "
+        + " ".join(f"{s[:12]:>12s}" for s in stages)
+        + f" {'total':>8s}"
+    )
+    lines = [f"machine: {b['machine']}", f"{b['frames']} frames per sample, median of {b['runs']} runs", head]
+    for name, r in rows:
+        lines.append(
+            f"{name:14s} {r['samples']:3d} {r['steps']:5d} "
+            + " ".join(f"{r['stages_s'].get(s, 0.0):12.3f}" for s in stages)
+            + f" {r['total_s']:8.3f}"
+        )
+    lines.append(
+        f"250-step / default: {b['speedup_vs_250']}x; batch of 10 / one: {b['batch10_over_single']}x; "
+        f"peak RSS {b['peak_rss_mb']} MB"
+    )
+    return "\n".join(lines)
+
+
+def write_json(b: dict, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(b, indent=1))
+    os.replace(tmp, path)

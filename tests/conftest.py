@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+os.environ.setdefault("HF_HUB_OFFLINE", "1")  # diffusers is a test oracle only: never reach a hub
+
 REPO = Path(__file__).resolve().parents[1]
 
 

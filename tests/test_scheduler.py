@@ -221,4 +221,6 @@ def test_matches_diffusers_ddpm():
         pred = torch.tanh(x)
         a, _ = ours.ddpm_step(pred, t, x, clip=False, generator=torch.Generator().manual_seed(t))
         b = ref.step(pred, t, x, generator=torch.Generator().manual_seed(t)).prev_sample
-        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+        # diffusers keeps alphas_cumprod in float32: near t = 0, 1 - alpha_bar ~ 4e-5 is resolved to
+        # only ~1e-3 relative, so the steps there agree to ~5e-4 (ours are float64)
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5 if t > 10 else 1e-3)

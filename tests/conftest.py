@@ -31,3 +31,15 @@ def objects_dir() -> Path:
     if not (d / "index.json").exists():
         pytest.skip(f"furniture objects not found at {d} (set HOIGEN_DATA to the folder holding objects/)")
     return d
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_torch_thread():
+    """The tests' models are tiny: one intra-op thread (two threads on a loaded 2-core machine ran
+    them up to 20x slower)."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)

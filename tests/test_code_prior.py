@@ -1,7 +1,6 @@
 """Code prior: order conversion, attention mask, causality, learning a known conditional distribution,
 seeded determinism."""
 
-import pytest
 import torch
 
 from hoigen.models.code_prior import (
@@ -15,15 +14,6 @@ from hoigen.models.code_prior import (
 from hoigen.models.part_vqvae import PART_NAMES
 
 TINY = CodePriorConfig(dim=64, n_layers=2, n_heads=2, ffn_dim=128, dropout=0.0)
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Tiny ops: one intra-op thread (two threads on a loaded 2-core machine ran these ~20x slower)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def _conds(n: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:

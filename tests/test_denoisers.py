@@ -17,23 +17,50 @@ B = 3
 # Contract shapes (docs/contracts.md): x0 shape, condition shapes, whether the stage is padded.
 STAGES = {
     "milestone": (
-        MilestoneDenoiser, MilestoneConfig, (19, 134),
-        {"start_pose": (264,), "goal_pose": (264,), "grid_start": (2048,), "grid_goal": (2048,),
-         "cyl_start": (315,), "cyl_goal": (315,), "root_token": (9,), "goal_token": (9,)}, True,
+        MilestoneDenoiser,
+        MilestoneConfig,
+        (19, 134),
+        {
+            "start_pose": (264,),
+            "goal_pose": (264,),
+            "grid_start": (2048,),
+            "grid_goal": (2048,),
+            "cyl_start": (315,),
+            "cyl_goal": (315,),
+            "root_token": (9,),
+            "goal_token": (9,),
+        },
+        True,
     ),
     "milestone_pose": (
-        MilestonePoseDenoiser, MilestonePoseConfig, (19, 264),
+        MilestonePoseDenoiser,
+        MilestonePoseConfig,
+        (19, 264),
         {"start_pose": (264,), "goal_pose": (264,), "grid": (19, 2048), "state": (19, 122), "cyl": (19, 315)},
         True,
     ),
     "trajectory": (
-        TrajectoryDenoiser, TrajectoryConfig, (61, 134),
-        {"start_state": (122,), "end_state": (122,), "grid_start": (2048,), "grid_end": (2048,),
-         "root_token": (9,), "goal_token": (9,), "cyl_start": (315,), "cyl_end": (315,)}, False,
+        TrajectoryDenoiser,
+        TrajectoryConfig,
+        (61, 134),
+        {
+            "start_state": (122,),
+            "end_state": (122,),
+            "grid_start": (2048,),
+            "grid_end": (2048,),
+            "root_token": (9,),
+            "goal_token": (9,),
+            "cyl_start": (315,),
+            "cyl_end": (315,),
+        },
+        False,
     ),
     "motion": (
-        MotionDenoiser, MotionConfig, (91, 264),
-        {"grid": (91, 2048), "cyl": (91, 315), "state": (91, 122), "keyframe_pose": (91, 264)}, False,
+        MotionDenoiser,
+        MotionConfig,
+        (91, 264),
+        {"grid": (91, 2048), "cyl": (91, 315), "state": (91, 122), "keyframe_pose": (91, 264)},
+        False,
     ),
 }
 
@@ -68,14 +95,6 @@ def make_batch(stage: str, b: int = B, seed: int = 0, lengths=None, low_rank: bo
 
 def _pred(out):
     return out[0] if isinstance(out, tuple) else out
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 @pytest.mark.parametrize("stage", list(STAGES))
@@ -219,8 +238,16 @@ def test_encode_once_equals_reencoding(stage, eta):
     shape = (2,) + STAGES[stage][2]
     mask, lengths = batch.get("mask"), batch.get("lengths")
     sched = DiffusionScheduler()
-    got = sample(model, sched, batch["cond"], shape, steps=4, eta=eta, mask=mask,
-                 generator=torch.Generator().manual_seed(3))
+    got = sample(
+        model,
+        sched,
+        batch["cond"],
+        shape,
+        steps=4,
+        eta=eta,
+        mask=mask,
+        generator=torch.Generator().manual_seed(3),
+    )
     g = torch.Generator().manual_seed(3)
     keep = (lambda v: v) if mask is None else (lambda v: v * mask[..., None])
     x, x0 = keep(torch.randn(shape, generator=g)), None
@@ -232,6 +259,15 @@ def test_encode_once_equals_reencoding(stage, eta):
             x, x0 = keep(x), keep(x0)
     torch.testing.assert_close(got.x0, x, rtol=1e-6, atol=1e-6)
     # Guidance with scale 1 is the conditional prediction itself.
-    guided = sample(model, sched, batch["cond"], shape, steps=4, eta=eta, mask=mask,
-                    generator=torch.Generator().manual_seed(3), guidance_scale=1.0)
+    guided = sample(
+        model,
+        sched,
+        batch["cond"],
+        shape,
+        steps=4,
+        eta=eta,
+        mask=mask,
+        generator=torch.Generator().manual_seed(3),
+        guidance_scale=1.0,
+    )
     torch.testing.assert_close(guided.x0, x, rtol=1e-5, atol=1e-5)

@@ -14,7 +14,9 @@ def test_euler_matches_scipy_and_round_trips(order):
     ours = rotations.euler_to_mat(ang, order)
     ref = Rotation.from_euler(order, ang).as_matrix()  # upper case = intrinsic
     np.testing.assert_allclose(ours, ref, atol=1e-12)
-    np.testing.assert_allclose(rotations.euler_to_mat(rotations.mat_to_euler(ours, order), order), ours, atol=1e-9)
+    np.testing.assert_allclose(
+        rotations.euler_to_mat(rotations.mat_to_euler(ours, order), order), ours, atol=1e-9
+    )
 
 
 def test_quaternion_xyzw_matches_scipy():
@@ -59,8 +61,13 @@ def test_planar_round_trips():
     # closed form: a root at (1, 0, 2) facing +X has its left (+X local) along world -Z, so the
     # world point (1, 0.5, 3) lies on its right
     r = planar.root_from_xz_yaw(1.0, 2.0, np.pi / 2)
-    np.testing.assert_allclose(planar.world_to_root(np.array([[1.0, 0.5, 3.0]]), r), [[-1.0, 0.5, 0.0]], atol=1e-12)
+    np.testing.assert_allclose(
+        planar.world_to_root(np.array([[1.0, 0.5, 3.0]]), r), [[-1.0, 0.5, 0.0]], atol=1e-12
+    )
     # the homogeneous matrix agrees with root_to_world
     m = planar.root_to_mat(a)
-    np.testing.assert_allclose(np.einsum("bij,bpj->bpi", m[:, :3, :3], pts) + m[:, None, :3, 3],
-                               planar.root_to_world(pts, a), atol=1e-12)
+    np.testing.assert_allclose(
+        np.einsum("bij,bpj->bpi", m[:, :3, :3], pts) + m[:, None, :3, 3],
+        planar.root_to_world(pts, a),
+        atol=1e-12,
+    )

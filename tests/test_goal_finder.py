@@ -64,8 +64,9 @@ def test_bed_lie_goal_along_long_axis():
 
 
 def test_bed_with_headboard_faces_the_foot_end():
-    bed = trimesh.util.concatenate([_box((1.4, 0.5, 2.0), (0.0, 0.25, 0.0)),
-                                    _box((1.4, 1.0, 0.06), (0.0, 0.5, -1.03))])  # headboard at -Z
+    bed = trimesh.util.concatenate(
+        [_box((1.4, 0.5, 2.0), (0.0, 0.25, 0.0)), _box((1.4, 1.0, 0.06), (0.0, 0.5, -1.03))]
+    )  # headboard at -Z
     g = find_goals(bed, "lie")[0]
     assert g.forward[2] > 0.99
     assert g.position[2] < 0.0  # pelvis shifted toward the head
@@ -118,8 +119,14 @@ def test_real_chair_top_goal_near_annotation(objects_dir):
     from hoigen.io.mesh import load_mesh
 
     rows = json.loads((objects_dir / "index.json").read_text())["objects"]
-    row = next((r for r in rows if r["category"] == "straight_chair" and r["checks_passed"]
-                and r["metric_plausible"]), None)
+    row = next(
+        (
+            r
+            for r in rows
+            if r["category"] == "straight_chair" and r["checks_passed"] and r["metric_plausible"]
+        ),
+        None,
+    )
     if row is None:
         pytest.skip("no straight chair in the furniture folder")
     meta = json.loads((objects_dir / row["name"] / "object.json").read_text())

@@ -9,15 +9,6 @@ from hoigen.models.goalnet import GoalNet, GoalNetConfig, goal_to_position_forwa
 TINY = GoalNetConfig(hidden=64, latent_dim=3, beta=0.1)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Tiny ops: one intra-op thread (two threads on a loaded 2-core machine ran these ~20x slower)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def box_grid(size: torch.Tensor) -> torch.Tensor:
     """(N, 3) box sizes -> (N, 2048) grids in the box-centre frame (index y*64 + x*8 + z, (x, y, z, occ)):
     a seat (lower half) and a backrest (the z = 0 layer) are occupied."""

@@ -17,14 +17,32 @@ from hoigen.geometry.rotations import yaw_to_mat
 
 WALK, SIT, LIEDOWN = 1, 3, 4
 # a standing body in its root frame (x = left, y = up, z = forward), metres; the left foot is the lower
-STAND = np.array([
-    [0.0, 0.95, 0.0], [0.1, 0.9, 0.0], [0.1, 0.5, 0.0], [0.1, 0.1, 0.0], [0.1, 0.02, 0.1],
-    [-0.1, 0.9, 0.0], [-0.1, 0.5, 0.0], [-0.1, 0.1, 0.0], [-0.1, 0.03, 0.1],
-    [0.0, 1.05, 0.0], [0.0, 1.2, 0.0], [0.0, 1.35, 0.0],
-    [0.05, 1.45, 0.0], [0.18, 1.45, 0.0], [0.2, 1.2, 0.0], [0.2, 0.95, 0.0],
-    [0.0, 1.5, 0.0], [0.0, 1.65, 0.0],
-    [-0.05, 1.45, 0.0], [-0.18, 1.45, 0.0], [-0.2, 1.2, 0.0], [-0.2, 0.95, 0.0],
-])
+STAND = np.array(
+    [
+        [0.0, 0.95, 0.0],
+        [0.1, 0.9, 0.0],
+        [0.1, 0.5, 0.0],
+        [0.1, 0.1, 0.0],
+        [0.1, 0.02, 0.1],
+        [-0.1, 0.9, 0.0],
+        [-0.1, 0.5, 0.0],
+        [-0.1, 0.1, 0.0],
+        [-0.1, 0.03, 0.1],
+        [0.0, 1.05, 0.0],
+        [0.0, 1.2, 0.0],
+        [0.0, 1.35, 0.0],
+        [0.05, 1.45, 0.0],
+        [0.18, 1.45, 0.0],
+        [0.2, 1.2, 0.0],
+        [0.2, 0.95, 0.0],
+        [0.0, 1.5, 0.0],
+        [0.0, 1.65, 0.0],
+        [-0.05, 1.45, 0.0],
+        [-0.18, 1.45, 0.0],
+        [-0.2, 1.2, 0.0],
+        [-0.2, 0.95, 0.0],
+    ]
+)
 
 
 def make_seq(root, labels=None, local=None) -> MotionSequence:
@@ -34,9 +52,13 @@ def make_seq(root, labels=None, local=None) -> MotionSequence:
     local = np.broadcast_to(STAND, (T, 22, 3)) if local is None else local
     rot = planar.root_rotation(root) @ yaw_to_mat(np.pi)  # local -Z -> root forward
     return MotionSequence(
-        positions=planar.root_to_world(local, root), rotations=np.repeat(rot[:, None], 22, axis=1),
-        root=root, labels=np.full(T, WALK) if labels is None else np.asarray(labels),
-        contacts=np.zeros((T, 5)), offsets=np.zeros((22, 3)))
+        positions=planar.root_to_world(local, root),
+        rotations=np.repeat(rot[:, None], 22, axis=1),
+        root=root,
+        labels=np.full(T, WALK) if labels is None else np.asarray(labels),
+        contacts=np.zeros((T, 5)),
+        offsets=np.zeros((22, 3)),
+    )
 
 
 def straight_root(T, speed=0.0, yaw=0.0, start=(0.0, 0.0)):
@@ -56,9 +78,15 @@ SIT_TRACK = track((WALK, 100), (SIT, 100), (WALK, 100))  # T = 300
 # --------------------------------------------------------------------------------------------- phases
 def test_phase_segments_on_a_label_track():
     assert M.phase_segments(SIT_TRACK) == {
-        "approach": (0, 99), "interaction": (100, 199), "leave": (200, 299)}
+        "approach": (0, 99),
+        "interaction": (100, 199),
+        "leave": (200, 299),
+    }
     assert M.phase_segments(SIT_TRACK, expand=30) == {
-        "approach": (0, 69), "interaction": (70, 229), "leave": (230, 299)}
+        "approach": (0, 69),
+        "interaction": (70, 229),
+        "leave": (230, 299),
+    }
     capped = track((WALK, 100), (SIT, 160), (WALK, 40))
     assert M.phase_segments(capped, cap=60)["interaction"] == (100, 239)
     assert M.phase_segments(capped, cap=60)["leave"] == (240, 299)
@@ -113,8 +141,9 @@ def test_windowed_features_of_a_straight_walk():
 def test_windowed_features_are_invariant_to_a_rigid_motion():
     rng = np.random.default_rng(0)
     T = 40
-    root = planar.root_from_xz_yaw(np.cumsum(rng.normal(0, 0.02, T)), np.cumsum(rng.normal(0, 0.02, T)),
-                                   np.cumsum(rng.normal(0, 0.1, T)))
+    root = planar.root_from_xz_yaw(
+        np.cumsum(rng.normal(0, 0.02, T)), np.cumsum(rng.normal(0, 0.02, T)), np.cumsum(rng.normal(0, 0.1, T))
+    )
     pos = rng.normal(size=(T, 22, 3))
     rot = Rotation.random(T * 22, random_state=0).as_matrix().reshape(T, 22, 3, 3)
     ry, t = yaw_to_mat(0.7), np.array([1.5, 0.0, -2.0])  # a rigid motion of the floor plane
@@ -140,8 +169,9 @@ def test_frechet_distance_self_shift_and_closed_form():
         d = M.frechet_distance(zero, np.diag([1.0, 4.0]), zero, np.diag([4.0, 9.0]), method=method)
         assert d == pytest.approx(2.0)
     s3 = np.cov(rng.normal(size=(50, 4)), rowvar=False)
-    assert M.frechet_distance(mu, sigma, mu, s3) == pytest.approx(M.frechet_distance(mu, sigma, mu, s3,
-                                                                                     method="eigh"))
+    assert M.frechet_distance(mu, sigma, mu, s3) == pytest.approx(
+        M.frechet_distance(mu, sigma, mu, s3, method="eigh")
+    )
 
 
 def test_frechet_distance_with_singular_covariances():
@@ -229,8 +259,9 @@ def test_curve_distances():
     labels = track((WALK, 60), (SIT, 60), (WALK, 90))
     gt = wavy_seq(210, 0.0, labels)
     same = M.curve_distances(gt, gt)
-    assert set(same) == {f"{p}/{k}" for p in ("approach", "leave")
-                         for k in ("position", "rotation", "traj_pos", "traj_rot")}
+    assert set(same) == {
+        f"{p}/{k}" for p in ("approach", "leave") for k in ("position", "rotation", "traj_pos", "traj_rot")
+    }
     assert all(v == pytest.approx(0.0, abs=1e-9) for v in same.values())
     shifted = make_seq(gt.root + [0.06, 0.08, 0.0, 0.0], labels, planar.world_to_root(gt.positions, gt.root))
     d = M.curve_distances(shifted, gt)
@@ -346,7 +377,8 @@ def test_foot_sliding_contact_counts_only_grounded_frames():
     assert M.foot_sliding_contact(seq, height=0.05) == pytest.approx(15 / 16)  # frames 0..15, frame 0 = 0
     assert np.isnan(M.foot_sliding_contact(seq, frames=(20, 30)))
     assert M.locomotion_frames(make_seq(straight_root(300), SIT_TRACK)).tolist() == list(range(100)) + list(
-        range(200, 300))
+        range(200, 300)
+    )
 
 
 # ------------------------------------------------------------------------------------------ bootstrap

@@ -11,15 +11,6 @@ from hoigen.models.part_vqvae import PART_NAMES, EMAQuantizer, PartVQVAE, PartVQ
 TINY = PartVQVAEConfig(hidden=64, dropout=0.0)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Tiny ops: one intra-op thread (two threads on a loaded 2-core machine ran these ~20x slower)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def _batch(n: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
     return torch.randn(n, 264, generator=g), (torch.rand(n, 5, generator=g) > 0.5).float()

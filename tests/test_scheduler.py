@@ -191,8 +191,12 @@ def _diffusers():
 def test_matches_diffusers_ddim(steps):
     diffusers = _diffusers()
     ref = diffusers.DDIMScheduler(
-        num_train_timesteps=1000, beta_schedule="squaredcos_cap_v2", clip_sample=False,
-        set_alpha_to_one=True, prediction_type="sample", timestep_spacing="leading",
+        num_train_timesteps=1000,
+        beta_schedule="squaredcos_cap_v2",
+        clip_sample=False,
+        set_alpha_to_one=True,
+        prediction_type="sample",
+        timestep_spacing="leading",
     )
     ref.set_timesteps(steps)
     ours = DiffusionScheduler()
@@ -211,8 +215,11 @@ def test_matches_diffusers_ddim(steps):
 def test_matches_diffusers_ddpm():
     diffusers = _diffusers()
     ref = diffusers.DDPMScheduler(
-        num_train_timesteps=1000, beta_schedule="squaredcos_cap_v2", clip_sample=False,
-        prediction_type="sample", variance_type="fixed_small",
+        num_train_timesteps=1000,
+        beta_schedule="squaredcos_cap_v2",
+        clip_sample=False,
+        prediction_type="sample",
+        variance_type="fixed_small",
     )
     ref.set_timesteps(1000)
     ours = DiffusionScheduler()

@@ -43,10 +43,20 @@ def _keep(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     return x if mask is None else x * mask[..., None].to(x.dtype)  # (B, N, D) * (B, N, 1)
 
 
-def sample(denoiser: nn.Module, scheduler: DiffusionScheduler, cond: dict[str, torch.Tensor],
-           shape: Sequence[int], steps: int, eta: float = 1.0, mask: torch.Tensor | None = None,
-           lengths: torch.Tensor | None = None, generator: torch.Generator | None = None,
-           self_condition: bool = True, guidance_scale: float | None = None, clip: bool = True) -> Samples:
+def sample(
+    denoiser: nn.Module,
+    scheduler: DiffusionScheduler,
+    cond: dict[str, torch.Tensor],
+    shape: Sequence[int],
+    steps: int,
+    eta: float = 1.0,
+    mask: torch.Tensor | None = None,
+    lengths: torch.Tensor | None = None,
+    generator: torch.Generator | None = None,
+    self_condition: bool = True,
+    guidance_scale: float | None = None,
+    clip: bool = True,
+) -> Samples:
     """Draw x0 samples by `steps` reverse steps (DDIM with `eta`; DDPM ancestral when steps = T, eta = 1).
 
     Parameters

@@ -203,8 +203,16 @@ class DiffusionScheduler:
         noise = torch.randn(x_t.shape, generator=generator, device=x_t.device, dtype=x_t.dtype)
         return mean + var.sqrt() * noise, x0
 
-    def ddim_step(self, model_output, t: int, t_prev: int, x_t, eta: float = 1.0, clip: bool = True,
-                  generator: torch.Generator | None = None):
+    def ddim_step(
+        self,
+        model_output,
+        t: int,
+        t_prev: int,
+        x_t,
+        eta: float = 1.0,
+        clip: bool = True,
+        generator: torch.Generator | None = None,
+    ):
         """Generalised DDIM step x_t -> x_{t_prev} (Song et al., Eq. 12 with sigma of Eq. 16).
 
         Returns (x_prev, x0_pred).
@@ -223,8 +231,15 @@ class DiffusionScheduler:
             x_prev = x_prev + sigma * noise
         return x_prev, x0
 
-    def step(self, model_output: torch.Tensor, t: int, x_t: torch.Tensor, eta: float = 1.0,
-             clip: bool = True, generator: torch.Generator | None = None):
+    def step(
+        self,
+        model_output: torch.Tensor,
+        t: int,
+        x_t: torch.Tensor,
+        eta: float = 1.0,
+        clip: bool = True,
+        generator: torch.Generator | None = None,
+    ):
         """One reverse step from timestep t of the current schedule (see `set_timesteps`).
 
         Consecutive steps (t_prev = t - 1) with eta = 1 use the DDPM ancestral step, strided ones the

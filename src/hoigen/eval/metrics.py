@@ -225,10 +225,12 @@ def windowed_features(
     traj = planar.relative_root(ref, extended_roots(root, k, boundary))  # (T, 13, 4)
     fwd, up = mat_to_forward_up(np.asarray(rotations, dtype=np.float64))  # (T, 22, 3) each
     pelvis = planar.world_to_root(np.asarray(positions, dtype=np.float64)[kc, :1], ref)  # (T, 13, 1, 3)
-    axes = np.stack([planar.vectors_to_root(fwd[kc], ref), planar.vectors_to_root(up[kc], ref)],
-                    axis=-2)  # (T, 13, 22, 2, 3)
-    pose = np.concatenate([pelvis.reshape(T, NUM_OFFSETS, 3), axes.reshape(T, NUM_OFFSETS, -1)],
-                          axis=-1)  # (T, 13, 135)
+    axes = np.stack(
+        [planar.vectors_to_root(fwd[kc], ref), planar.vectors_to_root(up[kc], ref)], axis=-2
+    )  # (T, 13, 22, 2, 3)
+    pose = np.concatenate(
+        [pelvis.reshape(T, NUM_OFFSETS, 3), axes.reshape(T, NUM_OFFSETS, -1)], axis=-1
+    )  # (T, 13, 135)
     return np.concatenate([traj.reshape(T, -1), pose.reshape(T, -1)], axis=-1)  # (T, 1807)
 
 
@@ -282,8 +284,12 @@ class GaussianAccumulator:
 
 
 def frechet_distance(
-    mu1: np.ndarray, sigma1: np.ndarray, mu2: np.ndarray, sigma2: np.ndarray,
-    eps: float = 1e-6, method: Literal["sqrtm", "eigh"] = "sqrtm",
+    mu1: np.ndarray,
+    sigma1: np.ndarray,
+    mu2: np.ndarray,
+    sigma2: np.ndarray,
+    eps: float = 1e-6,
+    method: Literal["sqrtm", "eigh"] = "sqrtm",
 ) -> float:
     """Fréchet distance of two Gaussians: ||mu1 - mu2||^2 + Tr(S1 + S2 - 2 (S1 S2)^(1/2)) (method_spec 3.4a).
 
@@ -343,12 +349,16 @@ def _weights_list(seqs, weights) -> list[np.ndarray]:
 
 def _actions_list(weights: list[np.ndarray], interaction_actions) -> list[int]:
     if interaction_actions is None or isinstance(interaction_actions, (int, np.integer)):
-        return [interaction_action_of(w) if interaction_actions is None else int(interaction_actions)
-                for w in weights]
+        return [
+            interaction_action_of(w) if interaction_actions is None else int(interaction_actions)
+            for w in weights
+        ]
     if len(interaction_actions) != len(weights):
         raise ValueError(f"{len(interaction_actions)} interaction actions for {len(weights)} sequences")
-    return [interaction_action_of(w) if a is None else int(a) for w, a in zip(weights, interaction_actions,
-                                                                              strict=True)]
+    return [
+        interaction_action_of(w) if a is None else int(a)
+        for w, a in zip(weights, interaction_actions, strict=True)
+    ]
 
 
 FD_KEYS = ("overall", "approach", "interaction", "leave", "interaction_sit", "interaction_liedown")
@@ -387,7 +397,7 @@ def phase_feature_stats(
         f = windowed_features(seq, boundary)[:, FEATURE_SLICES[part]]  # (T, D)
         T = len(f)
         keep = np.zeros(T, bool)
-        keep[drop:T - drop] = True
+        keep[drop : T - drop] = True
         if not acc and keep.any():  # one shift for all keys, so that disjoint frame classes can be shared
             acc = {k: GaussianAccumulator(f[keep].mean(axis=0)) for k in FD_KEYS}
         # 1. key membership per frame (T, K), then each distinct membership once (frames are in 1-3 keys)
@@ -453,8 +463,9 @@ def fd_report(
         if p not in FEATURE_SLICES:
             raise ValueError(f"unknown part {p!r}; expected one of {sorted(FEATURE_SLICES)}")
     pooled: Part = parts[0] if len(set(parts)) == 1 else "all"  # accumulate only the columns needed
-    pred, counts = phase_feature_stats(pred_seqs, weights, interaction_actions, threshold, expand, cap, drop,
-                                       part=pooled)
+    pred, counts = phase_feature_stats(
+        pred_seqs, weights, interaction_actions, threshold, expand, cap, drop, part=pooled
+    )
     start = FEATURE_SLICES[pooled].start
     out: dict[str, float] = {f"frames/{k}": float(n) for k, n in counts.items()}
     for part in parts:
@@ -468,8 +479,10 @@ def fd_report(
             if m2.shape == (WINDOW_FEATURE_DIM,):
                 m2, s2 = m2[sl], s2[sl, sl]
             elif m2.shape != (sl.stop - sl.start,):
-                raise ValueError(f"reference {key!r} for {part!r} must be 1807-d or {sl.stop - sl.start}-d, "
-                                 f"got mean shape {m2.shape}")
+                raise ValueError(
+                    f"reference {key!r} for {part!r} must be 1807-d or {sl.stop - sl.start}-d, "
+                    f"got mean shape {m2.shape}"
+                )
             out[f"{part}/{key}"] = frechet_distance(m1[own], s1[own, own], m2, s2, method=method)
         terms = [f"{part}/{k}" for k in ("approach", "leave", "interaction_liedown", "interaction_sit")]
         if all(t in out for t in terms):
@@ -566,8 +579,12 @@ def curve_distances(
     def curves(seq, frames):
         pos, axes = _sequence_pose_vectors(seq, frames)
         rel = planar.relative_root(origin, seq.root[frames])  # (n, 4)
-        return {"position": pos * 100.0, "rotation": axes, "traj_pos": rel[:, :2] * 100.0,
-                "traj_rot": rel[:, 2:]}
+        return {
+            "position": pos * 100.0,
+            "rotation": axes,
+            "traj_pos": rel[:, :2] * 100.0,
+            "traj_rot": rel[:, 2:],
+        }
 
     out = {}
     for p in phases:
@@ -714,8 +731,11 @@ def pe_re(
         PE in cm, RE in degrees in [0, 180].
     """
     gp, gf = np.asarray(goal_position, np.float64), np.asarray(goal_forward, np.float64)
-    t = frame if frame is not None else mid_interaction_frame(
-        seq.labels if weights is None else weights, interaction_action)
+    t = (
+        frame
+        if frame is not None
+        else mid_interaction_frame(seq.labels if weights is None else weights, interaction_action)
+    )
     goal = planar.normalize_root(np.array([gp[0], gp[2], gf[0], gf[2]]))
     rel = planar.relative_root(goal, seq.root[t])
     pe = 100.0 * float(np.hypot(rel[0], rel[1]))
@@ -733,8 +753,9 @@ def summary(values: Sequence[float]) -> dict[str, float]:
 
 
 # ------------------------------------------------------------------------------------- penetration (3.7)
-def body_points(positions: np.ndarray, points: Literal["joints", "joints+bones"] = "joints+bones",
-                bone_points: int = 3) -> np.ndarray:
+def body_points(
+    positions: np.ndarray, points: Literal["joints", "joints+bones"] = "joints+bones", bone_points: int = 3
+) -> np.ndarray:
     """Points sampled on the skeleton's centre line.
 
     Parameters
@@ -845,8 +866,9 @@ def _frames(frames, T: int) -> np.ndarray:
     return np.unique(f.astype(np.int64))
 
 
-def locomotion_frames(seq: MotionSequence, weights: np.ndarray | None = None,
-                      interaction_action: int | None = None) -> np.ndarray:
+def locomotion_frames(
+    seq: MotionSequence, weights: np.ndarray | None = None, interaction_action: int | None = None
+) -> np.ndarray:
     """Approach + leave frames (threshold 0.9, no expansion, cap 60) where sliding is evaluated (3.8)."""
     seg = phase_segments(seq.labels if weights is None else weights, interaction_action, 0.9, 0, 60)
     return np.union1d(segment_frames(seg["approach"]), segment_frames(seg["leave"]))
@@ -944,7 +966,11 @@ def bootstrap_ci(
 
 
 def paired_bootstrap_diff(
-    a: Sequence[float], b: Sequence[float], fn: Callable = np.mean, n: int = 1000, alpha: float = 0.05,
+    a: Sequence[float],
+    b: Sequence[float],
+    fn: Callable = np.mean,
+    n: int = 1000,
+    alpha: float = 0.05,
     seed: int = 0,
 ) -> dict[str, float]:
     """Paired bootstrap of fn(a) - fn(b) for two methods evaluated on the same items (seeds, starts).

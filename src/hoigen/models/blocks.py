@@ -241,9 +241,15 @@ class DenoiserBase(nn.Module):
     def denoise(self, x_t, t, memory: Memory, self_cond=None, mask=None, lengths=None) -> torch.Tensor:
         raise NotImplementedError
 
-    def forward(self, x_t: torch.Tensor, t: torch.Tensor, cond: dict[str, torch.Tensor],
-                self_cond: torch.Tensor | None = None, mask: torch.Tensor | None = None,
-                lengths: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        x_t: torch.Tensor,
+        t: torch.Tensor,
+        cond: dict[str, torch.Tensor],
+        self_cond: torch.Tensor | None = None,
+        mask: torch.Tensor | None = None,
+        lengths: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Prediction (x0 or epsilon, per the scheduler it was trained with), (B, N, D_x)."""
         return self.denoise(x_t, t, self.encode_conditions(cond), self_cond, mask=mask, lengths=lengths)
 
@@ -267,8 +273,15 @@ class DenoiserBase(nn.Module):
         sc = torch.zeros_like(x_t) if self_cond is None else self_cond
         return torch.cat([x_t, sc], dim=-1)  # (B, N, 2 D_x)
 
-    def diffusion_prediction(self, x0: torch.Tensor, memory: Memory, scheduler, generator=None,
-                             mask: torch.Tensor | None = None, lengths: torch.Tensor | None = None):
+    def diffusion_prediction(
+        self,
+        x0: torch.Tensor,
+        memory: Memory,
+        scheduler,
+        generator=None,
+        mask: torch.Tensor | None = None,
+        lengths: torch.Tensor | None = None,
+    ):
         """Training forward pass shared by the four stages; returns (prediction, regression target).
 
         1. t ~ U{0, .., T-1}, epsilon ~ N(0, I), x_t = add_noise(x0, epsilon, t) (Eq. 4 of DDPM),

@@ -67,8 +67,9 @@ class SelfAttention(nn.Module):
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         q, k, v = rearrange(self.qkv(x), "b t (three h e) -> three b h t e", three=3, h=self.n_heads)
-        y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask,
-                                           dropout_p=self.dropout if self.training else 0.0)  # (B, H, T, E)
+        y = F.scaled_dot_product_attention(
+            q, k, v, attn_mask=mask, dropout_p=self.dropout if self.training else 0.0
+        )  # (B, H, T, E)
         return self.proj(rearrange(y, "b h t e -> b t (h e)"))  # (B, T, D)
 
 
@@ -114,8 +115,13 @@ class CodePrior(nn.Module):
         super().__init__()
         c = self.config = config
         self.cyl_token = nn.Sequential(
-            nn.Linear(c.cyl_dim, c.dim), nn.ELU(), nn.Dropout(c.dropout),
-            nn.Linear(c.dim, c.dim), nn.ELU(), nn.Dropout(c.dropout), nn.Linear(c.dim, c.dim),
+            nn.Linear(c.cyl_dim, c.dim),
+            nn.ELU(),
+            nn.Dropout(c.dropout),
+            nn.Linear(c.dim, c.dim),
+            nn.ELU(),
+            nn.Dropout(c.dropout),
+            nn.Linear(c.dim, c.dim),
         )
         self.action_token = nn.Linear(c.action_dim, c.dim)
         self.code_embed = nn.ModuleList(nn.Embedding(c.n_codes, c.dim) for _ in PREDICTION_ORDER)
@@ -128,8 +134,9 @@ class CodePrior(nn.Module):
         )
         self.heads = nn.ModuleList(nn.Linear(c.dim, c.n_codes) for _ in PREDICTION_ORDER)
 
-    def _features(self, cyl_goal: torch.Tensor, action: torch.Tensor,
-                  codes_pred: torch.Tensor) -> torch.Tensor:
+    def _features(
+        self, cyl_goal: torch.Tensor, action: torch.Tensor, codes_pred: torch.Tensor
+    ) -> torch.Tensor:
         """Transformer output (B, 2 + n, D) for conditions and the first n codes (B, n) (prediction order)."""
         tokens = [self.cyl_token(cyl_goal), self.action_token(action)]
         tokens += [emb(codes_pred[:, i]) for i, emb in enumerate(self.code_embed[: codes_pred.shape[1]])]
@@ -140,8 +147,9 @@ class CodePrior(nn.Module):
             x = layer(x, self.mask[:t, :t])  # (B, T, D)
         return x
 
-    def logits_prediction_order(self, cyl_goal: torch.Tensor, action: torch.Tensor,
-                                codes_pred: torch.Tensor) -> torch.Tensor:
+    def logits_prediction_order(
+        self, cyl_goal: torch.Tensor, action: torch.Tensor, codes_pred: torch.Tensor
+    ) -> torch.Tensor:
         """Teacher-forced logits (B, 6, K) of the codes, both in prediction order.
 
         Code k's logits come from position N_COND - 1 + k, which sees the conditions and codes < k.
@@ -174,8 +182,13 @@ class CodePrior(nn.Module):
         return ce.mean(0).sum()
 
     @torch.no_grad()
-    def sample(self, cyl_goal: torch.Tensor, action: torch.Tensor, temperature: float = 1.0,
-               generator: torch.Generator | None = None) -> torch.Tensor:
+    def sample(
+        self,
+        cyl_goal: torch.Tensor,
+        action: torch.Tensor,
+        temperature: float = 1.0,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
         """Autoregressive multinomial sampling (6 steps). Call ``.eval()`` first to switch off dropout.
 
         Parameters

@@ -116,8 +116,13 @@ class GoalNet(nn.Module):
         """Decoder: grid (B, 2048), z (B, Z) -> normalised goal (B, 6)."""
         return self.decoder(torch.cat([grid, z], dim=-1))  # (B, 2048 + Z) -> (B, 6)
 
-    def forward(self, grid: torch.Tensor, goal: torch.Tensor, kl_weight: float | None = None,
-                generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+    def forward(
+        self,
+        grid: torch.Tensor,
+        goal: torch.Tensor,
+        kl_weight: float | None = None,
+        generator: torch.Generator | None = None,
+    ) -> dict[str, torch.Tensor]:
         """Reconstruct ``goal`` through the posterior (reparameterised) and compute the loss.
 
         Parameters
@@ -137,12 +142,19 @@ class GoalNet(nn.Module):
         loss_recon = (goal_hat - goal).pow(2).sum(-1).mean()
         loss_kl = kl_divergence(mu, logvar).mean()
         beta = self.config.beta if kl_weight is None else kl_weight
-        return {"goal": goal_hat, "mu": mu, "logvar": logvar, "loss_recon": loss_recon,
-                "loss_kl": loss_kl, "loss": loss_recon + beta * loss_kl}
+        return {
+            "goal": goal_hat,
+            "mu": mu,
+            "logvar": logvar,
+            "loss_recon": loss_recon,
+            "loss_kl": loss_kl,
+            "loss": loss_recon + beta * loss_kl,
+        }
 
     @torch.no_grad()
-    def sample(self, grid: torch.Tensor, generator: torch.Generator | None = None,
-               n: int = 1) -> torch.Tensor:
+    def sample(
+        self, grid: torch.Tensor, generator: torch.Generator | None = None, n: int = 1
+    ) -> torch.Tensor:
         """Draw ``n`` goals per grid with z ~ N(0, I).
 
         Parameters

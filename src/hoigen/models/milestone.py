@@ -45,7 +45,14 @@ from hoigen.models.blocks import (
 N_MAX = 19
 NUM_LENGTH_CLASSES = 20
 CONDITION_KEYS = (
-    "start_pose", "goal_pose", "grid_start", "grid_goal", "cyl_start", "cyl_goal", "root_token", "goal_token"
+    "start_pose",
+    "goal_pose",
+    "grid_start",
+    "grid_goal",
+    "cyl_start",
+    "cyl_goal",
+    "root_token",
+    "goal_token",
 )
 
 
@@ -64,8 +71,9 @@ class MilestoneConfig(DenoiserConfig):
         return self.traj_dim + self.state_dim
 
 
-def sample_lengths(logits: torch.Tensor, generator: torch.Generator | None = None,
-                   min_length: int = 3) -> torch.Tensor:
+def sample_lengths(
+    logits: torch.Tensor, generator: torch.Generator | None = None, min_length: int = 3
+) -> torch.Tensor:
     """Draw N from softmax(logits) with the classes < `min_length` masked: (B, C) -> (B,) long."""
     logits = logits.clone()
     logits[:, :min_length] = float("-inf")
@@ -106,10 +114,14 @@ class MilestoneDenoiser(DenoiserBase):
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
         """The 8 condition tokens (2.4 order): {"cond": (B, 8, D)}."""
         tokens = [
-            self.pose_enc(cond["start_pose"]), self.pose_enc(cond["goal_pose"]),
-            self.grid_enc(cond["grid_start"]), self.grid_enc(cond["grid_goal"]),
-            self.cyl_enc(cond["cyl_start"]), self.cyl_enc(cond["cyl_goal"]),
-            self.token_enc(cond["root_token"]), self.token_enc(cond["goal_token"]),
+            self.pose_enc(cond["start_pose"]),
+            self.pose_enc(cond["goal_pose"]),
+            self.grid_enc(cond["grid_start"]),
+            self.grid_enc(cond["grid_goal"]),
+            self.cyl_enc(cond["cyl_start"]),
+            self.cyl_enc(cond["cyl_goal"]),
+            self.token_enc(cond["root_token"]),
+            self.token_enc(cond["goal_token"]),
         ]
         return {"cond": stack_tokens(tokens)}  # (B, 8, D)
 
@@ -140,7 +152,7 @@ class MilestoneDenoiser(DenoiserBase):
         if mask is not None:
             head = torch.ones(B, 1 + cond.shape[1], dtype=torch.bool, device=x_t.device)
             valid = torch.cat([head, mask.bool()], dim=1)  # (B, 1 + 8 + N)
-        h = self.transformer(seq, temb, valid)[:, 1 + cond.shape[1]:]  # (B, N, D)
+        h = self.transformer(seq, temb, valid)[:, 1 + cond.shape[1] :]  # (B, N, D)
         return self.head(x_emb, h, temb)  # (B, N, 134)
 
     def forward(self, x_t, t, cond, self_cond=None, mask=None, lengths=None):
@@ -149,8 +161,9 @@ class MilestoneDenoiser(DenoiserBase):
         pred = self.denoise(x_t, t, memory, self_cond, mask=mask, lengths=lengths)
         return pred, self.length_logits(memory)
 
-    def loss(self, batch: dict, scheduler: DiffusionScheduler,
-             generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+    def loss(
+        self, batch: dict, scheduler: DiffusionScheduler, generator: torch.Generator | None = None
+    ) -> dict[str, torch.Tensor]:
         """Training loss: L1 traj + L1 state over real milestones + length_loss_weight * CE(N).
 
         `batch` = {"x0": (B, 19, 134), "mask": (B, 19), "lengths": (B,), "cond": {...}} (contracts.md).

@@ -84,11 +84,12 @@ class MilestonePoseDenoiser(DenoiserBase):
         if mask is not None:
             head = torch.ones(B, pose.shape[1], dtype=torch.bool, device=x_t.device)
             valid = torch.cat([head, mask.bool()], dim=1)  # (B, 2 + N)
-        h = self.transformer(seq, temb, valid)[:, pose.shape[1]:]  # (B, N, D)
+        h = self.transformer(seq, temb, valid)[:, pose.shape[1] :]  # (B, N, D)
         return self.head(x_emb, h, temb)  # (B, N, 264)
 
-    def loss(self, batch: dict, scheduler: DiffusionScheduler,
-             generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+    def loss(
+        self, batch: dict, scheduler: DiffusionScheduler, generator: torch.Generator | None = None
+    ) -> dict[str, torch.Tensor]:
         """L1 on the pose over the real milestones.
 
         `batch` = {"x0": (B, 19, 264), "mask": (B, 19), "lengths": (B,), "cond": {...}} (contracts.md).

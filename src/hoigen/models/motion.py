@@ -65,8 +65,10 @@ class MotionDenoiser(DenoiserBase):
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
         """Per-frame fused condition tokens {"fused": (B, T, D)}."""
         parts = [
-            self.grid_enc(cond["grid"]), self.cyl_enc(cond["cyl"]),
-            self.state_enc(cond["state"]), self.pose_enc(cond["keyframe_pose"]),
+            self.grid_enc(cond["grid"]),
+            self.cyl_enc(cond["cyl"]),
+            self.state_enc(cond["state"]),
+            self.pose_enc(cond["keyframe_pose"]),
         ]
         return {"fused": self.fuse(torch.cat(parts, dim=-1))}  # (B, T, 4D) -> (B, T, D)
 
@@ -77,8 +79,9 @@ class MotionDenoiser(DenoiserBase):
         h = self.transformer(self.pos(memory["fused"] + x_emb), temb)  # (B, T, D)
         return self.head(x_emb, h, temb)  # (B, T, 264)
 
-    def loss(self, batch: dict, scheduler: DiffusionScheduler,
-             generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+    def loss(
+        self, batch: dict, scheduler: DiffusionScheduler, generator: torch.Generator | None = None
+    ) -> dict[str, torch.Tensor]:
         """L1 on all frames. `batch` = {"x0": (B, 91, 264), "cond": {...}} (contracts.md)."""
         x0 = batch["x0"]
         # 1. Encode once; 2. condition dropout; 3. noising + self-conditioning + prediction.

@@ -61,8 +61,9 @@ class EMAQuantizer(nn.Module):
        only if it then catches at least ``threshold`` vectors per batch on average.
     """
 
-    def __init__(self, n_codes: int, code_dim: int, decay: float, eps: float, restart: bool,
-                 restart_threshold: float):
+    def __init__(
+        self, n_codes: int, code_dim: int, decay: float, eps: float, restart: bool, restart_threshold: float
+    ):
         super().__init__()
         self.decay, self.eps = decay, eps
         self.restart, self.restart_threshold = restart, restart_threshold
@@ -154,8 +155,9 @@ class PartVQVAE(nn.Module):
             _mlp([d, c.hidden, c.hidden, c.code_dim], c.dropout, final_act=False) for d in in_dims
         )
         self.quantizers = nn.ModuleList(
-            EMAQuantizer(c.n_codes, c.code_dim, c.ema_decay, c.ema_eps, c.dead_code_restart,
-                         c.restart_threshold)
+            EMAQuantizer(
+                c.n_codes, c.code_dim, c.ema_decay, c.ema_eps, c.dead_code_restart, c.restart_threshold
+            )
             for _ in PART_NAMES
         )
         n_in = len(PART_NAMES) * c.code_dim
@@ -169,8 +171,12 @@ class PartVQVAE(nn.Module):
 
     def _encode(self, pose: torch.Tensor, contact: torch.Tensor, update: bool):
         """Encoder + quantiser: -> z_q (B, P, D) straight-through, codes (B, P), commitment (scalar)."""
-        outs = [q(enc(x), update) for enc, q, x in
-                zip(self.encoders, self.quantizers, self._part_inputs(pose, contact), strict=True)]
+        outs = [
+            q(enc(x), update)
+            for enc, q, x in zip(
+                self.encoders, self.quantizers, self._part_inputs(pose, contact), strict=True
+            )
+        ]
         z_q = torch.stack([o[0] for o in outs], dim=1)  # (B, P, D)
         codes = torch.stack([o[1] for o in outs], dim=1)  # (B, P)
         commit = torch.stack([o[2] for o in outs]).mean()
@@ -219,8 +225,15 @@ class PartVQVAE(nn.Module):
         loss_pose = F.mse_loss(pose_hat, pose)
         loss_contact = F.mse_loss(contact_hat, contact)
         loss = loss_pose + loss_contact + self.config.commitment * commit
-        return {"pose": pose_hat, "contact": contact_hat, "codes": codes, "loss_pose": loss_pose,
-                "loss_contact": loss_contact, "loss_commit": commit, "loss": loss}
+        return {
+            "pose": pose_hat,
+            "contact": contact_hat,
+            "codes": codes,
+            "loss_pose": loss_pose,
+            "loss_contact": loss_contact,
+            "loss_commit": commit,
+            "loss": loss,
+        }
 
     def codebook_usage(self) -> dict[str, dict[str, float]]:
         """Per part: ``fraction`` of codes in use (EMA count >= restart_threshold) and the

@@ -29,7 +29,14 @@ from hoigen.models.blocks import (
 
 NUM_FRAMES = 61
 CONDITION_KEYS = (
-    "start_state", "end_state", "grid_start", "grid_end", "root_token", "goal_token", "cyl_start", "cyl_end"
+    "start_state",
+    "end_state",
+    "grid_start",
+    "grid_end",
+    "root_token",
+    "goal_token",
+    "cyl_start",
+    "cyl_end",
 )
 
 
@@ -65,10 +72,14 @@ class TrajectoryDenoiser(DenoiserBase):
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
         """The 8 condition tokens (2.6 order): {"cond": (B, 8, D)}."""
         tokens = [
-            self.state_enc(cond["start_state"]), self.state_enc(cond["end_state"]),
-            self.grid_enc(cond["grid_start"]), self.grid_enc(cond["grid_end"]),
-            self.token_enc(cond["root_token"]), self.token_enc(cond["goal_token"]),
-            self.cyl_enc(cond["cyl_start"]), self.cyl_enc(cond["cyl_end"]),
+            self.state_enc(cond["start_state"]),
+            self.state_enc(cond["end_state"]),
+            self.grid_enc(cond["grid_start"]),
+            self.grid_enc(cond["grid_end"]),
+            self.token_enc(cond["root_token"]),
+            self.token_enc(cond["goal_token"]),
+            self.cyl_enc(cond["cyl_start"]),
+            self.cyl_enc(cond["cyl_end"]),
         ]
         return {"cond": stack_tokens(tokens)}  # (B, 8, D)
 
@@ -78,11 +89,12 @@ class TrajectoryDenoiser(DenoiserBase):
         temb = self.time_embed(t)  # (B, D)
         x_emb = self.x_embed(self.network_input(x_t, self_cond))  # (B, T, D)
         seq = self.pos(torch.cat([cond, x_emb], dim=1))  # (B, 8 + T, D)
-        h = self.transformer(seq, temb)[:, cond.shape[1]:]  # (B, T, D)
+        h = self.transformer(seq, temb)[:, cond.shape[1] :]  # (B, T, D)
         return self.head(x_emb, h, temb)  # (B, T, 134)
 
-    def loss(self, batch: dict, scheduler: DiffusionScheduler,
-             generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+    def loss(
+        self, batch: dict, scheduler: DiffusionScheduler, generator: torch.Generator | None = None
+    ) -> dict[str, torch.Tensor]:
         """L1 traj + L1 state over all frames. `batch` = {"x0": (B, 61, 134), "cond": {...}}."""
         c = self.config
         x0 = batch["x0"]

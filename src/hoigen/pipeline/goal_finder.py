@@ -195,15 +195,16 @@ def _support(seat: np.ndarray, cells: np.ndarray, window: tuple[int, int], tol: 
     views = np.lib.stride_tricks.sliding_window_view(padded, (wx, wz))
     out = np.empty(len(cells))
     for s in range(0, len(cells), 512):  # bounds memory for the big lie windows
-        c = cells[s:s + 512]
+        c = cells[s : s + 512]
         w = views[c[:, 0], c[:, 1]]  # (n, wx, wz)
         h = seat[c[:, 0], c[:, 1]][:, None, None]
-        out[s:s + 512] = np.mean(np.abs(w - h) <= tol, axis=(1, 2))
+        out[s : s + 512] = np.mean(np.abs(w - h) <= tol, axis=(1, 2))
     return out
 
 
-def _march(grid: _Grid, seat: np.ndarray, p: np.ndarray, d: np.ndarray, h: np.ndarray, tol: float,
-           t_max: float) -> np.ndarray:
+def _march(
+    grid: _Grid, seat: np.ndarray, p: np.ndarray, d: np.ndarray, h: np.ndarray, tol: float, t_max: float
+) -> np.ndarray:
     """Distance from (M, 2) points along (M, 2) unit directions to where the surface at height (M,)
     ends (two consecutive samples off the surface by more than ``tol``); inf if it runs past ``t_max``."""
     step = grid.res
@@ -216,15 +217,26 @@ def _march(grid: _Grid, seat: np.ndarray, p: np.ndarray, d: np.ndarray, h: np.nd
     return np.where(end.any(axis=1) & (first < len(t) - 1), dist, np.inf)
 
 
-def _fraction(grid: _Grid, p: np.ndarray, d: np.ndarray, along, across, y0: np.ndarray,
-              y1: np.ndarray, any_along: bool = False) -> np.ndarray:
+def _fraction(
+    grid: _Grid,
+    p: np.ndarray,
+    d: np.ndarray,
+    along,
+    across,
+    y0: np.ndarray,
+    y1: np.ndarray,
+    any_along: bool = False,
+) -> np.ndarray:
     """Fraction of columns at p + t d + l n (t in ``along`` (M, A) or (A,), l in ``across`` (L,))
     holding geometry between local heights y0 and y1 (M,); any_along: of the lines l that hit anywhere."""
     n = np.stack([-d[:, 1], d[:, 0]], axis=-1)  # (M, 2) d turned 90 degrees
     along = np.broadcast_to(np.asarray(along, float), (len(p), np.shape(along)[-1]))  # (M, A)
     across = np.asarray(across, float)
-    q = (p[:, None, None, :] + along[:, :, None, None] * d[:, None, None, :]
-         + across[None, None, :, None] * n[:, None, None, :])  # (M, A, L, 2)
+    q = (
+        p[:, None, None, :]
+        + along[:, :, None, None] * d[:, None, None, :]
+        + across[None, None, :, None] * n[:, None, None, :]
+    )  # (M, A, L, 2)
     hits = grid.count(q, y0[:, None, None], y1[:, None, None]) > 0  # (M, A, L)
     return hits.any(axis=1).mean(axis=1) if any_along else hits.mean(axis=(1, 2))
 
@@ -292,17 +304,33 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
     blocked = _fraction(grid, p, d, ahead, [-0.12, 0.0, 0.12], h + 0.08, h + 0.45)
     edge = s[:, None] + np.arange(0.5, 5.0)[None] * 0.025  # (M, 5) the first 12 cm past the edge
     wall = _fraction(grid, p, d, edge, [-0.06, 0.0, 0.06], h + 0.08, h + 0.45)
-    legs = _fraction(grid, p, d, s[:, None] + np.array([0.1, 0.2, 0.3])[None], [-0.12, 0.0, 0.12],
-                     np.full_like(h, grid.floor + 0.15), h - 0.1)
+    legs = _fraction(
+        grid,
+        p,
+        d,
+        s[:, None] + np.array([0.1, 0.2, 0.3])[None],
+        [-0.12, 0.0, 0.12],
+        np.full_like(h, grid.floor + 0.15),
+        h - 0.1,
+    )
     n = np.stack([-d[:, 1], d[:, 0]], axis=-1)  # (M, 2) d turned 90 degrees
     left = np.minimum(_march(grid, seat, p, n, h, spec.tolerance, 1.0), 1.0)
     right = np.minimum(_march(grid, seat, p, -n, h, spec.tolerance, 1.0), 1.0)
     room = np.minimum(left, right)
     # 5. score
     off_height = np.maximum(0.0, np.abs(h - grid.floor - spec.preferred_height) - 0.1)
-    score = (1.0 + b - 2.0 * blocked - legs - 2.0 * off_height - 5.0 * np.maximum(0.0, 0.2 - room)
-             - 0.3 * np.abs(left - right) / np.maximum(left + right, 1e-6) - 0.2 * diagonal - 1.0 * oblique
-             - 4.0 * np.maximum(0.0, 0.4 - depth))
+    score = (
+        1.0
+        + b
+        - 2.0 * blocked
+        - legs
+        - 2.0 * off_height
+        - 5.0 * np.maximum(0.0, 0.2 - room)
+        - 0.3 * np.abs(left - right) / np.maximum(left + right, 1e-6)
+        - 0.2 * diagonal
+        - 1.0 * oblique
+        - 4.0 * np.maximum(0.0, 0.4 - depth)
+    )
     valid = (blocked < 0.25) & (wall < 0.3) & (depth >= 0.2)
     p, h, d, b, score = p[valid], h[valid], d[valid], b[valid], score[valid]
     # 6. a backless seat beside seats with a backrest (the chaise of a sofa) faces the same open floor:
@@ -351,8 +379,13 @@ def _lie_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
         head = np.where(head_pos[:, None], a, -a)
         confidence = np.maximum(np.abs(tall_pos - tall_neg), np.minimum(1.0, 10 * np.abs(pil_pos - pil_neg)))
         off_height = np.maximum(0.0, np.abs(h - grid.floor - spec.preferred_height) - 0.15)
-        score = (1.0 + 0.5 * np.minimum(1.0, length / 2.0) + 0.5 * np.minimum(1.0, width / 0.9)
-                 - 2.0 * off_height + 0.2 * confidence)
+        score = (
+            1.0
+            + 0.5 * np.minimum(1.0, length / 2.0)
+            + 0.5 * np.minimum(1.0, width / 0.9)
+            - 2.0 * off_height
+            + 0.2 * confidence
+        )
         # 3. where the head end is unclear (a symmetric sofa) the other way round is offered too
         unsure = confidence < 0.3
         ps += [p + LIE_HEAD_SHIFT * head, p[unsure] - LIE_HEAD_SHIFT * head[unsure]]
@@ -399,8 +432,13 @@ def _as_mesh(mesh):
     return mesh, None
 
 
-def find_goals(mesh, action: Literal["sit", "lie"], object_to_world: np.ndarray | None = None,
-               field: ObjectField | None = None, max_goals: int = 8) -> list[Goal]:
+def find_goals(
+    mesh,
+    action: Literal["sit", "lie"],
+    object_to_world: np.ndarray | None = None,
+    field: ObjectField | None = None,
+    max_goals: int = 8,
+) -> list[Goal]:
     """Pelvis goals for sitting or lying on a piece of furniture, from its geometry alone.
 
     Parameters
@@ -451,9 +489,12 @@ def find_goals(mesh, action: Literal["sit", "lie"], object_to_world: np.ndarray 
     if len(p) == 0:
         what = "sit on" if action == "sit" else "lie on"
         size = f"{spec.length:g} x {spec.width:g} m"
-        raise HoigenError(f"no surface to {what} (needs a flat patch of at least {size} between "
-                          f"{spec.min_height:g} and {spec.max_height:g} m above the floor with "
-                          f"{spec.clearance:g} m free above it)", path)
+        raise HoigenError(
+            f"no surface to {what} (needs a flat patch of at least {size} between "
+            f"{spec.min_height:g} and {spec.max_height:g} m above the floor with "
+            f"{spec.clearance:g} m free above it)",
+            path,
+        )
     # 6. pelvis height, suppression, world frame
     kept = _nms(p, d, score, max_goals)
     kept = kept[:1] + [i for i in kept[1:] if score[i] > 0.0]  # heavily penalised alternatives go

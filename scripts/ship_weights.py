@@ -1,0 +1,75 @@
+"""Copy a trained run into the package as the shipped weights, in fp16, with a model card.
+
+Usage: python scripts/ship_weights.py RUN_DIR [--out src/hoigen/weights] [--eval REPORT_DIR]
+Each stage folder gets config.json and model.safetensors (weights fp16, statistics fp32); the
+training state is left behind. MODEL_CARD.md records data, licence, steps, final losses and date,
+and the evaluation table when --eval names a report folder.
+"""
+
+import argparse
+import datetime
+import json
+import shutil
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from hoigen.train import STAGES
+
+
+def final_metrics(stage_dir: Path) -> dict:
+    lines = [json.loads(x) for x in (stage_dir / "metrics.jsonl").read_text().splitlines() if x.strip()]
+    return lines[-1] if lines else {}
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("run", type=Path)
+    p.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "src/hoigen/weights")
+    p.add_argument("--eval", type=Path, default=None)
+    a = p.parse_args()
+    a.out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for stage in STAGES:
+        src = a.run / stage
+        if not (src / "model.safetensors").exists():
+            print(f"skip {stage}: not trained")
+            continue
+        dst = a.out / stage
+        dst.mkdir(exist_ok=True)
+        tensors = load_file(str(src / "model.safetensors"))
+        half = {k: (v.half() if v.is_floating_point() and not k.startswith("stats.") else v) for k, v in tensors.items()}
+        save_file(half, str(dst / "model.safetensors"), metadata={"dtype": "float16 weights, float32 statistics"})
+        shutil.copy(src / "config.json", dst / "config.json")
+        cfg = json.loads((src / "config.json").read_text())
+        m = final_metrics(src)
+        losses = ", ".join(f"{k} {v:.4f}" for k, v in m.items() if k.startswith(("loss", "l1", "ce")))
+        size = (dst / "model.safetensors").stat().st_size / 1e6
+        rows.append(f"| {stage} | {cfg['model_class']} | {cfg['step']} | {cfg['train_config']['batch_size']} | "
+                    f"{losses} | {size:.1f} MB |")
+    skeleton = a.run / "skeleton.npz"
+    if skeleton.exists():
+        shutil.copy(skeleton, a.out / "skeleton.npz")
+    total = sum(f.stat().st_size for f in a.out.rglob("*") if f.is_file()) / 1e6
+    card = [
+        "# hoigen shipped weights (preset `cpu`)", "",
+        f"Date: {datetime.date.today().isoformat()}. Trained with `scripts/train_cpu_weights.sh` "
+        "(two single-threaded stage chains in parallel on the 2-core CPU machine), torch "
+        f"{torch.__version__}. Weights stored in fp16 ({total:.1f} MB in all), statistics in fp32.", "",
+        "**Data:** the SAMP motion-capture clips of `shared/data/samp` (59 training clips plus their left/right "
+        "mirrors; the 7 clips of `hoigen.data.build.DEFAULT_HOLDOUT` held out), and for GoalNet the furniture "
+        "of `shared/data/objects` (a fifth of the objects, chosen by name hash, held out).", "",
+        "**Licence:** inherited from the data: SAMP (Hassan et al., ICCV 2021) non-commercial scientific research "
+        "only; ShapeNet terms for the furniture (non-commercial research and education). Not for commercial use.",
+        "", "| stage | model | steps | batch | final losses (last logged step) | size |", "|---|---|---|---|---|---|",
+        *rows, "",
+    ]
+    if a.eval and (a.eval / "report.md").exists():
+        card += ["## Evaluation (held-out clips)", "", (a.eval / "report.md").read_text()]
+    (a.out / "MODEL_CARD.md").write_text("\n".join(card) + "\n")
+    print(f"wrote {a.out} ({total:.1f} MB)")
+
+
+if __name__ == "__main__":
+    main()

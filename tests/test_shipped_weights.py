@@ -1,0 +1,31 @@
+"""Smoke test of the shipped weights: sitting down on a bundled chair ends in the goal region."""
+
+import numpy as np
+import pytest
+
+from hoigen.pipeline.weights import default_weights_dir
+
+pytestmark = pytest.mark.skipif(not (default_weights_dir() / "motion" / "config.json").exists(),
+                                reason="no shipped weights in src/hoigen/weights (train them: scripts/train_cpu_weights.sh)")
+
+
+def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
+    from hoigen.eval import metrics as M
+    from hoigen.geometry.furniture import chair
+    from hoigen.io.mesh import placement_matrix
+    from hoigen.pipeline.generate import Request, generate
+    from hoigen.pipeline.weights import load_weights
+
+    mesh, goals = chair()
+    req = Request(mesh=mesh, placement=placement_matrix(0.0, 0.0, 0.0), action="sit", start=(0.4, 3.0, 190.0),
+                  end=(2.5, 2.5, 60.0), samples=2, seed=0, steps=20)
+    res = generate(req, load_weights())
+    for seq, goal in zip(res.sequences, res.goals, strict=True):
+        assert np.all(np.isfinite(seq.positions)) and np.all(np.isfinite(seq.rotations))
+        # the end of the approach (seated, before getting up): the pelvis is over the goal
+        t = seq.phases["approach"][1]
+        assert np.linalg.norm(seq.positions[t, 0, [0, 2]] - goal.position[[0, 2]]) < 0.25
+        assert abs(seq.positions[t, 0, 1] - goal.position[1]) < 0.2
+        assert seq.positions[..., 1].min() > -0.05  # never below the floor (5 cm of foot-joint slack)
+        pe, re = M.pe_re(seq, goal.position, goal.forward, frame=t)
+        assert pe < 25.0 and re < 45.0

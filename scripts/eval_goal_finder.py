@@ -51,8 +51,14 @@ def score_object(pred_pos, pred_fwd, true_pos, true_fwd) -> dict:
     i, j = np.unravel_index(np.argmin(cost), cost.shape)
     j1 = int(np.argmin(cost[0]))
     hit = (d3 <= POS_TOL) & (ang <= ANGLE_TOL)  # (m, n)
-    out = {"best_pos_cm": 100 * d3[i, j], "best_horiz_cm": 100 * dh[i, j], "best_heading_deg": ang[i, j],
-           "top1_pos_cm": 100 * d3[0, j1], "top1_horiz_cm": 100 * dh[0, j1], "top1_heading_deg": ang[0, j1]}
+    out = {
+        "best_pos_cm": 100 * d3[i, j],
+        "best_horiz_cm": 100 * dh[i, j],
+        "best_heading_deg": ang[i, j],
+        "top1_pos_cm": 100 * d3[0, j1],
+        "top1_horiz_cm": 100 * dh[0, j1],
+        "top1_heading_deg": ang[0, j1],
+    }
     for k in RECALL_K:
         out[f"recall@{k}"] = float(hit[:k].any(axis=0).mean())
     return {k: float(v) for k, v in out.items()}
@@ -70,8 +76,13 @@ def evaluate(objects_dir: Path, max_goals: int, only: str | None) -> list[dict]:
             goals = [g for g in meta["goals"] if g["action"] == action]
             true_pos = np.array([g["pelvis_position"] for g in goals], float)
             true_fwd = np.array([g["pelvis_forward"] for g in goals], float)
-            row = {"name": r["name"], "category": r["category"], "action": action, "goals": len(goals),
-                   "metric_plausible": bool(r.get("metric_plausible", True))}
+            row = {
+                "name": r["name"],
+                "category": r["category"],
+                "action": action,
+                "goals": len(goals),
+                "metric_plausible": bool(r.get("metric_plausible", True)),
+            }
             t0 = time.perf_counter()
             try:
                 found = find_goals(mesh, action, max_goals=max_goals)
@@ -84,8 +95,10 @@ def evaluate(objects_dir: Path, max_goals: int, only: str | None) -> list[dict]:
             pred_pos = np.array([g.position for g in found])
             pred_fwd = np.array([g.forward for g in found])
             row.update(score_object(pred_pos, pred_fwd, true_pos, true_fwd), returned=len(found))
-            row["top1"] = {"position": pred_pos[0].round(4).tolist(),
-                           "forward": pred_fwd[0].round(4).tolist()}
+            row["top1"] = {
+                "position": pred_pos[0].round(4).tolist(),
+                "forward": pred_fwd[0].round(4).tolist(),
+            }
             results.append(row)
     return results
 
@@ -96,12 +109,17 @@ METRICS = ("best_pos_cm", "best_horiz_cm", "best_heading_deg", "top1_pos_cm", "t
 def summarise(results: list[dict]) -> dict:
     """Median and mean of every metric, goal-weighted recall, failures and timing of a group of rows."""
     ok = [r for r in results if "failed" not in r]
-    out = {"objects": len(results), "failed": len(results) - len(ok),
-           "goals": int(sum(r["goals"] for r in results))}
+    out = {
+        "objects": len(results),
+        "failed": len(results) - len(ok),
+        "goals": int(sum(r["goals"] for r in results)),
+    }
     for m in METRICS:
         v = np.array([r[m] for r in ok], float)
-        out[m] = {"median": float(np.median(v)) if len(v) else None,
-                  "mean": float(np.mean(v)) if len(v) else None}
+        out[m] = {
+            "median": float(np.median(v)) if len(v) else None,
+            "mean": float(np.mean(v)) if len(v) else None,
+        }
     w = np.array([r["goals"] for r in results], float)
     for k in RECALL_K:
         out[f"recall@{k}"] = float(np.sum(w * [r[f"recall@{k}"] for r in results]) / max(w.sum(), 1))
@@ -111,24 +129,34 @@ def summarise(results: list[dict]) -> dict:
 
 
 def machine() -> str:
-    return (f"{platform.node()} {platform.machine()} {platform.processor() or ''} {os.cpu_count()} CPUs, "
-            f"Python {platform.python_version()}, numpy {np.__version__}").replace("  ", " ")
+    return (
+        f"{platform.node()} {platform.machine()} {platform.processor() or ''} {os.cpu_count()} CPUs, "
+        f"Python {platform.python_version()}, numpy {np.__version__}"
+    ).replace("  ", " ")
 
 
 def print_table(summary: dict[str, dict], out=sys.stdout) -> None:
-    head = (f"{'group':<22}{'obj':>4}{'fail':>5}{'goals':>6}  {'best pos cm':>12}{'best hz cm':>12}"
-            f"{'best hd deg':>12}  {'top1 pos cm':>12}{'top1 hd deg':>12}  "
-            + "".join(f"{'R@' + str(k):>6}" for k in RECALL_K) + f"{'s/obj':>7}")
+    head = (
+        f"{'group':<22}{'obj':>4}{'fail':>5}{'goals':>6}  {'best pos cm':>12}{'best hz cm':>12}"
+        f"{'best hd deg':>12}  {'top1 pos cm':>12}{'top1 hd deg':>12}  "
+        + "".join(f"{'R@' + str(k):>6}" for k in RECALL_K)
+        + f"{'s/obj':>7}"
+    )
     print(head, file=out)
     print("  (errors: median / mean)", file=out)
     for name, s in summary.items():
+
         def mm(m, s=s):
             v = s[m]
             return "-".rjust(12) if v["median"] is None else f"{v['median']:5.1f}/{v['mean']:5.1f}".rjust(12)
-        print(f"{name:<22}{s['objects']:>4}{s['failed']:>5}{s['goals']:>6}  {mm('best_pos_cm')}"
-              f"{mm('best_horiz_cm')}{mm('best_heading_deg')}  {mm('top1_pos_cm')}{mm('top1_heading_deg')}  "
-              + "".join(f"{s[f'recall@{k}']:6.2f}" for k in RECALL_K) + f"{s['seconds']['median']:7.2f}",
-              file=out)
+
+        print(
+            f"{name:<22}{s['objects']:>4}{s['failed']:>5}{s['goals']:>6}  {mm('best_pos_cm')}"
+            f"{mm('best_horiz_cm')}{mm('best_heading_deg')}  {mm('top1_pos_cm')}{mm('top1_heading_deg')}  "
+            + "".join(f"{s[f'recall@{k}']:6.2f}" for k in RECALL_K)
+            + f"{s['seconds']['median']:7.2f}",
+            file=out,
+        )
 
 
 def main(argv=None) -> int:
@@ -157,9 +185,18 @@ def main(argv=None) -> int:
             print(f"  failed: {r['name']} {r['action']}: {r['failed'][:120]}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"machine": machine(), "objects_dir": str(args.objects_dir),
-                                         "max_goals": args.max_goals, "summary": summary, "objects": results},
-                                        indent=1))
+        args.json.write_text(
+            json.dumps(
+                {
+                    "machine": machine(),
+                    "objects_dir": str(args.objects_dir),
+                    "max_goals": args.max_goals,
+                    "summary": summary,
+                    "objects": results,
+                },
+                indent=1,
+            )
+        )
     return 0
 
 

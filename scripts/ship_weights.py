@@ -39,31 +39,45 @@ def main():
         dst = a.out / stage
         dst.mkdir(exist_ok=True)
         tensors = load_file(str(src / "model.safetensors"))
-        half = {k: (v.half() if v.is_floating_point() and not k.startswith("stats.") else v) for k, v in tensors.items()}
-        save_file(half, str(dst / "model.safetensors"), metadata={"dtype": "float16 weights, float32 statistics"})
+        half = {
+            k: (v.half() if v.is_floating_point() and not k.startswith("stats.") else v)
+            for k, v in tensors.items()
+        }
+        save_file(
+            half, str(dst / "model.safetensors"), metadata={"dtype": "float16 weights, float32 statistics"}
+        )
         shutil.copy(src / "config.json", dst / "config.json")
         cfg = json.loads((src / "config.json").read_text())
         m = final_metrics(src)
         losses = ", ".join(f"{k} {v:.4f}" for k, v in m.items() if k.startswith(("loss", "l1", "ce")))
         size = (dst / "model.safetensors").stat().st_size / 1e6
-        rows.append(f"| {stage} | {cfg['model_class']} | {cfg['step']} | {cfg['train_config']['batch_size']} | "
-                    f"{losses} | {size:.1f} MB |")
+        rows.append(
+            f"| {stage} | {cfg['model_class']} | {cfg['step']} | {cfg['train_config']['batch_size']} | "
+            f"{losses} | {size:.1f} MB |"
+        )
     skeleton = a.run / "skeleton.npz"
     if skeleton.exists():
         shutil.copy(skeleton, a.out / "skeleton.npz")
     total = sum(f.stat().st_size for f in a.out.rglob("*") if f.is_file()) / 1e6
     card = [
-        "# hoigen shipped weights (preset `cpu`)", "",
+        "# hoigen shipped weights (preset `cpu`)",
+        "",
         f"Date: {datetime.date.today().isoformat()}. Trained with `scripts/train_cpu_weights.sh` "
         "(two single-threaded stage chains in parallel on the 2-core CPU machine), torch "
-        f"{torch.__version__}. Weights stored in fp16 ({total:.1f} MB in all), statistics in fp32.", "",
-        "**Data:** the SAMP motion-capture clips of `shared/data/samp` (59 training clips plus their left/right "
-        "mirrors; the 7 clips of `hoigen.data.build.DEFAULT_HOLDOUT` held out), and for GoalNet the furniture "
-        "of `shared/data/objects` (a fifth of the objects, chosen by name hash, held out).", "",
-        "**Licence:** inherited from the data: SAMP (Hassan et al., ICCV 2021) non-commercial scientific research "
-        "only; ShapeNet terms for the furniture (non-commercial research and education). Not for commercial use.",
-        "", "| stage | model | steps | batch | final losses (last logged step) | size |", "|---|---|---|---|---|---|",
-        *rows, "",
+        f"{torch.__version__}. Weights stored in fp16 ({total:.1f} MB in all), statistics in fp32.",
+        "",
+        "**Data:** the SAMP motion-capture clips of `shared/data/samp` (59 training clips plus their "
+        "left/right mirrors; the 7 clips of `hoigen.data.build.DEFAULT_HOLDOUT` held out), and for GoalNet "
+        "the furniture of `shared/data/objects` (a fifth of the objects, chosen by name hash, held out).",
+        "",
+        "**Licence:** inherited from the data: SAMP (Hassan et al., ICCV 2021) non-commercial scientific "
+        "research only; ShapeNet terms for the furniture (non-commercial research and education). "
+        "Not for commercial use.",
+        "",
+        "| stage | model | steps | batch | final losses (last logged step) | size |",
+        "|---|---|---|---|---|---|",
+        *rows,
+        "",
     ]
     if a.eval and (a.eval / "report.md").exists():
         card += ["## Evaluation (held-out clips)", "", (a.eval / "report.md").read_text()]

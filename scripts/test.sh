@@ -5,4 +5,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install.sh test
 if [ "$#" -eq 0 ]; then set -- -m "not slow"; fi
+.venv/bin/python -m ruff check src tests benchmarks scripts
 exec .venv/bin/python -m pytest -q "$@"

@@ -5,8 +5,10 @@ import pytest
 
 from hoigen.pipeline.weights import default_weights_dir
 
-pytestmark = pytest.mark.skipif(not (default_weights_dir() / "motion" / "config.json").exists(),
-                                reason="no shipped weights in src/hoigen/weights (train them: scripts/train_cpu_weights.sh)")
+pytestmark = pytest.mark.skipif(
+    not (default_weights_dir() / "motion" / "config.json").exists(),
+    reason="no shipped weights in src/hoigen/weights (train them: scripts/train_cpu_weights.sh)",
+)
 
 
 def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
@@ -17,8 +19,16 @@ def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
     from hoigen.pipeline.weights import load_weights
 
     mesh, goals = chair()
-    req = Request(mesh=mesh, placement=placement_matrix(0.0, 0.0, 0.0), action="sit", start=(0.4, 3.0, 190.0),
-                  end=(2.5, 2.5, 60.0), samples=2, seed=0, steps=20)
+    req = Request(
+        mesh=mesh,
+        placement=placement_matrix(0.0, 0.0, 0.0),
+        action="sit",
+        start=(0.4, 3.0, 190.0),
+        end=(2.5, 2.5, 60.0),
+        samples=2,
+        seed=0,
+        steps=20,
+    )
     res = generate(req, load_weights())
     for seq, goal in zip(res.sequences, res.goals, strict=True):
         assert np.all(np.isfinite(seq.positions)) and np.all(np.isfinite(seq.rotations))

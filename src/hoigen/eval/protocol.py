@@ -25,7 +25,15 @@ from hoigen.eval import metrics as M
 from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
 
-METHODS = ("hoigen", "gt", "no-goalpose", "no-trajectory-completion", "no-milestone-poses")
+METHODS = (
+    "hoigen",
+    "gt",
+    "astar",
+    "no-goalpose",
+    "no-milestones",
+    "no-milestone-poses",
+    "no-trajectory-completion",
+)
 PAPER_SAMP = {
     "FD": 22.34,
     "APD_M": 4.06,

@@ -4,7 +4,9 @@
 - ``no-trajectory-completion``: straight lines between milestones (linear positions, slerped
   headings), milestone states interpolated linearly, then the state windows recomputed;
 - ``no-milestone-poses``: no milestone-pose network: every interior milestone takes the start pose
-  before the first milestone labelled with the goal action and the goal pose from there on.
+  before the first milestone labelled with the goal action and the goal pose from there on;
+- ``no-milestones`` and ``astar``: milestones placed along a straight line or an A* path
+  (``hoigen.pipeline.path_milestones``) instead of sampled.
 Conventions: roots planar (x, z, fx, fz), +Y up, metres, 30 fps.
 """
 
@@ -18,8 +20,8 @@ from hoigen.data import windows as W
 from hoigen.pipeline import traj_ops
 from hoigen.pipeline.chain import STYLE_PIVOT, Milestones, Trajectory, recompute_states
 
-Ablation = Literal["no-goalpose", "no-trajectory-completion", "no-milestone-poses"]
-ABLATIONS = ("no-goalpose", "no-trajectory-completion", "no-milestone-poses")
+Ablation = Literal["no-goalpose", "no-trajectory-completion", "no-milestone-poses", "no-milestones", "astar"]
+ABLATIONS = ("no-goalpose", "no-trajectory-completion", "no-milestone-poses", "no-milestones", "astar")
 
 
 def standing_goal_pose(w, goals) -> np.ndarray:

@@ -24,6 +24,7 @@ from hoigen.geometry.object_field import ObjectField
 from hoigen.pipeline import ablations, chain
 from hoigen.pipeline.ablations import Ablation
 from hoigen.pipeline.goal import ChosenGoal, GoalSource, choose_goals
+from hoigen.pipeline.path_milestones import path_milestones
 from hoigen.pipeline.skeleton_fit import fit_skeleton, unpack_pose
 from hoigen.pipeline.weights import ChainWeights
 
@@ -120,20 +121,31 @@ def run_chain(
     ``ablation`` swaps a stage for its stand-in (``hoigen.pipeline.ablations``).
     Returns per sample (roots (T, 4), poses (T, 264), states (T, 122)).
     """
-    ms = timer(
-        "milestones",
-        chain.milestone_stage,
-        w,
-        field_,
-        start_root,
-        start_pose,
-        start_action,
-        goal_root,
-        goal_pose,
-        goal_action,
-        s,
-        num_milestones=num_milestones,
-    )
+    if ablation in ("astar", "no-milestones"):
+        ms = timer(
+            "milestones",
+            path_milestones,
+            field_ if ablation == "astar" else None,
+            start_root,
+            goal_root,
+            start_action,
+            goal_action,
+        )
+    else:
+        ms = timer(
+            "milestones",
+            chain.milestone_stage,
+            w,
+            field_,
+            start_root,
+            start_pose,
+            start_action,
+            goal_root,
+            goal_pose,
+            goal_action,
+            s,
+            num_milestones=num_milestones,
+        )
     if ablation == "no-trajectory-completion":
         tr = timer("trajectory", ablations.straight_trajectory, ms)
     else:

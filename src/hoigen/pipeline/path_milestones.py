@@ -1,0 +1,145 @@
+"""Milestones placed along a planned path instead of sampled: the ``astar`` baseline (the paper's
+Table 6) and the ``no-milestones`` ablation (a straight line).
+
+The path runs from the start to an approach point 0.6 m in front of the goal (the goal itself lies on
+the object), then to the goal. ``astar`` plans it on a 5 cm floor occupancy map of the object (solid
+between 5 cm and 1.6 m above the floor, grown by a 0.3 m body radius), 8-connected, Euclidean
+heuristic; the straight line ignores the object. Milestones are spaced by the distance walked in 60
+frames at ``speed`` (1.2 m/s, SAMP's typical walk); headings follow the path, the last milestone is
+the goal. Their states carry Walk weights (the goal action at the last) and no contacts, with
+windows recomputed from the milestone track. Conventions: roots planar (x, z, fx, fz), +Y up, metres.
+"""
+
+from __future__ import annotations
+
+import heapq
+
+import numpy as np
+
+from hoigen.data import windows as W
+from hoigen.data.clips import WALK
+from hoigen.geometry.object_field import ObjectField
+from hoigen.pipeline import traj_ops
+from hoigen.pipeline.chain import STYLE_PIVOT, Milestones, one_hot, recompute_states
+
+CELL = 0.05
+BODY_RADIUS = 0.3
+APPROACH = 0.6
+SPEED = 1.2  # m/s
+
+
+def occupancy_map(field: ObjectField, lo: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(nx, nz) bool: floor cells blocked by the object (solid within the body radius, 5 cm-1.6 m high)."""
+    from scipy.ndimage import binary_dilation
+
+    xs = lo[0] + CELL * np.arange(shape[0])
+    zs = lo[1] + CELL * np.arange(shape[1])
+    gx, gz = np.meshgrid(xs, zs, indexing="ij")
+    blocked = np.zeros(shape, bool)
+    for h in np.linspace(0.05, 1.6, 8):
+        pts = np.stack([gx, np.full_like(gx, h), gz], axis=-1)
+        blocked |= field.inside(pts) | (field.distance(pts) < CELL)
+    r = int(np.ceil(BODY_RADIUS / CELL))
+    disk = np.hypot(*np.mgrid[-r : r + 1, -r : r + 1]) <= r
+    return binary_dilation(blocked, disk)
+
+
+def astar(blocked: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> list[tuple[int, int]] | None:
+    """8-connected A* on a bool grid; None when b cannot be reached."""
+    moves = [(dx, dz, np.hypot(dx, dz)) for dx in (-1, 0, 1) for dz in (-1, 0, 1) if dx or dz]
+    best = {a: 0.0}
+    came: dict = {}
+    heap = [(np.hypot(a[0] - b[0], a[1] - b[1]), 0.0, a)]
+    while heap:
+        _, g, c = heapq.heappop(heap)
+        if c == b:
+            path = [c]
+            while c in came:
+                c = came[c]
+                path.append(c)
+            return path[::-1]
+        if g > best.get(c, np.inf):
+            continue
+        for dx, dz, cost in moves:
+            n = (c[0] + dx, c[1] + dz)
+            if not (0 <= n[0] < blocked.shape[0] and 0 <= n[1] < blocked.shape[1]) or blocked[n]:
+                continue
+            ng = g + cost
+            if ng < best.get(n, np.inf):
+                best[n], came[n] = ng, c
+                heapq.heappush(heap, (ng + np.hypot(n[0] - b[0], n[1] - b[1]), ng, n))
+    return None
+
+
+def _free_nearest(blocked: np.ndarray, c: tuple[int, int]) -> tuple[int, int]:
+    free = np.argwhere(~blocked)
+    return tuple(free[np.argmin(np.sum((free - np.asarray(c)) ** 2, axis=1))])
+
+
+def plan_path(field: ObjectField | None, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Polyline (P, 2) of floor points from start (4,) to goal (4,) roots; straight when field is None."""
+    approach = goal[:2] + APPROACH * goal[2:4]
+    if field is None:
+        return np.stack([start[:2], approach, goal[:2]])
+    pts = np.stack([start[:2], approach, goal[:2]])
+    lo = pts.min(0) - 3.0
+    hi = pts.max(0) + 3.0
+    shape = tuple(np.ceil((hi - lo) / CELL).astype(int) + 1)
+    blocked = occupancy_map(field, lo, shape)
+    cell = lambda p: tuple(np.clip(np.round((p - lo) / CELL).astype(int), 0, np.array(shape) - 1))  # noqa: E731
+    a, b = cell(start[:2]), cell(approach)
+    a = a if not blocked[a] else _free_nearest(blocked, a)
+    b = b if not blocked[b] else _free_nearest(blocked, b)
+    route = astar(blocked, a, b)
+    if route is None:
+        return np.stack([start[:2], approach, goal[:2]])
+    poly = lo + CELL * np.asarray(route, float)
+    return np.concatenate([start[None, :2], poly[1:-1], approach[None], goal[None, :2]])
+
+
+def _resample(poly: np.ndarray, spacing: float) -> np.ndarray:
+    """Points every ``spacing`` metres along a polyline, the last point included (N, 2)."""
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(2, int(np.ceil(s[-1] / spacing)) + 1)
+    n = min(n, W.MAX_MILESTONES)
+    q = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(q, s, poly[:, 0]), np.interp(q, s, poly[:, 1])], axis=1)
+
+
+def path_milestones(
+    field: ObjectField | None,
+    start_root: np.ndarray,
+    goal_root: np.ndarray,
+    start_action: np.ndarray,
+    goal_action: int,
+) -> Milestones:
+    """Milestones of K samples along planned paths (``field`` None: straight lines)."""
+    roots, states = [], []
+    for s, g, a in zip(start_root, goal_root, start_action, strict=True):
+        pts = _resample(plan_path(field, s, g), SPEED * W.MILESTONE_SPACING / 30.0)
+        heading = np.diff(pts, axis=0)
+        heading = np.concatenate([heading, heading[-1:]])
+        heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-9)
+        r = np.concatenate([pts, heading], axis=1)
+        r[0], r[-1] = s, g
+        actions = np.repeat(one_hot(WALK)[None], len(r), 0)
+        actions[0], actions[-1] = a, one_hot(goal_action)
+        # states from a dense 30 fps track (straight segments) so that their +-1 s windows are right
+        dense = np.concatenate(
+            [
+                traj_ops.straight_segment(r[j], r[j + 1], W.TRAJ_WINDOW)[(1 if j else 0) :]
+                for j in range(len(r) - 1)
+            ]
+        )
+        st = np.zeros((len(dense), 122))
+        idx = np.arange(len(dense)) // W.MILESTONE_SPACING
+        st[:, STYLE_PIVOT] = np.where(
+            (np.arange(len(dense)) % W.MILESTONE_SPACING == 0)[:, None],
+            actions[np.minimum(idx, len(r) - 1)],
+            one_hot(WALK)[None],
+        )
+        st[-1, STYLE_PIVOT] = actions[-1]
+        roots.append(r)
+        states.append(recompute_states(dense, st)[:: W.MILESTONE_SPACING])
+    return Milestones(roots, states)

@@ -86,9 +86,8 @@ def main():
                 {"object": r["name"], "top1_cm": e[0], "top1_deg": e[1], "recall8": recall(goals, ann)}
             )
     print(f"machine: {platform.machine()} CPU; held-out objects with sit goals: {len(rows['goalnet'])}")
-    print(
-        f"{'source':10s} {'top-1 pos cm (median/mean)':>28s} {'top-1 heading deg (median)':>28s} {'recall@8':>9s}"
-    )
+    head = ("source", "top-1 pos cm (median/mean)", "top-1 heading deg (median)", "recall@8")
+    print(f"{head[0]:10s} {head[1]:>28s} {head[2]:>28s} {head[3]:>9s}")
     summary = {}
     for name, rr in rows.items():
         cm = np.array([x["top1_cm"] for x in rr], float)
@@ -101,9 +100,8 @@ def main():
             "recall8": float(rec),
             "objects": len(rr),
         }
-        print(
-            f"{name:10s} {np.nanmedian(cm):13.1f} / {np.nanmean(cm):6.1f} {np.nanmedian(deg):28.1f} {rec:9.2f}"
-        )
+        med, mean, dmed = np.nanmedian(cm), np.nanmean(cm), np.nanmedian(deg)
+        print(f"{name:10s} {med:13.1f} / {mean:6.1f} {dmed:28.1f} {rec:9.2f}")
     if a.json:
         a.json.write_text(json.dumps({"summary": summary, "rows": rows}, indent=1, default=float))
 

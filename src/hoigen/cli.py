@@ -54,6 +54,7 @@ def _cmd_train(args) -> None:
         resume=args.resume,
         device=args.device,
         progress=not args.quiet,
+        tensorboard=args.tensorboard,
     )
     if args.stage == "all":
         objects = Path(args.objects) if args.objects else None
@@ -228,6 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--device", default="cpu")
     t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")
     t.add_argument("--quiet", action="store_true")
+    t.add_argument("--tensorboard", action="store_true", help="also log to RUN_DIR/<stage>/tb")
     t.set_defaults(func=_cmd_train)
 
     g = sub.add_parser("generate", help="generate motions on an object mesh")

@@ -59,6 +59,16 @@ def _make_optimizer(model, tc: TrainConfig):
     return cls(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
 
 
+def _tensorboard_writer(folder: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise HoigenError(
+            "TensorBoard logging needs the tensorboard package: pip install 'hoigen[tensorboard]'"
+        ) from None
+    return SummaryWriter(str(folder))
+
+
 def _trim_metrics(path: Path, step: int) -> None:
     """Drop the log lines past the resumed step: those steps are run (and logged) again."""
     if not path.exists():
@@ -76,8 +86,13 @@ def train_stage(
     resume: bool = False,
     device: str = "cpu",
     progress: bool = True,
+    tensorboard: bool = False,
 ) -> dict:
-    """Train one stage into ``run_dir/<stage>/``; returns the last logged metrics."""
+    """Train one stage into ``run_dir/<stage>/``; returns the last logged metrics.
+
+    ``tensorboard`` also writes the logged scalars to ``run_dir/<stage>/tb`` (needs the optional
+    ``tensorboard`` package: ``pip install hoigen[tensorboard]``).
+    """
     from tqdm import tqdm
 
     if stage not in STAGES:
@@ -137,6 +152,7 @@ def train_stage(
         }
         save_checkpoint(out, stage, model, data_.stats, step, extra, train_state, weights=ema)
 
+    writer = _tensorboard_writer(out / "tb") if tensorboard and rank == 0 else None
     # 3. The loop.
     last: dict = {}
     bar = tqdm(total=tc.steps, initial=start, desc=stage, unit="step", disable=not progress or rank != 0)
@@ -158,6 +174,12 @@ def train_stage(
             torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
         optimizer.step()
         optimizer.zero_grad(set_to_none=True)
+        if world > 1:  # buffers updated in forward (the VQ-VAE's EMA codebooks): average over ranks
+            with torch.no_grad():
+                for b in model.buffers():
+                    if b.dtype.is_floating_point:
+                        torch.distributed.all_reduce(b)
+                        b /= world
         if ema is not None:
             with torch.no_grad():
                 for k, v in model.state_dict().items():
@@ -179,6 +201,10 @@ def train_stage(
             if rank == 0:
                 with metrics_path.open("a") as f:
                     f.write(json.dumps(last) + "\n")
+                if writer is not None:
+                    for k, v in last.items():
+                        if k != "step":
+                            writer.add_scalar(f"{stage}/{k}", v, done)
                 bar.set_postfix(loss=f"{last['loss']:.4f}", sps=last["samples_per_s"])
         bar.update()
         if done % tc.ckpt_every == 0 or done == tc.steps:
@@ -198,6 +224,7 @@ def train_all(
     device: str = "cpu",
     progress: bool = True,
     objects: Path | None = None,
+    tensorboard: bool = False,
 ) -> dict[str, dict]:
     """Every stage in dependency order into ``run_dir/<stage>/`` (goalnet only with ``objects``)."""
     results = {}
@@ -208,5 +235,7 @@ def train_all(
             src = objects
         else:
             src = data
-        results[stage] = train_stage(stage, src, run_dir, preset_name, steps, resume, device, progress)
+        results[stage] = train_stage(
+            stage, src, run_dir, preset_name, steps, resume, device, progress, tensorboard
+        )
     return results

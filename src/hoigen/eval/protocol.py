@@ -264,6 +264,7 @@ def evaluate(
         if "success" in row:
             row["success"] = round(row["success"] * 100.0, 2)  # percent
         report["methods"][m] = row
+    report["paired_vs_hoigen"] = paired_differences(per, methods, seed)
     report["protocol"] = {
         "clips": [c.name for c in cases],
         "samples_per_clip": samples,
@@ -294,6 +295,32 @@ def evaluate(
     except ImportError:
         pass
     return report
+
+
+PAIRED_METRICS = ("PE", "RE", "penetration", "sliding", "success", "APD_T", "APD_P", "APD_M")
+
+
+def paired_differences(per: dict, methods: list[str], seed: int) -> dict:
+    """method - hoigen per metric, paired by clip and sample (same seeds and starts), bootstrap 95% CI."""
+    out: dict = {}
+    if "hoigen" not in per:
+        return out
+    for m in methods:
+        if m in ("hoigen", "gt"):
+            continue
+        out[m] = {}
+        for key in PAIRED_METRICS:
+            a, b = [], []
+            for clip, vals in per["hoigen"].items():
+                other = per[m].get(clip, {}).get(key, [])
+                mine = vals.get(key, [])
+                if len(other) == len(mine):
+                    a.extend(other)
+                    b.extend(mine)
+            if len(a) >= 2:
+                d = M.paired_bootstrap_diff(np.asarray(a, float), np.asarray(b, float), seed=seed)
+                out[m][key] = {k: round(float(v), 4) for k, v in d.items()}
+    return out
 
 
 def markdown_table(report: dict) -> str:

@@ -23,6 +23,7 @@ from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.pipeline import ablations, chain
 from hoigen.pipeline.ablations import Ablation
+from hoigen.pipeline.foot_cleanup import clean_feet
 from hoigen.pipeline.goal import ChosenGoal, GoalSource, choose_goals
 from hoigen.pipeline.path_milestones import path_milestones
 from hoigen.pipeline.skeleton_fit import fit_skeleton, unpack_pose
@@ -51,6 +52,7 @@ class Request:
     mesh_path: str | None = None  # for error messages
     ablation: Ablation | None = None  # swap one stage for a stand-in (the evaluation's ablations)
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
+    foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
 
 
 @dataclass
@@ -163,10 +165,17 @@ def _labels(states: np.ndarray) -> np.ndarray:
 
 
 def to_sequence(
-    w: ChainWeights, roots: np.ndarray, poses: np.ndarray, states: np.ndarray, phases: dict
+    w: ChainWeights,
+    roots: np.ndarray,
+    poses: np.ndarray,
+    states: np.ndarray,
+    phases: dict,
+    foot_cleanup: bool = False,
 ) -> MotionSequence:
-    """Features -> a rigid 22-joint MotionSequence (skeleton_fit)."""
+    """Features -> a rigid 22-joint MotionSequence (skeleton_fit; optionally planted feet locked)."""
     pos, rot, _ = unpack_pose(poses, roots)
+    if foot_cleanup:
+        pos = clean_feet(pos, np.clip(states[:, chain.CONTACTS], 0, 1))
     pos, rot = fit_skeleton(pos, rot, w.offsets)
     return MotionSequence(
         pos,
@@ -283,7 +292,7 @@ def generate(req: Request, w: ChainWeights) -> Result:
         phases = {"approach": (0, a - 1), "interaction": (a - 1, a - 1 + hold)}
         if req.end is not None:
             phases["leave"] = (a - 1 + hold, len(roots) - 1)
-        sequences.append(timer("skeleton", to_sequence, w, roots, poses, states, phases))
+        sequences.append(timer("skeleton", to_sequence, w, roots, poses, states, phases, req.foot_cleanup))
     timer.seconds["total"] = time.perf_counter() - t_total
     return Result(sequences, goals, mesh_world, {k_: round(v, 4) for k_, v in timer.seconds.items()})
 

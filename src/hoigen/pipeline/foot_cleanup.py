@@ -72,16 +72,16 @@ def clean_feet(
             idx = np.arange(lo, hi + 1)[take]
             weight[idx] = w[take]
             target[idx, 0], target[idx, 2] = held[0], held[1]
-        if not np.any(weight > 0):
+        sel = weight > 0  # frames in a run or its blends; the others keep their joints exactly
+        if not np.any(sel):
             continue
-        goal = (1 - weight)[:, None] * positions[:, ankle] + weight[:, None] * target  # (T, 3)
-        new_knee = two_bone_ik(out[:, hip], out[:, knee], out[:, ankle], goal)
-        reach = goal - out[:, hip]
-        length = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1) + np.linalg.norm(
-            out[:, ankle] - out[:, knee], axis=-1
-        )
+        hp, kn, an = out[sel, hip], out[sel, knee], out[sel, ankle]
+        goal = (1 - weight[sel])[:, None] * an + weight[sel][:, None] * target[sel]  # (S, 3)
+        reach = goal - hp
+        length = np.linalg.norm(kn - hp, axis=-1) + np.linalg.norm(an - kn, axis=-1)
         scale = np.minimum(1.0, 0.999 * length / np.maximum(np.linalg.norm(reach, axis=-1), 1e-9))
-        new_ankle = out[:, hip] + reach * scale[:, None]  # unreachable targets: as close as the leg allows
-        shift = new_ankle - out[:, ankle]
-        out[:, knee], out[:, ankle], out[:, foot] = new_knee, new_ankle, out[:, foot] + shift
+        new_ankle = hp + reach * scale[:, None]  # unreachable targets: as close as the leg allows
+        new_knee = two_bone_ik(hp, kn, an, new_ankle)
+        out[sel, foot] += new_ankle - an
+        out[sel, knee], out[sel, ankle] = new_knee, new_ankle
     return out

@@ -155,6 +155,7 @@ def _cmd_evaluate(args) -> None:
         steps=args.steps,
         train_data=[Path(d) for d in args.train_data] if args.train_data else None,
         progress=not args.quiet,
+        clips=[c for c in args.clips.split(",") if c] if args.clips else None,
     )
     print(markdown_table(report))
 
@@ -260,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--steps", type=int, default=50)
     e.add_argument("--train-data", action="append", default=None, help="training clips for the FD reference")
+    e.add_argument("--clips", default=None, help="comma-separated clip names, or 'holdout' (default: all)")
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(func=_cmd_evaluate)
 

@@ -193,6 +193,21 @@ def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> 
     return out
 
 
+def select_clips(folders: list[Path], clips: list[str] | None) -> list[Path]:
+    """Keep the named clips (``["holdout"]``: the default held-out split); None keeps all."""
+    if not clips:
+        return folders
+    if clips == ["holdout"]:
+        from hoigen.data.build import DEFAULT_HOLDOUT
+
+        clips = list(DEFAULT_HOLDOUT)
+    keep = [f for f in folders if f.name in clips]
+    missing = sorted(set(clips) - {f.name for f in keep})
+    if missing:
+        raise HoigenError(f"clips not found: {', '.join(missing)}", folders[0].parent)
+    return keep
+
+
 def evaluate(
     data: list[Path],
     weights_dir: Path | None,
@@ -203,6 +218,7 @@ def evaluate(
     steps: int = 50,
     train_data: list[Path] | None = None,
     progress: bool = True,
+    clips: list[str] | None = None,
 ) -> dict:
     """Run the protocol; writes report.json, report.md and plots into ``report_dir``; returns the report."""
     from tqdm import tqdm
@@ -210,7 +226,7 @@ def evaluate(
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise HoigenError(f"unknown methods {', '.join(unknown)}; choose from {', '.join(METHODS)}")
-    folders = find_clips(data)
+    folders = select_clips(find_clips(data), clips)
     weights = None
     if any(m != "gt" for m in methods):
         from hoigen.pipeline.weights import load_weights
@@ -232,7 +248,9 @@ def evaluate(
     report = {"methods": {}, "per_clip": per}
     ref = None
     if train_data:
-        ref = reference_stats(find_clips(train_data), report_dir / "fd_reference.npz")
+        evaluated = {f.name for f in folders}  # never a reference for itself
+        train = [f for f in find_clips(train_data) if f.name not in evaluated]
+        ref = reference_stats(train, report_dir / "fd_reference.npz")
     for m in methods:
         row = {}
         for key in (

@@ -87,9 +87,10 @@ def _object_worker(args) -> tuple[str, list[np.ndarray], list[np.ndarray]]:
     for _ in range(AUGMENT):
         if ranges:
             r = ranges[rng.integers(len(ranges))]
-            k = rng.uniform(np.asarray(r["min"], float), np.asarray(r["max"], float)) / np.maximum(
+            lo, hi = np.asarray(r["min"], float), np.asarray(r["max"], float)
+            k = rng.uniform(np.minimum(lo, hi), np.maximum(lo, hi)) / np.maximum(
                 applied, 1e-6
-            )
+            )  # some are swapped
             k = np.clip(k, 0.7, 1.4)  # keep rescales plausible whatever the prefab's range says
         else:
             k = rng.uniform(0.85, 1.15, size=3)

@@ -1,10 +1,11 @@
 """Step 1 of the chain: where the pelvis goes on the object (method_spec.md 1.11, 2.9 step 1).
 
 Two sources: the learned GoalNet (a cVAE over the object grid in the object-centre frame) and the
-geometric goal finder (``hoigen.pipeline.goal_finder``). ``"auto"`` uses GoalNet for sitting when it
-is in the weights and its sample is plausible (a pelvis 0.25-1.0 m above the floor, outside the
-object, with a surface within 0.3 m below), the geometric finder otherwise; lying always uses the
-finder (GoalNet has no action input and the data has only six lie objects).
+geometric goal finder (``hoigen.pipeline.goal_finder``). ``"auto"`` uses the finder, which measured
+better on held-out furniture (top-1 9.5 vs 10.1 cm, heading 0 vs 7.9 degrees, recall@8 0.91 vs 0.72,
+``scripts/eval_goalnet.py``), and falls back to plausible GoalNet samples (a pelvis 0.25-1.0 m above
+the floor, outside the object, with a surface within 0.3 m below) where the finder finds no surface
+to sit on. Lying always uses the finder (GoalNet has no action input; six lie objects exist).
 Conventions: right-handed, +Y up, metres; a goal root is the planar (x, z, fx, fz) below the pelvis.
 """
 
@@ -89,22 +90,35 @@ def choose_goals(
     generator: torch.Generator | None,
     mesh_path=None,
 ) -> list[ChosenGoal]:
-    """One goal per sample (K). Several seats of one object are spread over the samples."""
-    use_net = source == "goalnet" or (source == "auto" and action == "sit" and w.has("goalnet"))
+    """One goal per sample (K). Several seats of one object are spread over the samples.
+
+    ``auto``: the geometric finder (it measured better on the held-out furniture:
+    ``scripts/eval_goalnet.py``), GoalNet only where the finder finds no surface and GoalNet is in
+    the weights (sitting); ``goalnet`` / ``geometric``: that source alone.
+    """
     if source == "goalnet" and not w.has("goalnet"):
-        raise HoigenError("the weights have no goalnet stage (use --goal geometric)", w.folder)
-    chosen: list[ChosenGoal] = []
-    if use_net:
-        cands = [g for g in goalnet_goals(w, field, 8 * k, generator) if plausible(field, g.position)]
-        chosen = cands[:k]
-        if source == "goalnet" and len(chosen) < k:
-            chosen += goalnet_goals(w, field, k - len(chosen), generator)  # take what it gives
-    if len(chosen) < k:
+        raise HoigenError("the weights have no goalnet stage (use --goal-source geometric)", w.folder)
+    if source == "goalnet":
+        return _goalnet_choice(w, field, k, generator, strict=True)
+    try:
         geo = geometric_goals(mesh_world, field, action, mesh_path)
-        picks = rng.choice(
-            len(geo), size=k - len(chosen), replace=len(geo) < k - len(chosen), p=_weights(geo)
-        )
-        chosen += [geo[i] for i in picks]
+    except HoigenError:
+        if source == "auto" and action == "sit" and w.has("goalnet"):
+            chosen = _goalnet_choice(w, field, k, generator, strict=False)
+            if chosen:
+                return chosen
+        raise
+    picks = rng.choice(len(geo), size=k, replace=len(geo) < k, p=_weights(geo))
+    return [geo[i] for i in picks]
+
+
+def _goalnet_choice(w, field, k, generator, strict: bool) -> list[ChosenGoal]:
+    """k plausible GoalNet goals (``strict``: fill up with implausible ones rather than fail)."""
+    chosen = [g for g in goalnet_goals(w, field, 8 * k, generator) if plausible(field, g.position)][:k]
+    if strict and len(chosen) < k:
+        chosen += goalnet_goals(w, field, k - len(chosen), generator)
+    if chosen and len(chosen) < k:
+        chosen = [chosen[i % len(chosen)] for i in range(k)]
     return chosen
 
 

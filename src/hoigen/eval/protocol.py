@@ -27,6 +27,7 @@ from hoigen.io.mesh import load_mesh
 
 METHODS = (
     "hoigen",
+    "hoigen-feet",
     "gt",
     "astar",
     "no-goalpose",
@@ -125,7 +126,8 @@ def run_method(method: str, case: Case, weights, samples: int, seed: int, steps:
         samples=samples,
         seed=seed,
         steps=steps,
-        ablation=None if method == "hoigen" else method,
+        ablation=None if method in ("hoigen", "hoigen-feet") else method,
+        foot_cleanup=method == "hoigen-feet",
         mesh_path=case.name,
     )
     return generate(req, weights).sequences

@@ -26,7 +26,7 @@ from hoigen.pipeline.ablations import Ablation
 from hoigen.pipeline.foot_cleanup import clean_feet
 from hoigen.pipeline.goal import ChosenGoal, GoalSource, choose_goals
 from hoigen.pipeline.path_milestones import path_milestones
-from hoigen.pipeline.skeleton_fit import fit_skeleton, unpack_pose
+from hoigen.pipeline.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 from hoigen.pipeline.weights import ChainWeights
 
 ACTION_INDEX = {"sit": SIT, "lie": LIEDOWN}
@@ -177,6 +177,7 @@ def to_sequence(
     if foot_cleanup:
         pos = clean_feet(pos, np.clip(states[:, chain.CONTACTS], 0, 1))
     pos, rot = fit_skeleton(pos, rot, w.offsets)
+    pos = lift_above_floor(pos)
     return MotionSequence(
         pos,
         rot,

@@ -112,7 +112,19 @@ def _local_from_world(parents: np.ndarray, world: np.ndarray) -> np.ndarray:
     return local
 
 
-def lift_above_floor(positions: np.ndarray, clearance: float = 0.0) -> np.ndarray:
-    """Translate each frame up so that no joint lies below ``clearance`` (T, 22, 3) -> (T, 22, 3)."""
-    low = positions[..., 1].min(axis=-1)  # (T,)
-    return positions + np.maximum(clearance - low, 0.0)[:, None, None] * np.array([0.0, 1.0, 0.0])
+def lift_above_floor(positions: np.ndarray, floor: float = -0.02, window: int = 9) -> np.ndarray:
+    """Raise frames whose lowest joint is below ``floor`` (T, 22, 3) -> (T, 22, 3).
+
+    The lift per frame is max(0, floor - lowest joint height), spread by a ``window``-frame maximum
+    and a Gaussian (sigma 2 frames) so that it never jerks. The default allows the 1-2 cm that the
+    SAMP foot joints sit below y = 0 when standing.
+    """
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    lift = np.maximum(floor - positions[..., 1].min(axis=-1), 0.0)  # (T,)
+    if not np.any(lift > 0):
+        return positions
+    smooth = gaussian_filter1d(maximum_filter1d(lift, window, mode="nearest"), 2.0, mode="nearest")
+    out = positions.copy()
+    out[..., 1] += np.maximum(smooth, lift)[:, None]
+    return out

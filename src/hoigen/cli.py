@@ -104,6 +104,7 @@ def _run_generation(args, mesh, placement, mesh_path) -> None:
         steps=args.steps,
         goal_source=getattr(args, "goal_source", "auto"),
         goal=None if getattr(args, "goal", None) is None else _xz_yaw(args.goal, "goal", 4),
+        foot_cleanup=args.foot_cleanup,
         mesh_path=mesh_path,
     )
     res = generate(req, weights)
@@ -184,6 +185,11 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--steps", type=int, default=50, help="DDIM sampling steps per stage")
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
     g.add_argument("--device", default="cpu")
+    g.add_argument(
+        "--foot-cleanup",
+        action="store_true",
+        help="lock planted feet by IK (less sliding, but it measured worse FD: off by default)",
+    )
     g.add_argument("--out", default="demo_out" if demo else None, required=not demo, help="output folder")
 
 

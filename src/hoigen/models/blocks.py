@@ -235,6 +235,16 @@ class DenoiserBase(nn.Module):
     config: DenoiserConfig
     x_dim: int
 
+    def build_backbone(self, c: DenoiserConfig) -> None:
+        """The parts every stage shares: x embedding (2 D_x wide with self-conditioning), timestep
+        embedding, positions, the transformer and the FiLM output head (2.0)."""
+        d = c.d_model
+        self.x_embed = nn.Linear(self.x_dim * (2 if c.self_condition else 1), d)
+        self.time_embed = TimestepEmbedding(d, c.max_len)
+        self.pos = PositionalEncoding(d, c.dropout, c.max_len)
+        self.transformer = Transformer(c)
+        self.head = FiLMHead(d, self.x_dim)
+
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
         raise NotImplementedError
 

@@ -32,11 +32,7 @@ from hoigen.models.blocks import (
     ConditionEncoder,
     DenoiserBase,
     DenoiserConfig,
-    FiLMHead,
     Memory,
-    PositionalEncoding,
-    TimestepEmbedding,
-    Transformer,
     masked_l1,
     sinusoid_table,
     stack_tokens,
@@ -105,11 +101,7 @@ class MilestoneDenoiser(DenoiserBase):
         self.length_token = nn.Parameter(torch.randn(1, 1, d) * 0.02)
         self.length_out = nn.Linear(d, c.num_length_classes)
         # Backbone.
-        self.x_embed = nn.Linear(self.x_dim * (2 if c.self_condition else 1), d)
-        self.time_embed = TimestepEmbedding(d, c.max_len)
-        self.pos = PositionalEncoding(d, p, c.max_len)
-        self.transformer = Transformer(c)
-        self.head = FiLMHead(d, self.x_dim)
+        self.build_backbone(c)
 
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
         """The 8 condition tokens (2.4 order): {"cond": (B, 8, D)}."""

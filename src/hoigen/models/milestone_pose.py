@@ -15,18 +15,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from torch import nn
 
 from hoigen.diffusion.scheduler import DiffusionScheduler
 from hoigen.models.blocks import (
     ConditionEncoder,
     DenoiserBase,
     DenoiserConfig,
-    FiLMHead,
     Memory,
-    PositionalEncoding,
-    TimestepEmbedding,
-    Transformer,
     masked_l1,
     stack_tokens,
 )
@@ -57,11 +52,7 @@ class MilestonePoseDenoiser(DenoiserBase):
         self.grid_enc = ConditionEncoder(c.grid_dim, d, 3, p)
         self.state_enc = ConditionEncoder(c.state_dim, d, 2, p)
         self.cyl_enc = ConditionEncoder(c.cyl_dim, d, 3, p)
-        self.x_embed = nn.Linear(self.x_dim * (2 if c.self_condition else 1), d)
-        self.time_embed = TimestepEmbedding(d, c.max_len)
-        self.pos = PositionalEncoding(d, p, c.max_len)
-        self.transformer = Transformer(c)
-        self.head = FiLMHead(d, self.x_dim)
+        self.build_backbone(c)
 
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
         """{"pose": (B, 2, D) start/goal tokens, "fused": (B, N, D) per-milestone tokens}."""

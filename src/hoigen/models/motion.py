@@ -18,11 +18,7 @@ from hoigen.models.blocks import (
     ConditionEncoder,
     DenoiserBase,
     DenoiserConfig,
-    FiLMHead,
     Memory,
-    PositionalEncoding,
-    TimestepEmbedding,
-    Transformer,
     masked_l1,
 )
 
@@ -56,11 +52,7 @@ class MotionDenoiser(DenoiserBase):
         self.state_enc = ConditionEncoder(c.state_dim, d, 2, p)
         self.pose_enc = ConditionEncoder(c.pose_dim, d, c.pose_blocks, p)
         self.fuse = nn.Linear(4 * d, d)
-        self.x_embed = nn.Linear(self.x_dim * (2 if c.self_condition else 1), d)
-        self.time_embed = TimestepEmbedding(d, c.max_len)
-        self.pos = PositionalEncoding(d, p, c.max_len)
-        self.transformer = Transformer(c)
-        self.head = FiLMHead(d, self.x_dim)
+        self.build_backbone(c)
 
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
         """Per-frame fused condition tokens {"fused": (B, T, D)}."""

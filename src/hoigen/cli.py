@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from hoigen.diffusion import DEFAULT_STEPS
 from hoigen.errors import HoigenError
 
 
@@ -182,7 +183,7 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--end", default="2.5,2.5,60" if demo else None, help="x,z,yaw to walk to afterwards")
     g.add_argument("--samples", type=int, default=3)
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--steps", type=int, default=50, help="DDIM sampling steps per stage")
+    g.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="DDIM sampling steps per stage")
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
     g.add_argument("--device", default="cpu")
     g.add_argument(
@@ -265,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--method", default="hoigen,gt", help="comma-separated: hoigen, gt, no-goalpose, ...")
     e.add_argument("--out", required=True)
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--steps", type=int, default=50)
+    e.add_argument("--steps", type=int, default=DEFAULT_STEPS)
     e.add_argument("--train-data", action="append", default=None, help="training clips for the FD reference")
     e.add_argument("--clips", default=None, help="comma-separated clip names, or 'holdout' (default: all)")
     e.add_argument("--quiet", action="store_true")
@@ -273,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bn = sub.add_parser("bench", help="seconds per stage for a 720-frame interaction (and a batch of 10)")
     bn.add_argument("--weights", default=None)
-    bn.add_argument("--steps", type=int, default=50)
+    bn.add_argument("--steps", type=int, default=DEFAULT_STEPS)
     bn.add_argument("--reference-steps", type=int, default=250)
     bn.add_argument("--runs", type=int, default=5)
     bn.add_argument("--device", default="cpu")

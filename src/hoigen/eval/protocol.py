@@ -20,6 +20,7 @@ import numpy as np
 from hoigen.data import features as F
 from hoigen.data.clips import LIEDOWN, SIT, find_clips, load_clip
 from hoigen.data.sequence import MotionSequence
+from hoigen.diffusion import DEFAULT_STEPS
 from hoigen.errors import HoigenError
 from hoigen.eval import metrics as M
 from hoigen.geometry.object_field import ObjectField, rigid_part
@@ -217,7 +218,7 @@ def evaluate(
     report_dir: Path,
     samples: int = 10,
     seed: int = 0,
-    steps: int = 50,
+    steps: int = DEFAULT_STEPS,
     train_data: list[Path] | None = None,
     progress: bool = True,
     clips: list[str] | None = None,

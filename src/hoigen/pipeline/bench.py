@@ -18,6 +18,8 @@ from pathlib import Path
 
 import torch
 
+from hoigen.diffusion import DEFAULT_STEPS
+
 FRAMES = 720
 APPROACH_N, LEAVE_N = 6, 6
 HOLD_FRAMES = FRAMES - (APPROACH_N - 1) * 60 - 1 - (LEAVE_N - 1) * 60  # 119
@@ -74,7 +76,11 @@ def _time(weights, samples: int, steps: int, runs: int) -> dict:
 
 
 def run_bench(
-    weights_dir: Path | None, steps: int = 50, runs: int = 5, reference_steps: int = 250, device: str = "cpu"
+    weights_dir: Path | None,
+    steps: int = DEFAULT_STEPS,
+    runs: int = 5,
+    reference_steps: int = 250,
+    device: str = "cpu",
 ) -> dict:
     from hoigen.pipeline.weights import load_weights
 

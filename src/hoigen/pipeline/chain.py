@@ -16,6 +16,7 @@ import torch
 
 from hoigen.data import features as F
 from hoigen.data import windows as W
+from hoigen.diffusion import DEFAULT_STEPS
 from hoigen.diffusion.sampling import eval_mode, sample
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
@@ -30,7 +31,7 @@ CONTACTS = slice(117, 122)
 
 @dataclass
 class Sampling:
-    steps: int = 50  # DDIM steps per stage
+    steps: int = DEFAULT_STEPS  # DDIM steps per stage
     eta: float = 1.0  # the reference samples the stochastic DDIM variant
     generator: torch.Generator | None = None
 

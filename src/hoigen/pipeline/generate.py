@@ -18,6 +18,7 @@ import torch
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
+from hoigen.diffusion import DEFAULT_STEPS
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
@@ -45,7 +46,7 @@ class Request:
     start_pose: np.ndarray | None = None  # (264,) pose features in the start root frame; default standing
     samples: int = 3
     seed: int = 0
-    steps: int = 50
+    steps: int = DEFAULT_STEPS
     goal_source: GoalSource = "auto"
     goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
     hold_seconds: float = 3.0

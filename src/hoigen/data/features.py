@@ -18,6 +18,7 @@ from typing import Literal
 import numpy as np
 
 from hoigen.data import skeleton as sk
+from hoigen.data.clips import LIEDOWN, SIT
 from hoigen.geometry import planar
 from hoigen.geometry.rotations import mat_to_forward_up
 
@@ -222,8 +223,6 @@ def interaction_blocks(actions: np.ndarray) -> tuple[int, list[tuple[int, int]]]
     Liedown is preferred when the clip has any liedown frames. Returns the interaction action
     index (SIT or LIEDOWN) and its blocks as inclusive (first, last) frame pairs, in time order.
     """
-    from hoigen.data.clips import LIEDOWN, SIT
-
     action = LIEDOWN if np.any(actions[:, LIEDOWN] >= 1.0) else SIT
     flag = (actions[:, action] >= 1.0).astype(np.int8)
     edges = np.diff(np.concatenate([[0], flag, [0]]))

@@ -15,7 +15,7 @@ import numpy as np
 
 from hoigen.data import skeleton as sk
 from hoigen.geometry import planar
-from hoigen.geometry.kinematics import forward_kinematics
+from hoigen.geometry.kinematics import forward_kinematics, local_from_world_rotations
 from hoigen.geometry.rotations import forward_up_to_mat
 
 # the child whose bone direction fixes each joint's swing (-1: leaf, keep the predicted rotation)
@@ -97,19 +97,11 @@ def fit_skeleton(
         have = have / max(np.linalg.norm(offsets[c]), 1e-9)
         rot[:, j] = _align(have, want) @ rot[:, j]
     parents = np.asarray(sk.BODY_PARENTS)
-    local = _local_from_world(parents, rot)
+    local = local_from_world_rotations(parents, rot)
     trans = np.broadcast_to(offsets, positions.shape).copy()
     trans[:, 0] = positions[:, 0]
     world_pos, world_rot = forward_kinematics(parents, trans, local)
     return world_pos, world_rot
-
-
-def _local_from_world(parents: np.ndarray, world: np.ndarray) -> np.ndarray:
-    local = world.copy()
-    for j, p in enumerate(parents):
-        if p >= 0:
-            local[:, j] = np.swapaxes(world[:, p], -1, -2) @ world[:, j]
-    return local
 
 
 def lift_above_floor(positions: np.ndarray, floor: float = -0.02, window: int = 9) -> np.ndarray:

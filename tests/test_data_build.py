@@ -105,6 +105,28 @@ def test_stage_batches_have_contract_shapes(cache):
     assert np.count_nonzero(np.abs(key).sum(-1), axis=1).tolist() == [2, 2, 2, 2]
 
 
+def test_single_stage_batch_decodes_to_the_clip(cache):
+    from hoigen.data.datasets import fit_root_in_start, single_stage_batch
+
+    out, summary = cache
+    store = FeatureStore.load(out, summary["split"]["train"])
+    stats = Stats.load(out / "stats.npz")
+    with np.load(out / "datasets.npz") as f:
+        win = f["milestone"][[0, -1], :2]  # an approach and a leave window
+    stats.groups["root_in_start"] = fit_root_in_start(store, win)
+    b = single_stage_batch(store, stats, win, 4)
+    tokens = (win[:, 1] - win[:, 0]) // 4 + 1
+    assert b["mask"].sum(1).tolist() == tokens.tolist() and b["x0"].shape[-1] == 4 * 278
+    assert b["lengths"].tolist() == ((win[:, 1] - win[:, 0]) // 60 + 1).tolist()
+    frames = b["x0"][0].reshape(-1, 278)[: win[0, 1] - win[0, 0] + 1]  # the real frames of window 0
+    roots = stats["root_in_start"].from_target(frames[:, :4])
+    np.testing.assert_allclose(roots[0], [0.0, 0.0, 0.0, 1.0], atol=1e-4)  # starts at its own origin
+    np.testing.assert_allclose(roots[-1], b["cond"]["goal_in_start"][0], atol=1e-4)  # ends at the goal
+    np.testing.assert_allclose(
+        stats["pose"].from_target(frames[:, 4:268]), store.pose[win[0, 0] : win[0, 1] + 1], atol=1e-3
+    )
+
+
 def test_second_run_is_a_cache_hit(cache, two_clip_dir):
     out, first = cache
     again = build_cache([two_clip_dir], out, BuildOptions(holdout=("table",)), jobs=1, progress=False)

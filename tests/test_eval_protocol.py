@@ -21,6 +21,7 @@ def test_gt_row_and_report_files(one_clip, tmp_path):
     assert row["success"] == 100.0  # the real clip reaches the sofa and leaves
     assert row["PE"] < 10.0 and row["sliding"] < 1.0  # cm, cm/frame: the data is its own yardstick
     assert 0.0 <= row["penetration"] <= 100.0
+    assert row["curve_pose"] == 0.0 and row["curve_traj"] == 0.0  # the clip against itself
     assert (tmp_path / "report.md").read_text().startswith("| method |")
     on_disk = json.loads((tmp_path / "report.json").read_text())
     assert on_disk["protocol"]["clips"] == ["sofa020"] and "units" in on_disk["protocol"]

@@ -29,7 +29,7 @@ def tiny_weights(samp_dir, tmp_path_factory):
     build_cache([d], cache, BuildOptions(holdout=()), jobs=1, progress=False)
     run = tmp_path_factory.mktemp("weights")
     torch.set_num_threads(1)
-    for s in STAGES:
+    for s in (*STAGES, "single-stage"):
         train_stage(s, cache, run, "tiny", steps=6, progress=False)
     return run
 
@@ -78,6 +78,17 @@ def test_chain_shapes_frames_and_phases(tiny_weights):
             bones, np.broadcast_to(np.linalg.norm(s.offsets[1:], axis=-1), bones.shape), atol=1e-6
         )
     assert set(res.seconds) >= {"milestones", "trajectory", "milestone_poses", "motion", "total"}
+
+
+def test_single_stage_baseline(tiny_weights):
+    res = generate(chair_request(ablation="single-stage"), load_weights(tiny_weights))
+    for s in res.sequences:
+        a0, a1 = s.phases["approach"]
+        assert a0 == 0 and a1 % 60 == 0 and a1 >= 120  # N >= 3 milestones' worth of frames
+        np.testing.assert_allclose(s.root[0, :2], [0.0, 3.0], atol=1e-6)
+        np.testing.assert_allclose(s.root[-1, :2], [2.5, 2.5], atol=1e-6)  # the drift spread out
+        assert np.all(np.isfinite(s.positions))
+    assert "single_stage" in res.seconds and "milestones" not in res.seconds
 
 
 def test_same_seed_same_motion(tiny_weights):

@@ -17,6 +17,7 @@ from hoigen.data import features as F
 from hoigen.data import windows as W
 from hoigen.data.stats import GroupStats, Stats
 from hoigen.errors import HoigenError
+from hoigen.geometry import planar
 
 FRAME_ARRAYS = ("root", "pose", "state", "object_grid", "cylinder", "contacts", "actions", "labels")
 
@@ -98,6 +99,12 @@ def milestone_batch(store: FeatureStore, stats: Stats, windows: np.ndarray) -> d
         [stats["traj_milestone"].to_target(s["traj"]), stats["state"].to_target(store.state[frames])], axis=-1
     )  # (B, 19, 134)
     x0 = np.where(mask[..., None], x0, 0.0).astype(np.float32)
+    cond = milestone_conditions(store, stats, start, end)
+    return trim_to_longest({"x0": x0, "mask": mask, "lengths": s["lengths"], "cond": cond})
+
+
+def milestone_conditions(store: FeatureStore, stats: Stats, start: np.ndarray, end: np.ndarray) -> dict:
+    """The 8 condition arrays of a start -> goal window (milestone stage and single-stage baseline)."""
     root_tok, goal_tok = _tokens(store, start, end)
     cond = {
         "start_pose": stats["pose"].z(store.pose[start]),
@@ -109,7 +116,7 @@ def milestone_batch(store: FeatureStore, stats: Stats, windows: np.ndarray) -> d
         "root_token": stats["token"].z(root_tok),
         "goal_token": stats["token"].z(goal_tok),
     }
-    return trim_to_longest({"x0": x0, "mask": mask, "lengths": s["lengths"], "cond": _f32(cond)})
+    return _f32(cond)
 
 
 def milestone_pose_batch(store: FeatureStore, stats: Stats, windows: np.ndarray) -> dict:
@@ -177,6 +184,63 @@ def motion_batch(store: FeatureStore, stats: Stats, first: np.ndarray, clip: np.
         "keyframe_pose": key,
     }
     return {"x0": stats["pose"].to_target(store.pose[frames]).astype(np.float32), "cond": _f32(cond)}
+
+
+def single_stage_frames(windows: np.ndarray, frames_per_token: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frames of whole approach/leave windows (B, 2) grouped in tokens.
+
+    Returns frames (B, P * frames_per_token) global, clipped to each window's end, and the token
+    mask (B, P), P = the longest window's 60 (N - 1) / frames_per_token + 1 tokens.
+    """
+    span = windows[:, 1] - windows[:, 0]  # (B,) multiples of 60
+    tokens = span // frames_per_token + 1  # (B,)
+    p = int(tokens.max())
+    offsets = np.arange(p * frames_per_token)[None]  # (1, P * f)
+    frames = windows[:, :1] + np.minimum(offsets, span[:, None])  # (B, P * f)
+    return frames, np.arange(p)[None] < tokens[:, None]
+
+
+def single_stage_roots(store: FeatureStore, windows: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Roots of ``frames`` (B, F) in the start frame of their windows (B, 2): (B, F, 4)."""
+    return planar.relative_root(store.root[windows[:, :1]], store.root[frames])
+
+
+def fit_root_in_start(store: FeatureStore, windows: np.ndarray, max_windows: int = 4000) -> GroupStats:
+    """Statistics of the frames' roots in their window's start frame, over (a subsample of) windows (W, 2)."""
+    sub = windows[:: max(1, len(windows) // max_windows)]
+    frames, _ = single_stage_frames(sub, 1)
+    real = frames <= sub[:, 1:2]  # frames past a window's end repeat it; count each once
+    real[:, 1:] &= frames[:, 1:] != frames[:, :-1]
+    return GroupStats.fit(single_stage_roots(store, sub, frames)[real])
+
+
+def single_stage_batch(store: FeatureStore, stats: Stats, windows: np.ndarray, frames_per_token: int) -> dict:
+    """``single-stage`` baseline batch (hoigen.models.single_stage). windows (B, 2) global (start, end).
+
+    x0 (B, P, f * 278) per frame [root in the start frame 4 | pose 264 | actions 5 | contacts 5];
+    the conditions are the milestone stage's plus the raw goal in the start frame (B, 4).
+    """
+    frames, mask = single_stage_frames(windows, frames_per_token)
+    b, p = mask.shape
+    x0 = np.concatenate(
+        [
+            stats["root_in_start"].to_target(single_stage_roots(store, windows, frames)),
+            stats["pose"].to_target(store.pose[frames]),
+            2.0 * store.actions[frames] - 1.0,
+            2.0 * store.contacts[frames] - 1.0,
+        ],
+        axis=-1,
+    ).reshape(b, p, -1)  # (B, P, f * 278)
+    x0 = np.where(mask[..., None], x0, 0.0)
+    cond = milestone_conditions(store, stats, windows[:, 0], windows[:, 1])
+    goal_in_start = planar.relative_root(store.root[windows[:, 0]], store.root[windows[:, 1]])
+    n = (windows[:, 1] - windows[:, 0]) // W.MILESTONE_SPACING + 1
+    return {
+        "x0": x0.astype(np.float32),
+        "mask": mask,
+        "lengths": n.astype(np.int64),
+        "cond": {**cond, "goal_in_start": goal_in_start.astype(np.float32)},
+    }
 
 
 def goal_pose_batch(store: FeatureStore, stats: Stats, frames: np.ndarray) -> dict:

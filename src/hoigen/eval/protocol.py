@@ -31,11 +31,13 @@ METHODS = (
     "hoigen-feet",
     "gt",
     "astar",
+    "single-stage",
     "no-goalpose",
     "no-milestones",
     "no-milestone-poses",
     "no-trajectory-completion",
 )
+CURVE_STEP = 3  # curve distances on every 3rd frame (10 fps): the O(T^2) programme 9x cheaper
 PAPER_SAMP = {
     "FD": 22.34,
     "APD_M": 4.06,
@@ -169,7 +171,7 @@ def reference_stats(train_folders: list[Path], cache: Path) -> dict:
 def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> dict:
     """Per-clip metrics of one method's K sequences."""
     act = SIT if case.action == "sit" else LIEDOWN
-    pe, re, pen, pen_depth, slide, slide_c, ok = [], [], [], [], [], [], []
+    pe, re, pen, pen_depth, slide, slide_c, ok, curve_pos, curve_traj = ([] for _ in range(9))
     for s in seqs:
         p, r = M.pe_re(s, case.goal_position, case.goal_forward)
         pe.append(p)
@@ -180,7 +182,12 @@ def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> 
         slide.append(M.foot_sliding(s, M.locomotion_frames(s)))
         slide_c.append(M.foot_sliding_contact(s, frames=M.locomotion_frames(s)))
         ok.append(M.success(s.labels, act))
+        c = M.curve_distances(s, case.gt, step=CURVE_STEP)
+        curve_pos.append(np.nanmean([c["approach/position"], c["leave/position"]]))
+        curve_traj.append(np.nanmean([c["approach/traj_pos"], c["leave/traj_pos"]]))
     out = {
+        "curve_pose": curve_pos,
+        "curve_traj": curve_traj,
         "PE": pe,
         "RE": re,
         "penetration": pen,
@@ -268,6 +275,8 @@ def evaluate(
             "sliding",
             "sliding_contact",
             "success",
+            "curve_pose",
+            "curve_traj",
         ):
             vals = (
                 np.concatenate([np.asarray(per[m][c].get(key, []), float) for c in per[m]]) if per[m] else []
@@ -304,6 +313,9 @@ def evaluate(
             "APD_P": "6D axes distance",
             "APD_M": "mixed (m, axes)",
             "FD": "all-features Gaussian Frechet distance, reference 'Average'",
+            "curve_pose": "cm, discrete Frechet distance of root-relative joint positions to the clip's own "
+            "motion (method_spec 3.4b), mean of approach and leave, 10 fps",
+            "curve_traj": "cm, the same for the root xz track relative to the clip's first root",
         },
         "seconds": round(time.perf_counter() - t0, 1),
     }
@@ -318,7 +330,18 @@ def evaluate(
     return report
 
 
-PAIRED_METRICS = ("PE", "RE", "penetration", "sliding", "success", "APD_T", "APD_P", "APD_M")
+PAIRED_METRICS = (
+    "PE",
+    "RE",
+    "penetration",
+    "sliding",
+    "success",
+    "APD_T",
+    "APD_P",
+    "APD_M",
+    "curve_pose",
+    "curve_traj",
+)
 
 
 def paired_differences(per: dict, methods: list[str], seed: int) -> dict:
@@ -345,7 +368,19 @@ def paired_differences(per: dict, methods: list[str], seed: int) -> dict:
 
 
 def markdown_table(report: dict) -> str:
-    cols = ("FD", "APD_M", "APD_P", "APD_T", "PE", "RE", "penetration", "sliding", "success")
+    cols = (
+        "FD",
+        "APD_M",
+        "APD_P",
+        "APD_T",
+        "PE",
+        "RE",
+        "penetration",
+        "sliding",
+        "success",
+        "curve_pose",
+        "curve_traj",
+    )
     lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for m, row in report["methods"].items():
         lines.append(f"| {m} | " + " | ".join("-" if c not in row else f"{row[c]:.2f}" for c in cols) + " |")

@@ -153,12 +153,12 @@ class MilestoneDenoiser(DenoiserBase):
         pred = self.denoise(x_t, t, memory, self_cond, mask=mask, lengths=lengths)
         return pred, self.length_logits(memory)
 
-    def loss(
+    def length_and_prediction(
         self, batch: dict, scheduler: DiffusionScheduler, generator: torch.Generator | None = None
-    ) -> dict[str, torch.Tensor]:
-        """Training loss: L1 traj + L1 state over real milestones + length_loss_weight * CE(N).
+    ):
+        """The shared training pass: (prediction, target, mask, length CE) of a padded batch.
 
-        `batch` = {"x0": (B, 19, 134), "mask": (B, 19), "lengths": (B,), "cond": {...}} (contracts.md).
+        `batch` = {"x0": (B, N, D_x), "mask": (B, N), "lengths": (B,), "cond": {...}} (contracts.md).
         """
         c = self.config
         x0, mask, lengths = batch["x0"], batch["mask"], batch["lengths"].long()
@@ -177,9 +177,16 @@ class MilestoneDenoiser(DenoiserBase):
         pred, target = self.diffusion_prediction(
             x0, memory, scheduler, generator, mask=mask, lengths=lengths_in
         )
-        # 4. L1 over the real milestones, traj and state parts weighted 1 each (2.4).
-        k = c.traj_dim
+        return pred, target, mask, ce
+
+    def loss(
+        self, batch: dict, scheduler: DiffusionScheduler, generator: torch.Generator | None = None
+    ) -> dict[str, torch.Tensor]:
+        """Training loss: L1 traj + L1 state over real milestones + length_loss_weight * CE(N)."""
+        pred, target, mask, ce = self.length_and_prediction(batch, scheduler, generator)
+        # L1 over the real milestones, traj and state parts weighted 1 each (2.4).
+        k = self.config.traj_dim
         l1_traj = masked_l1(pred[..., :k], target[..., :k], mask)
         l1_state = masked_l1(pred[..., k:], target[..., k:], mask)
-        total = l1_traj + l1_state + c.length_loss_weight * ce
+        total = l1_traj + l1_state + self.config.length_loss_weight * ce
         return {"loss": total, "l1_traj": l1_traj, "l1_state": l1_state, "ce_length": ce}

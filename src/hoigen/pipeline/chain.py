@@ -48,11 +48,11 @@ class Trajectory:
     states: list[np.ndarray]  # per sample (T_k, 122), windows recomputed from the smoothed roots
 
 
-def _t(x, w: ChainWeights) -> torch.Tensor:
+def to_tensor(x, w: ChainWeights) -> torch.Tensor:
     return torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=w.device)
 
 
-def _np(x: torch.Tensor) -> np.ndarray:
+def to_numpy(x: torch.Tensor) -> np.ndarray:
     return x.detach().cpu().numpy().astype(np.float64)
 
 
@@ -93,10 +93,10 @@ def goal_pose_stage(
     cyl_z = prior.stats["cylinder"].z(cyl)
     act = np.repeat(one_hot(action)[None], k, 0)
     with torch.inference_mode():
-        codes = prior.model.sample(_t(cyl_z, w), _t(act, w), generator=s.generator)
+        codes = prior.model.sample(to_tensor(cyl_z, w), to_tensor(act, w), generator=s.generator)
         pose_z, contact_z = vq.model.decode(codes)
-    pose = vq.stats["pose"].unz(_np(pose_z)).reshape(k, 22, 12)
-    contact = np.clip(vq.stats["contact"].unz(_np(contact_z)), 0.0, 1.0)
+    pose = vq.stats["pose"].unz(to_numpy(pose_z)).reshape(k, 22, 12)
+    contact = np.clip(vq.stats["contact"].unz(to_numpy(contact_z)), 0.0, 1.0)
     # 1. pelvis height: the average of the predicted one and the goal's
     pose[:, :, 1] += (0.5 * (pose[:, 0, 1] + goal_height) - pose[:, 0, 1])[:, None]
     # 2. both feet at least 2 cm above the floor
@@ -107,9 +107,11 @@ def goal_pose_stage(
 
 
 # --------------------------------------------------------------------------- milestones
-def _milestone_conditions(w, field, start_root, start_pose, start_action, goal_root, goal_pose, goal_action):
-    """The 8 condition tokens of the milestone stage; roots (K, 4), poses (K, 264), actions (K, 5)."""
-    st = w["milestone"].stats
+def milestone_conditions(st, field, start_root, start_pose, start_action, goal_root, goal_pose, goal_action):
+    """The 8 condition tokens of the milestone stage (stats ``st``).
+
+    Roots (K, 4) world, poses (K, 264), actions (K, 5).
+    """
     g_s, c_s = sense(field, start_root)
     g_g, c_g = sense(field, goal_root)
     return {
@@ -145,8 +147,8 @@ def milestone_stage(
     """
     st = w["milestone"].stats
     k = len(start_pose)
-    cond = _milestone_conditions(
-        w,
+    cond = milestone_conditions(
+        st,
         field,
         start_root,
         start_pose,
@@ -155,7 +157,7 @@ def milestone_stage(
         goal_pose,
         np.repeat(one_hot(goal_action)[None], k, 0),
     )
-    model, cond_t = w["milestone"].model, {n: _t(v, w) for n, v in cond.items()}
+    model, cond_t = w["milestone"].model, {n: to_tensor(v, w) for n, v in cond.items()}
     if num_milestones is None:  # draw N first, so that sampling runs on the longest N only
         with torch.inference_mode(), eval_mode(model):
             n_t = model.sample_lengths(model.encode_conditions(cond_t), s.generator)
@@ -171,7 +173,7 @@ def milestone_stage(
         lengths=n_t,
         generator=s.generator,
     )
-    x0, lengths = _np(out.x0), out.lengths.cpu().numpy()
+    x0, lengths = to_numpy(out.x0), out.lengths.cpu().numpy()
     traj = st["traj_milestone"].from_target(x0[..., :12])  # (K, 19, 12)
     states = st["state"].from_target(x0[..., 12:])  # (K, 19, 122)
     goal_in_start_all = planar.relative_root(start_root, goal_root)  # (K, 4)
@@ -244,13 +246,13 @@ def trajectory_stage(
     out = sample(
         w["trajectory"].model,
         w.scheduler,
-        {n: _t(v, w) for n, v in cond.items()},
+        {n: to_tensor(v, w) for n, v in cond.items()},
         (len(pairs), W.TRAJ_WINDOW, F.TRAJ_DIM + F.STATE_DIM),
         s.steps,
         s.eta,
         generator=s.generator,
     )
-    x0 = _np(out.x0)
+    x0 = to_numpy(out.x0)
     traj = st["traj_window"].from_target(x0[..., :12])  # (S, 61, 12)
     seg_states = st["state"].from_target(x0[..., 12:])  # (S, 61, 122)
     absolute = planar.compose_root(a[:, None], planar.normalize_root(traj[..., 4:8]))  # (S, 61, 4) world
@@ -307,14 +309,14 @@ def milestone_pose_stage(
     out = sample(
         w["milestone-pose"].model,
         w.scheduler,
-        {c: _t(v, w) for c, v in cond.items()},
+        {c: to_tensor(v, w) for c, v in cond.items()},
         (k, W.MAX_MILESTONES, F.POSE_DIM),
         s.steps,
         s.eta,
         mask=torch.as_tensor(mask, device=w.device),
         generator=s.generator,
     )
-    poses = st["pose"].from_target(_np(out.x0))
+    poses = st["pose"].from_target(to_numpy(out.x0))
     result = []
     for i in range(k):
         p = poses[i, : n[i]].copy()
@@ -354,7 +356,7 @@ def motion_stage(
                 }
             )
             owners.append((i, j))
-    cond = {c: _t(np.stack([d[c] for d in conds]), w) for c in conds[0]}
+    cond = {c: to_tensor(np.stack([d[c] for d in conds]), w) for c in conds[0]}
     out = sample(
         w["motion"].model,
         w.scheduler,
@@ -364,7 +366,7 @@ def motion_stage(
         s.eta,
         generator=s.generator,
     )
-    windows_z = st["pose"].z(st["pose"].from_target(_np(out.x0)))  # (S, 91, 264) z-space for blending
+    windows_z = st["pose"].z(st["pose"].from_target(to_numpy(out.x0)))  # (S, 91, 264) z-space for blending
     fade = traj_ops.crossfade_weights(len(offsets), 2 * W.MOTION_CONTEXT + 1)
     result = []
     for i, roots in enumerate(tr.roots):

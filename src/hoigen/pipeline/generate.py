@@ -24,6 +24,7 @@ from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.pipeline import ablations, chain
 from hoigen.pipeline.ablations import Ablation
+from hoigen.pipeline.single_stage import single_stage_pass
 from hoigen.pipeline.foot_cleanup import clean_feet
 from hoigen.pipeline.goal import ChosenGoal, GoalSource, choose_goals
 from hoigen.pipeline.path_milestones import path_milestones
@@ -51,7 +52,8 @@ class Request:
     goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
     hold_seconds: float = 3.0
     mesh_path: str | None = None  # for error messages
-    ablation: Ablation | None = None  # swap one stage for a stand-in (the evaluation's ablations)
+    # swap one stage for a stand-in (the evaluation's ablations), or "single-stage": the one-DDPM baseline
+    ablation: Ablation | Literal["single-stage"] | None = None
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
 
@@ -116,14 +118,18 @@ def run_chain(
     goal_action: int,
     s: chain.Sampling,
     timer: _Timer,
-    ablation: Ablation | None = None,
+    ablation: Ablation | Literal["single-stage"] | None = None,
     num_milestones: int | None = None,
 ):
     """One pass of milestones -> trajectory -> milestone poses -> motion for K samples.
 
-    ``ablation`` swaps a stage for its stand-in (``hoigen.pipeline.ablations``).
+    ``ablation`` swaps a stage for its stand-in (``hoigen.pipeline.ablations``), or all four for the
+    ``single-stage`` baseline (``hoigen.pipeline.single_stage``).
     Returns per sample (roots (T, 4), poses (T, 264), states (T, 122)).
     """
+    if ablation == "single-stage":
+        args = (w, field_, start_root, start_pose, start_action, goal_root, goal_pose, goal_action, s)
+        return timer("single_stage", single_stage_pass, *args, num_milestones=num_milestones)
     if ablation in ("astar", "no-milestones"):
         ms = timer(
             "milestones",

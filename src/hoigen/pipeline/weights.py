@@ -21,7 +21,7 @@ from hoigen.errors import HoigenError
 from hoigen.train.checkpoint import load_checkpoint
 
 REQUIRED_STAGES = ("goalpose-vqvae", "goalpose-prior", "milestone", "milestone-pose", "trajectory", "motion")
-OPTIONAL_STAGES = ("goalnet",)
+OPTIONAL_STAGES = ("goalnet", "single-stage")  # the geometric finder / the evaluation's baseline
 
 
 @dataclass

@@ -11,5 +11,7 @@ STAGES = (
     "milestone-pose",
     "trajectory",
     "motion",
+    "single-stage",  # the evaluation's one-DDPM baseline (not part of the chain)
 )
+CHAIN_STAGES = STAGES[:-1]  # what `hoigen train all` trains
 PRESET_NAMES = ("tiny", "cpu", "paper")

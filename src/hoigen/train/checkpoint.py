@@ -28,6 +28,7 @@ from hoigen.models.milestone import MilestoneConfig, MilestoneDenoiser
 from hoigen.models.milestone_pose import MilestonePoseConfig, MilestonePoseDenoiser
 from hoigen.models.motion import MotionConfig, MotionDenoiser
 from hoigen.models.part_vqvae import PartVQVAE, PartVQVAEConfig
+from hoigen.models.single_stage import SingleStageConfig, SingleStageDenoiser
 from hoigen.models.trajectory import TrajectoryConfig, TrajectoryDenoiser
 
 FORMAT_VERSION = 1
@@ -40,6 +41,7 @@ MODEL_CLASSES = {
     "PartVQVAE": (PartVQVAE, PartVQVAEConfig),
     "CodePrior": (CodePrior, CodePriorConfig),
     "GoalNet": (GoalNet, GoalNetConfig),
+    "SingleStageDenoiser": (SingleStageDenoiser, SingleStageConfig),
 }
 
 

@@ -20,6 +20,7 @@ import torch
 
 from hoigen.diffusion.scheduler import DiffusionScheduler, SchedulerConfig
 from hoigen.errors import HoigenError
+from hoigen.train import CHAIN_STAGES
 from hoigen.train.checkpoint import MODEL_CLASSES, load_train_state, save_checkpoint
 from hoigen.train.presets import STAGES, TrainConfig, preset
 from hoigen.train.stages import stage_data, stage_loss, to_torch
@@ -32,8 +33,9 @@ MODEL_FOR_STAGE = {
     "goalpose-vqvae": "PartVQVAE",
     "goalpose-prior": "CodePrior",
     "goalnet": "GoalNet",
+    "single-stage": "SingleStageDenoiser",
 }
-DIFFUSION_STAGES = ("milestone", "milestone-pose", "trajectory", "motion")
+DIFFUSION_STAGES = ("milestone", "milestone-pose", "trajectory", "motion", "single-stage")
 
 
 def batch_indices(seed: int, step: int, num_samples: int, batch_size: int) -> np.ndarray:
@@ -228,7 +230,7 @@ def train_all(
 ) -> dict[str, dict]:
     """Every stage in dependency order into ``run_dir/<stage>/`` (goalnet only with ``objects``)."""
     results = {}
-    for stage in STAGES:
+    for stage in CHAIN_STAGES:
         if stage == "goalnet":
             if objects is None:
                 continue

@@ -16,8 +16,11 @@ from hoigen.models.milestone import MilestoneConfig
 from hoigen.models.milestone_pose import MilestonePoseConfig
 from hoigen.models.motion import MotionConfig
 from hoigen.models.part_vqvae import PartVQVAEConfig
+from hoigen.models.single_stage import SingleStageConfig
 from hoigen.models.trajectory import TrajectoryConfig
 from hoigen.train import PRESET_NAMES, STAGES
+
+SINGLE_STAGE_CPU_STEPS = 5000  # 0.53 s a step on one thread: about 45 min
 
 PresetName = Literal["tiny", "cpu", "paper"]
 
@@ -41,6 +44,7 @@ _DENOISERS = {
     "milestone-pose": MilestonePoseConfig,
     "trajectory": TrajectoryConfig,
     "motion": MotionConfig,
+    "single-stage": SingleStageConfig,
 }
 
 
@@ -87,6 +91,10 @@ def _cpu() -> dict:
             TrainConfig(2000, 256, 3e-4, "adamw", ckpt_every=500),
         ),
         "goalnet": (GoalNetConfig(), TrainConfig(4000, 128, 1e-3, "adamw", ckpt_every=1000)),
+        "single-stage": (
+            SingleStageConfig(**mid),
+            TrainConfig(SINGLE_STAGE_CPU_STEPS, 32, 3e-4, ema_decay=0.999, ckpt_every=250),
+        ),
     }
 
 
@@ -100,6 +108,7 @@ def _paper() -> dict:
         "goalpose-vqvae": (PartVQVAEConfig(), TrainConfig(3000, 256, 1e-4, "adamw")),
         "goalpose-prior": (CodePriorConfig(), TrainConfig(600, 256, 1e-4, "adamw")),
         "goalnet": (GoalNetConfig(), TrainConfig(10000, 256, 1e-4, "adamw")),
+        "single-stage": (SingleStageConfig(), TrainConfig(35000, 256)),
     }
 
 

@@ -87,6 +87,17 @@ def stage_data(stage: str, data: Path, run_dir: Path, device: str = "cpu") -> St
             stats.subset(["pose", "state", "object_grid", "cylinder"]),
             info,
         )
+    if stage == "single-stage":
+        from hoigen.models.single_stage import FRAMES_PER_TOKEN
+
+        w = win["milestone"][:, :2]
+        stats.groups["root_in_start"] = D.fit_root_in_start(store, w)
+        return StageData(
+            len(w),
+            lambda i: D.single_stage_batch(store, stats, w[i], FRAMES_PER_TOKEN),
+            stats.subset(["pose", "state", "object_grid", "cylinder", "token", "root_in_start"]),
+            info,
+        )
     frames = win["goal_pose"]
     pose_stats = stats.subset(["pose", "contact", "cylinder"])
     if stage == "goalpose-vqvae":
@@ -121,7 +132,7 @@ def _goal_codes(store, stats, frames, vqvae_dir: Path, device) -> np.ndarray:
 
 def stage_loss(stage: str, model, batch: dict, scheduler, generator, step: int) -> dict[str, torch.Tensor]:
     """The stage's training loss terms on a batch (``loss`` is the total)."""
-    if stage in ("milestone", "milestone-pose", "trajectory", "motion"):
+    if stage in ("milestone", "milestone-pose", "trajectory", "motion", "single-stage"):
         return model.loss(batch, scheduler, generator)
     if stage == "goalpose-vqvae":
         out = model(batch["pose"], batch["contact"])

@@ -6,8 +6,13 @@ import torch
 
 from hoigen.diffusion.scheduler import DiffusionScheduler
 from hoigen.models.milestone import MilestoneConfig
-from hoigen.models.single_stage import FRAME_DIM, FRAMES_PER_TOKEN, SingleStageConfig, SingleStageDenoiser
-from hoigen.models.single_stage import straight_guide
+from hoigen.models.single_stage import (
+    FRAME_DIM,
+    FRAMES_PER_TOKEN,
+    SingleStageConfig,
+    SingleStageDenoiser,
+    straight_guide,
+)
 
 COND = {
     "start_pose": 264,

@@ -24,10 +24,10 @@ from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.pipeline import ablations, chain
 from hoigen.pipeline.ablations import Ablation
-from hoigen.pipeline.single_stage import single_stage_pass
 from hoigen.pipeline.foot_cleanup import clean_feet
 from hoigen.pipeline.goal import ChosenGoal, GoalSource, choose_goals
 from hoigen.pipeline.path_milestones import path_milestones
+from hoigen.pipeline.single_stage import single_stage_pass
 from hoigen.pipeline.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 from hoigen.pipeline.weights import ChainWeights
 

@@ -7,31 +7,13 @@ import sys
 
 import numpy as np
 import pytest
-import torch
 
-from hoigen.data.build import BuildOptions, build_cache
 from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
 from hoigen.io.mesh import placement_matrix
 from hoigen.pipeline.generate import Request, generate
 from hoigen.pipeline.outputs import write_result
 from hoigen.pipeline.weights import load_weights
-from hoigen.train.loop import train_stage
-
-STAGES = ("goalpose-vqvae", "goalpose-prior", "milestone", "milestone-pose", "trajectory", "motion")
-
-
-@pytest.fixture(scope="module")
-def tiny_weights(samp_dir, tmp_path_factory):
-    d = tmp_path_factory.mktemp("samp1")
-    (d / "sofa").symlink_to(samp_dir / "sofa")
-    cache = tmp_path_factory.mktemp("cache")
-    build_cache([d], cache, BuildOptions(holdout=()), jobs=1, progress=False)
-    run = tmp_path_factory.mktemp("weights")
-    torch.set_num_threads(1)
-    for s in (*STAGES, "single-stage"):
-        train_stage(s, cache, run, "tiny", steps=6, progress=False)
-    return run
 
 
 def chair_request(**kw):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -87,12 +88,21 @@ def _start_pose(path: str | None):
     return F.pose_features(m.positions[:2], m.rotations[:2], roots, m.fps)[0].astype(float)
 
 
+def _device(name: str) -> str:
+    """``auto``: the GPU of this process (LOCAL_RANK under torchrun) if there is one, else the CPU."""
+    if name != "auto":
+        return name
+    import torch
+
+    return f"cuda:{os.environ.get('LOCAL_RANK', '0')}" if torch.cuda.is_available() else "cpu"
+
+
 def _run_generation(args, mesh, placement, mesh_path) -> None:
     from hoigen.pipeline.generate import Request, generate
     from hoigen.pipeline.outputs import summary_dict, write_result
     from hoigen.pipeline.weights import load_weights
 
-    weights = load_weights(args.weights, device=args.device)
+    weights = load_weights(args.weights, device=_device(args.device))
     req = Request(
         mesh=mesh,
         placement=placement,
@@ -117,6 +127,14 @@ def _run_generation(args, mesh, placement, mesh_path) -> None:
 def _cmd_generate(args) -> None:
     from hoigen.io.mesh import load_mesh, parse_placement
 
+    if args.jobs is not None:
+        from hoigen.pipeline.jobs import run_jobs
+
+        result = run_jobs(args.jobs, args.out, args.weights, _device(args.device))
+        print(json.dumps(result, indent=1))
+        return
+    if args.object is None:
+        raise HoigenError("generate needs --object MESH (or --jobs JOBS.jsonl)")
     mesh = load_mesh(args.object)
     _run_generation(args, mesh, parse_placement(args.object_pose), args.object)
 
@@ -185,7 +203,7 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="DDIM sampling steps per stage")
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
-    g.add_argument("--device", default="cpu")
+    g.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (a GPU if there is one)")
     g.add_argument(
         "--foot-cleanup",
         action="store_true",
@@ -241,7 +259,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_cmd_train)
 
     g = sub.add_parser("generate", help="generate motions on an object mesh")
-    g.add_argument("--object", required=True, help="mesh file (OBJ, PLY, STL, GLB)")
+    g.add_argument("--object", default=None, help="mesh file (OBJ, PLY, STL, GLB)")
+    g.add_argument(
+        "--jobs",
+        default=None,
+        help="JSONL file, one job per line (hoigen.pipeline.jobs): resumable; shard with torchrun",
+    )
     g.add_argument("--object-pose", default="0,0,0", help="x,z,yaw[,scale] placement of the mesh")
     g.add_argument("--start-pose", default=None, help="BVH whose first frame is the start pose")
     g.add_argument("--goal", default=None, help="explicit pelvis goal x,y,z,yaw instead of finding one")

@@ -116,6 +116,7 @@ def _run_generation(args, mesh, placement, mesh_path) -> None:
         goal_source=getattr(args, "goal_source", "auto"),
         goal=None if getattr(args, "goal", None) is None else _xz_yaw(args.goal, "goal", 4),
         foot_cleanup=args.foot_cleanup,
+        bf16=args.bf16,
         mesh_path=mesh_path,
     )
     res = generate(req, weights)
@@ -173,6 +174,7 @@ def _cmd_evaluate(args) -> None:
         samples=args.samples,
         seed=args.seed,
         steps=args.steps,
+        bf16=args.bf16,
         train_data=[Path(d) for d in args.train_data] if args.train_data else None,
         progress=not args.quiet,
         clips=[c for c in args.clips.split(",") if c] if args.clips else None,
@@ -202,6 +204,9 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--samples", type=int, default=3)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="DDIM sampling steps per stage")
+    g.add_argument(
+        "--bf16", action="store_true", help="denoisers under bfloat16 autocast (CPUs with AMX, GPUs)"
+    )
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
     g.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (a GPU if there is one)")
     g.add_argument(
@@ -290,6 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True)
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--steps", type=int, default=DEFAULT_STEPS)
+    e.add_argument("--bf16", action="store_true", help="denoisers under bfloat16 autocast")
     e.add_argument("--train-data", action="append", default=None, help="training clips for the FD reference")
     e.add_argument("--clips", default=None, help="comma-separated clip names, or 'holdout' (default: all)")
     e.add_argument("--quiet", action="store_true")

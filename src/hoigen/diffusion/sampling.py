@@ -56,6 +56,7 @@ def sample(
     self_condition: bool = True,
     guidance_scale: float | None = None,
     clip: bool = True,
+    bf16: bool = False,
 ) -> Samples:
     """Draw x0 samples by `steps` reverse steps (DDIM with `eta`; DDPM ancestral when steps = T, eta = 1).
 
@@ -72,6 +73,8 @@ def sample(
     guidance_scale : classifier-free guidance s (off when None): pred = null + s (cond - null), with the
         null condition = all condition tokens zeroed (the training-time condition dropout).
     clip : clamp the x0 estimate to [-1, 1] at every step (2.0).
+    bf16 : run the denoiser under bfloat16 autocast (matrix products in bf16, norms and softmax in
+        float32); the noise, the scheduler and the returned samples stay float32.
 
     Returns
     -------
@@ -80,15 +83,18 @@ def sample(
     param = next(denoiser.parameters())
     device, dtype = param.device, param.dtype
     B, N = shape[0], shape[1]
+    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16)
     with torch.inference_mode(), eval_mode(denoiser):
         # 1. Encode the conditions once.
-        memory = denoiser.encode_conditions(cond)
+        with autocast:
+            memory = denoiser.encode_conditions(cond)
         null = None
         if guidance_scale is not None:
             null = denoiser.drop_memory(memory, torch.ones(B, dtype=torch.bool, device=device))
         # 2. Lengths and padding mask (the milestone stages).
         if mask is None and lengths is None and hasattr(denoiser, "sample_lengths"):
-            lengths = denoiser.sample_lengths(memory, generator)
+            with autocast:
+                lengths = denoiser.sample_lengths(memory, generator)
         if mask is None and lengths is not None:
             mask = torch.arange(N, device=device)[None] < lengths[:, None]  # (B, N)
         if mask is not None and lengths is None:
@@ -101,10 +107,11 @@ def sample(
         for t in scheduler.timesteps.tolist():
             tt = torch.full((B,), t, dtype=torch.long, device=device)
             sc = x0 if self_condition else None
-            pred = denoiser.denoise(x, tt, memory, sc, mask=mask, lengths=lengths)
-            if null is not None:
-                pred_null = denoiser.denoise(x, tt, null, sc, mask=mask, lengths=lengths)
-                pred = pred_null + guidance_scale * (pred - pred_null)
+            with autocast:
+                pred = denoiser.denoise(x, tt, memory, sc, mask=mask, lengths=lengths).float()
+                if null is not None:
+                    pred_null = denoiser.denoise(x, tt, null, sc, mask=mask, lengths=lengths).float()
+                    pred = pred_null + guidance_scale * (pred - pred_null)
             x, x0 = scheduler.step(pred, t, x, eta=eta, clip=clip, generator=generator)
             x, x0 = _keep(x, mask), _keep(x0, mask)
     return Samples(x0=x, mask=mask, lengths=lengths)

@@ -113,7 +113,9 @@ def load_case(folder: Path) -> Case:
     )
 
 
-def run_method(method: str, case: Case, weights, samples: int, seed: int, steps: int) -> list[MotionSequence]:
+def run_method(
+    method: str, case: Case, weights, samples: int, seed: int, steps: int, bf16: bool = False
+) -> list[MotionSequence]:
     """The K sequences of one method on one clip."""
     if method == "gt":
         return [case.gt]
@@ -129,6 +131,7 @@ def run_method(method: str, case: Case, weights, samples: int, seed: int, steps:
         samples=samples,
         seed=seed,
         steps=steps,
+        bf16=bf16,
         ablation=None if method in ("hoigen", "hoigen-feet") else method,
         foot_cleanup=method == "hoigen-feet",
         mesh_path=case.name,
@@ -136,7 +139,7 @@ def run_method(method: str, case: Case, weights, samples: int, seed: int, steps:
     return generate(req, weights).sequences
 
 
-def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps) -> list[MotionSequence]:
+def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, bf16) -> list[MotionSequence]:
     from hoigen.io.export import read_npz, write_npz
 
     folder = report_dir / "samples" / method / case.name
@@ -144,7 +147,7 @@ def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps) -
     if done.exists():
         n = json.loads(done.read_text())["samples"]
         return [read_npz(folder / f"sample_{k}.npz") for k in range(n)]
-    seqs = run_method(method, case, weights, samples, seed, steps)
+    seqs = run_method(method, case, weights, samples, seed, steps, bf16)
     folder.mkdir(parents=True, exist_ok=True)
     for k, s in enumerate(seqs):
         write_npz(folder / f"sample_{k}.npz", s)
@@ -226,6 +229,7 @@ def evaluate(
     samples: int = 10,
     seed: int = 0,
     steps: int = DEFAULT_STEPS,
+    bf16: bool = False,
     train_data: list[Path] | None = None,
     progress: bool = True,
     clips: list[str] | None = None,
@@ -252,7 +256,7 @@ def evaluate(
         cases.append(case)
         field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
         for m in methods:
-            seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps)
+            seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps, bf16)
             per[m][case.name] = case_metrics(case, seqs, field_world)
             all_seqs[m].extend(seqs)
     report = {"methods": {}, "per_clip": per}
@@ -300,6 +304,7 @@ def evaluate(
         "samples_per_clip": samples,
         "seed": seed,
         "steps": steps,
+        "bf16": bf16,
         "weights": None if weights is None else str(weights.folder),
         "units": {
             "PE": "cm",

@@ -34,6 +34,7 @@ class Sampling:
     steps: int = DEFAULT_STEPS  # DDIM steps per stage
     eta: float = 1.0  # the reference samples the stochastic DDIM variant
     generator: torch.Generator | None = None
+    bf16: bool = False  # denoisers under bfloat16 autocast (hoigen.diffusion.sampling.sample)
 
 
 @dataclass
@@ -172,6 +173,7 @@ def milestone_stage(
         s.eta,
         lengths=n_t,
         generator=s.generator,
+        bf16=s.bf16,
     )
     x0, lengths = to_numpy(out.x0), out.lengths.cpu().numpy()
     traj = st["traj_milestone"].from_target(x0[..., :12])  # (K, 19, 12)
@@ -251,6 +253,7 @@ def trajectory_stage(
         s.steps,
         s.eta,
         generator=s.generator,
+        bf16=s.bf16,
     )
     x0 = to_numpy(out.x0)
     traj = st["traj_window"].from_target(x0[..., :12])  # (S, 61, 12)
@@ -315,6 +318,7 @@ def milestone_pose_stage(
         s.eta,
         mask=torch.as_tensor(mask, device=w.device),
         generator=s.generator,
+        bf16=s.bf16,
     )
     poses = st["pose"].from_target(to_numpy(out.x0))
     result = []
@@ -365,6 +369,7 @@ def motion_stage(
         s.steps,
         s.eta,
         generator=s.generator,
+        bf16=s.bf16,
     )
     windows_z = st["pose"].z(st["pose"].from_target(to_numpy(out.x0)))  # (S, 91, 264) z-space for blending
     fade = traj_ops.crossfade_weights(len(offsets), 2 * W.MOTION_CONTEXT + 1)

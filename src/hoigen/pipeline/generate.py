@@ -56,6 +56,7 @@ class Request:
     ablation: Ablation | Literal["single-stage"] | None = None
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
+    bf16: bool = False  # denoisers under bfloat16 autocast (fast on CPUs with AMX and on GPUs)
 
 
 @dataclass
@@ -209,7 +210,7 @@ def generate(req: Request, w: ChainWeights) -> Result:
     torch.manual_seed(req.seed)
     gen = torch.Generator(device=w.device).manual_seed(req.seed)
     rng = np.random.default_rng(req.seed)
-    s = chain.Sampling(steps=req.steps, generator=gen)
+    s = chain.Sampling(steps=req.steps, generator=gen, bf16=req.bf16)
     k, action = req.samples, ACTION_INDEX[req.action]
     # 1. goals and goal poses
     if req.goal is not None:

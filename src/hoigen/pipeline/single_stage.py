@@ -78,6 +78,7 @@ def single_stage_pass(
         mask=mask,
         lengths=n_t,
         generator=s.generator,
+        bf16=s.bf16,
     )
     x0 = chain.to_numpy(out.x0).reshape(k, p * FRAMES_PER_TOKEN, FRAME_DIM)
     results = []

@@ -191,6 +191,7 @@ def _cmd_bench(args) -> None:
         runs=args.runs,
         reference_steps=args.reference_steps,
         device=args.device,
+        bf16=args.bf16,
     )
     print(format_table(b))
     if args.json:
@@ -304,6 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     bn = sub.add_parser("bench", help="seconds per stage for a 720-frame interaction (and a batch of 10)")
     bn.add_argument("--weights", default=None)
     bn.add_argument("--steps", type=int, default=DEFAULT_STEPS)
+    bn.add_argument("--bf16", action="store_true", help="every setting under bfloat16 autocast")
     bn.add_argument("--reference-steps", type=int, default=250)
     bn.add_argument("--runs", type=int, default=5)
     bn.add_argument("--device", default="cpu")

@@ -39,7 +39,7 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, torch {torch.__version__} ({torch.get_num_threads()} threads)"
 
 
-def _request(samples: int, steps: int, seed: int):
+def _request(samples: int, steps: int, seed: int, bf16: bool = False):
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
     from hoigen.pipeline.generate import Request
@@ -56,14 +56,15 @@ def _request(samples: int, steps: int, seed: int):
         steps=steps,
         hold_seconds=HOLD_FRAMES / 30.0,
         milestones=(APPROACH_N, LEAVE_N),
+        bf16=bf16,
     )
 
 
-def _time(weights, samples: int, steps: int, runs: int) -> dict:
+def _time(weights, samples: int, steps: int, runs: int, bf16: bool) -> dict:
     from hoigen.pipeline.generate import generate
 
-    generate(_request(samples, steps, 0), weights)  # warm-up
-    results = [generate(_request(samples, steps, r + 1), weights) for r in range(runs)]
+    generate(_request(samples, steps, 0, bf16), weights)  # warm-up
+    results = [generate(_request(samples, steps, r + 1, bf16), weights) for r in range(runs)]
     frames = {s.num_frames for res in results for s in res.sequences}
     assert frames == {FRAMES}, frames
     stages = sorted({k for res in results for k in res.seconds if k != "total"})
@@ -81,14 +82,15 @@ def run_bench(
     runs: int = 5,
     reference_steps: int = 250,
     device: str = "cpu",
+    bf16: bool = False,
 ) -> dict:
     from hoigen.pipeline.weights import load_weights
 
     w = load_weights(weights_dir, device=device)
-    out = {"machine": machine(), "frames": FRAMES, "runs": runs}
-    out["default"] = _time(w, 1, steps, runs)
-    out["batch10"] = _time(w, 10, steps, runs)
-    out["reference_250"] = _time(w, 1, reference_steps, runs)
+    out = {"machine": machine(), "frames": FRAMES, "runs": runs, "bf16": bf16}
+    out["default"] = _time(w, 1, steps, runs, bf16)
+    out["batch10"] = _time(w, 10, steps, runs, bf16)
+    out["reference_250"] = _time(w, 1, reference_steps, runs, bf16)
     out["speedup_vs_250"] = round(out["reference_250"]["total_s"] / out["default"]["total_s"], 2)
     out["batch10_over_single"] = round(out["batch10"]["total_s"] / out["default"]["total_s"], 2)
     out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
@@ -103,7 +105,12 @@ def format_table(b: dict) -> str:
         + " ".join(f"{s[:12]:>12s}" for s in stages)
         + f" {'total':>8s}"
     )
-    lines = [f"machine: {b['machine']}", f"{b['frames']} frames per sample, median of {b['runs']} runs", head]
+    precision = "bf16 autocast" if b.get("bf16") else "fp32"
+    lines = [
+        f"machine: {b['machine']}",
+        f"{b['frames']} frames per sample, {precision}, median of {b['runs']} runs",
+        head,
+    ]
     for name, r in rows:
         lines.append(
             f"{name:14s} {r['samples']:3d} {r['steps']:5d} "

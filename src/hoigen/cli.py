@@ -175,6 +175,7 @@ def _cmd_evaluate(args) -> None:
         seed=args.seed,
         steps=args.steps,
         bf16=args.bf16,
+        goal_from_clip=args.goal_from_clip,
         train_data=[Path(d) for d in args.train_data] if args.train_data else None,
         progress=not args.quiet,
         clips=[c for c in args.clips.split(",") if c] if args.clips else None,
@@ -297,6 +298,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--steps", type=int, default=DEFAULT_STEPS)
     e.add_argument("--bf16", action="store_true", help="denoisers under bfloat16 autocast")
+    e.add_argument(
+        "--goal-from-clip",
+        action="store_true",
+        help="every sample at the clip's own goal (isolates trajectory diversity from seat choice)",
+    )
     e.add_argument("--train-data", action="append", default=None, help="training clips for the FD reference")
     e.add_argument("--clips", default=None, help="comma-separated clip names, or 'holdout' (default: all)")
     e.add_argument("--quiet", action="store_true")

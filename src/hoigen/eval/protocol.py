@@ -113,10 +113,23 @@ def load_case(folder: Path) -> Case:
     )
 
 
+def clip_goal(case: Case) -> tuple[float, float, float, float]:
+    """The clip's annotated pelvis goal as (x, y, z, yaw degrees)."""
+    yaw = float(np.degrees(np.arctan2(case.goal_forward[0], case.goal_forward[2])))
+    return (*(float(v) for v in case.goal_position), yaw)
+
+
 def run_method(
-    method: str, case: Case, weights, samples: int, seed: int, steps: int, bf16: bool = False
+    method: str,
+    case: Case,
+    weights,
+    samples: int,
+    seed: int,
+    steps: int,
+    bf16: bool = False,
+    goal_from_clip: bool = False,
 ) -> list[MotionSequence]:
-    """The K sequences of one method on one clip."""
+    """The K sequences of one method on one clip (``goal_from_clip``: at the clip's own goal)."""
     if method == "gt":
         return [case.gt]
     from hoigen.pipeline.generate import Request, generate
@@ -132,6 +145,7 @@ def run_method(
         seed=seed,
         steps=steps,
         bf16=bf16,
+        goal=clip_goal(case) if goal_from_clip else None,
         ablation=None if method in ("hoigen", "hoigen-feet") else method,
         foot_cleanup=method == "hoigen-feet",
         mesh_path=case.name,
@@ -139,7 +153,7 @@ def run_method(
     return generate(req, weights).sequences
 
 
-def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, bf16) -> list[MotionSequence]:
+def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, bf16, goal_from_clip):
     from hoigen.io.export import read_npz, write_npz
 
     folder = report_dir / "samples" / method / case.name
@@ -147,7 +161,7 @@ def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, b
     if done.exists():
         n = json.loads(done.read_text())["samples"]
         return [read_npz(folder / f"sample_{k}.npz") for k in range(n)]
-    seqs = run_method(method, case, weights, samples, seed, steps, bf16)
+    seqs = run_method(method, case, weights, samples, seed, steps, bf16, goal_from_clip)
     folder.mkdir(parents=True, exist_ok=True)
     for k, s in enumerate(seqs):
         write_npz(folder / f"sample_{k}.npz", s)
@@ -230,6 +244,7 @@ def evaluate(
     seed: int = 0,
     steps: int = DEFAULT_STEPS,
     bf16: bool = False,
+    goal_from_clip: bool = False,
     train_data: list[Path] | None = None,
     progress: bool = True,
     clips: list[str] | None = None,
@@ -256,7 +271,7 @@ def evaluate(
         cases.append(case)
         field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
         for m in methods:
-            seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps, bf16)
+            seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps, bf16, goal_from_clip)
             per[m][case.name] = case_metrics(case, seqs, field_world)
             all_seqs[m].extend(seqs)
     report = {"methods": {}, "per_clip": per}
@@ -305,6 +320,7 @@ def evaluate(
         "seed": seed,
         "steps": steps,
         "bf16": bf16,
+        "goal_from_clip": goal_from_clip,
         "weights": None if weights is None else str(weights.folder),
         "units": {
             "PE": "cm",

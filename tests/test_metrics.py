@@ -218,7 +218,8 @@ def test_fd_report_against_its_own_statistics_is_zero():
     rep = M.fd_report(seqs, ref, parts=("traj",), method="eigh")
     for key in ("overall", "approach", "interaction", "leave", "interaction_sit"):
         assert rep[f"traj/{key}"] == pytest.approx(0.0, abs=1e-6)  # rank-deficient: ~sqrt(eps) error
-    assert "traj/average" not in rep
+    # no liedown frames: the whole-interaction FD stands in for that term of the average
+    assert rep["traj/average"] == pytest.approx(0.0, abs=1e-6)
     other = [wavy_seq(240, p, labels) for p in (0.5, 1.5)]
     assert M.fd_report(other, ref, parts=("traj",), method="eigh")["traj/overall"] > 1e-4
 

@@ -455,8 +455,9 @@ def fd_report(
     -------
     dict
         ``"<part>/<key>"`` -> FD (squared feature units: metres^2 and unitless mixed, as the
-        reference); plus ``"<part>/average"`` = [approach + leave + (liedown + 5 sit) / 6] / 3 when the
-        four terms exist (the reference's "Average", 5 Sit clips and 1 Liedown clip); and
+        reference); plus ``"<part>/average"`` = [approach + leave + (liedown + 5 sit) / 6] / 3 (the
+        reference's "Average", 5 Sit clips and 1 Liedown clip; where the predictions have no liedown
+        or no sit frames, the whole-interaction FD replaces that term); and
         ``"frames/<key>"`` -> pooled predicted frames.
     """
     for p in parts:
@@ -484,9 +485,12 @@ def fd_report(
                     f"got mean shape {m2.shape}"
                 )
             out[f"{part}/{key}"] = frechet_distance(m1[own], s1[own, own], m2, s2, method=method)
-        terms = [f"{part}/{k}" for k in ("approach", "leave", "interaction_liedown", "interaction_sit")]
-        if all(t in out for t in terms):
-            a, lv, lie, sit = (out[t] for t in terms)
+        a, lv, inter = (out.get(f"{part}/{k}") for k in ("approach", "leave", "interaction"))
+        if a is not None and lv is not None and inter is not None:
+            # a method that never lies (or sits) down must not skip that term: the whole-interaction
+            # FD stands in for a missing one
+            lie = out.get(f"{part}/interaction_liedown", inter)
+            sit = out.get(f"{part}/interaction_sit", inter)
             out[f"{part}/average"] = (a + lv + (lie + 5.0 * sit) / 6.0) / 3.0
     return out
 

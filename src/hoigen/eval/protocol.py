@@ -418,4 +418,24 @@ def markdown_table(report: dict) -> str:
         + "; ".join(f"{k} {v}" for k, v in p["units"].items())
         + ".",
     ]
+    phases = ("approach", "interaction", "leave", "average")
+    if any("FD_detail" in row for row in report["methods"].values()):
+        lines += [
+            "",
+            "FD per phase (all / pose / traj features; 'average' = [approach + leave + "
+            "(lie + 5 sit) / 6] / 3, method_spec 3.4a):",
+            "",
+            "| method | " + " | ".join(phases) + " |",
+            "|---" * (len(phases) + 1) + "|",
+        ]
+        for m, row in report["methods"].items():
+            d = row.get("FD_detail", {})
+            cell = [
+                " / ".join(
+                    f"{d[f'{part}/{ph}']:.2f}" if f"{part}/{ph}" in d else "-"
+                    for part in ("all", "pose", "traj")
+                )
+                for ph in phases
+            ]
+            lines.append(f"| {m} | " + " | ".join(cell) + " |")
     return "\n".join(lines) + "\n"

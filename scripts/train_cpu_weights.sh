@@ -19,7 +19,7 @@ chain() {
   done
 }
 chain a goalpose-vqvae goalpose-prior milestone motion &
-chain b trajectory milestone-pose goalnet &
+chain b trajectory milestone-pose goalnet single-stage &
 wait
 cp src/hoigen/assets/skeleton.npz "$run/skeleton.npz"
 echo "$(date -Is) all stages done" >> "$run/progress.log"

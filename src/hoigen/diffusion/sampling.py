@@ -31,6 +31,9 @@ class Samples:
 def eval_mode(module: nn.Module) -> Iterator[None]:
     """Run in eval mode (no dropout), restoring the previous mode afterwards."""
     was_training = module.training
+    if not was_training:  # loaded for inference: skip the recursive mode walk (~1 ms per call)
+        yield
+        return
     module.eval()
     try:
         yield

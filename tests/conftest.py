@@ -45,31 +45,29 @@ def _one_torch_thread():
     torch.set_num_threads(n)
 
 
-TINY_STAGES = (
-    "goalpose-vqvae",
-    "goalpose-prior",
-    "milestone",
-    "milestone-pose",
-    "trajectory",
-    "motion",
-    "single-stage",
-)
-
-
 @pytest.fixture(scope="session")
-def tiny_weights(samp_dir, tmp_path_factory):
-    """A weights folder of every stage trained 6 steps (tiny preset) on one real clip."""
-    import torch
-
+def tiny_cache(samp_dir, tmp_path_factory):
+    """A feature cache of one real clip (sofa), all of it training data."""
     from hoigen.data.build import BuildOptions, build_cache
-    from hoigen.train.loop import train_stage
 
     d = tmp_path_factory.mktemp("samp1")
     (d / "sofa").symlink_to(samp_dir / "sofa")
-    cache = tmp_path_factory.mktemp("cache")
-    build_cache([d], cache, BuildOptions(holdout=()), jobs=1, progress=False)
+    out = tmp_path_factory.mktemp("cache1")
+    build_cache([d], out, BuildOptions(holdout=()), jobs=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_weights(tiny_cache, tmp_path_factory):
+    """A weights folder of every stage trained from the motion cache, 6 steps of the tiny preset."""
+    import torch
+
+    from hoigen.train import STAGES
+    from hoigen.train.loop import train_stage
+
     run = tmp_path_factory.mktemp("weights")
     torch.set_num_threads(1)
-    for s in TINY_STAGES:
-        train_stage(s, cache, run, "tiny", steps=6, progress=False)
+    for s in STAGES:
+        if s != "goalnet":  # goalnet reads furniture folders; without it the geometric finder is used
+            train_stage(s, tiny_cache, run, "tiny", steps=6, progress=False)
     return run

@@ -10,28 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from hoigen.data.build import BuildOptions, build_cache
 from hoigen.errors import HoigenError
+from hoigen.train import STAGES
 from hoigen.train.checkpoint import load_checkpoint
 from hoigen.train.loop import batch_indices, train_stage
 
-STAGES_FROM_CACHE = (
-    "goalpose-vqvae",
-    "goalpose-prior",
-    "milestone",
-    "milestone-pose",
-    "trajectory",
-    "motion",
-)
-
-
-@pytest.fixture(scope="module")
-def tiny_cache(samp_dir, tmp_path_factory):
-    d = tmp_path_factory.mktemp("samp1")
-    (d / "sofa").symlink_to(samp_dir / "sofa")
-    out = tmp_path_factory.mktemp("cache1")
-    build_cache([d], out, BuildOptions(holdout=()), jobs=1, progress=False)
-    return out
+STAGES_FROM_CACHE = tuple(s for s in STAGES if s != "goalnet")  # goalnet reads furniture folders
 
 
 @pytest.fixture(scope="module")

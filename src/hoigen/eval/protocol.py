@@ -37,6 +37,20 @@ METHODS = (
     "no-milestone-poses",
     "no-trajectory-completion",
 )
+# report.md's columns: the paper's Table 1, then the curve distances (method_spec 3.4b)
+TABLE_COLUMNS = (
+    "FD",
+    "APD_M",
+    "APD_P",
+    "APD_T",
+    "PE",
+    "RE",
+    "penetration",
+    "sliding",
+    "success",
+    "curve_pose",
+    "curve_traj",
+)
 CURVE_STEP = 3  # curve distances on every 3rd frame (10 fps): the O(T^2) programme 9x cheaper
 PAPER_SAMP = {
     "FD": 22.34,
@@ -282,21 +296,7 @@ def evaluate(
         ref = reference_stats(train, report_dir / "fd_reference.npz")
     for m in methods:
         row = {}
-        for key in (
-            "FD",
-            "APD_M",
-            "APD_P",
-            "APD_T",
-            "PE",
-            "RE",
-            "penetration",
-            "penetration_depth_cm",
-            "sliding",
-            "sliding_contact",
-            "success",
-            "curve_pose",
-            "curve_traj",
-        ):
+        for key in TABLE_COLUMNS + ("penetration_depth_cm", "sliding_contact"):
             vals = (
                 np.concatenate([np.asarray(per[m][c].get(key, []), float) for c in per[m]]) if per[m] else []
             )
@@ -389,19 +389,7 @@ def paired_differences(per: dict, methods: list[str], seed: int) -> dict:
 
 
 def markdown_table(report: dict) -> str:
-    cols = (
-        "FD",
-        "APD_M",
-        "APD_P",
-        "APD_T",
-        "PE",
-        "RE",
-        "penetration",
-        "sliding",
-        "success",
-        "curve_pose",
-        "curve_traj",
-    )
+    cols = TABLE_COLUMNS
     lines = ["| method | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for m, row in report["methods"].items():
         lines.append(f"| {m} | " + " | ".join("-" if c not in row else f"{row[c]:.2f}" for c in cols) + " |")

@@ -127,6 +127,19 @@ def milestone_conditions(st, field, start_root, start_pose, start_action, goal_r
     }
 
 
+def draw_lengths(
+    model, cond_t: dict, k: int, num_milestones: int | None, s: Sampling, device
+) -> torch.Tensor:
+    """Milestone counts N (K,) long from the model's length head, or all ``num_milestones``.
+
+    Drawn before sampling, so that sampling runs on the longest N only.
+    """
+    if num_milestones is not None:
+        return torch.full((k,), int(num_milestones), dtype=torch.long, device=device)
+    with torch.inference_mode(), eval_mode(model):
+        return model.sample_lengths(model.encode_conditions(cond_t), s.generator)
+
+
 def milestone_stage(
     w: ChainWeights,
     field: ObjectField,
@@ -159,11 +172,7 @@ def milestone_stage(
         np.repeat(one_hot(goal_action)[None], k, 0),
     )
     model, cond_t = w["milestone"].model, {n: to_tensor(v, w) for n, v in cond.items()}
-    if num_milestones is None:  # draw N first, so that sampling runs on the longest N only
-        with torch.inference_mode(), eval_mode(model):
-            n_t = model.sample_lengths(model.encode_conditions(cond_t), s.generator)
-    else:
-        n_t = torch.full((k,), int(num_milestones), dtype=torch.long, device=w.device)
+    n_t = draw_lengths(model, cond_t, k, num_milestones, s, w.device)
     out = sample(
         model,
         w.scheduler,

@@ -15,7 +15,7 @@ import torch
 
 from hoigen.data import features as F
 from hoigen.data import windows as W
-from hoigen.diffusion.sampling import eval_mode, sample
+from hoigen.diffusion.sampling import sample
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
@@ -59,11 +59,7 @@ def single_stage_pass(
     cond["goal_in_start"] = goal_in_start
     model = stage.model
     cond_t = {n: chain.to_tensor(v, w) for n, v in cond.items()}
-    if num_milestones is None:
-        with torch.inference_mode(), eval_mode(model):
-            n_t = model.sample_lengths(model.encode_conditions(cond_t), s.generator)
-    else:
-        n_t = torch.full((k,), int(num_milestones), dtype=torch.long, device=w.device)
+    n_t = chain.draw_lengths(model, cond_t, k, num_milestones, s, w.device)
     frames = (n_t - 1) * W.MILESTONE_SPACING + 1  # (K,)
     tokens = (frames - 1) // FRAMES_PER_TOKEN + 1
     p = int(tokens.max())

@@ -40,6 +40,7 @@ METHODS = (
 # report.md's columns: the paper's Table 1, then the curve distances (method_spec 3.4b)
 TABLE_COLUMNS = (
     "FD",
+    "FD_1",
     "APD_M",
     "APD_P",
     "APD_T",
@@ -279,6 +280,7 @@ def evaluate(
     t0 = time.perf_counter()
     per: dict[str, dict[str, dict]] = {m: {} for m in methods}
     all_seqs: dict[str, list[MotionSequence]] = {m: [] for m in methods}
+    first_seqs: dict[str, list[MotionSequence]] = {m: [] for m in methods}  # one per clip, like gt
     cases = []
     for folder in tqdm(folders, desc="clips", disable=not progress):
         case = load_case(folder)
@@ -288,6 +290,7 @@ def evaluate(
             seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps, bf16, goal_from_clip)
             per[m][case.name] = case_metrics(case, seqs, field_world)
             all_seqs[m].extend(seqs)
+            first_seqs[m].append(seqs[0])
     report = {"methods": {}, "per_clip": per}
     ref = None
     if train_data:
@@ -308,8 +311,12 @@ def evaluate(
                 row[f"{key}_ci95"] = [round(float(lo), 4), round(float(hi), 4)]
         if ref is not None:
             fd = M.fd_report(all_seqs[m], ref, method="eigh")
-            row["FD"] = round(float(fd.get("all/average", fd.get("all/overall", np.nan))), 4)
+            row["FD"] = round(float(fd.get("all/average", np.nan)), 4)
             row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
+            # the same with one sequence per clip, the sample size of the gt row: FD is biased upward
+            # by small samples (a Gaussian fitted to 1807-d features), so only this one compares to gt
+            fd1 = M.fd_report(first_seqs[m], ref, method="eigh")
+            row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
         if "success" in row:
             row["success"] = round(row["success"] * 100.0, 2)  # percent
         report["methods"][m] = row
@@ -334,6 +341,7 @@ def evaluate(
             "APD_P": "6D axes distance",
             "APD_M": "mixed (m, axes)",
             "FD": "all-features Gaussian Frechet distance, reference 'Average'",
+            "FD_1": "the same on the first sample of each clip only (the gt row's sample size)",
             "curve_pose": "cm, discrete Frechet distance of root-relative joint positions to the clip's own "
             "motion (method_spec 3.4b), mean of approach and leave, 10 fps",
             "curve_traj": "cm, the same for the root xz track relative to the clip's first root",

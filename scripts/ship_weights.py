@@ -74,6 +74,9 @@ def main():
         "research only; ShapeNet terms for the furniture (non-commercial research and education). "
         "Not for commercial use.",
         "",
+        "`single-stage` is the evaluation's one-DDPM baseline (`hoigen evaluate --method single-stage`), "
+        "not part of the generation chain.",
+        "",
         "| stage | model | steps | batch | final losses (last logged step) | size |",
         "|---|---|---|---|---|---|",
         *rows,

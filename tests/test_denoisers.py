@@ -271,3 +271,24 @@ def test_encode_once_equals_reencoding(stage, eta):
         guidance_scale=1.0,
     )
     torch.testing.assert_close(guided.x0, x, rtol=1e-5, atol=1e-5)
+
+
+def test_bf16_autocast_sampling_stays_float32_and_close():
+    model = make_model("trajectory").eval()
+    batch = make_batch("trajectory", b=2)
+    shape = (2,) + STAGES["trajectory"][2]
+    runs = [
+        sample(
+            model,
+            DiffusionScheduler(),
+            batch["cond"],
+            shape,
+            steps=1,
+            generator=torch.Generator().manual_seed(0),
+            bf16=b,
+        )
+        for b in (False, True)
+    ]
+    assert runs[1].x0.dtype == torch.float32
+    assert not torch.equal(runs[0].x0, runs[1].x0)  # bf16 did run
+    torch.testing.assert_close(runs[1].x0, runs[0].x0, rtol=0, atol=0.05)  # bf16: ~3 significant digits

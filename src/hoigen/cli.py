@@ -116,7 +116,7 @@ def _run_generation(args, mesh, placement, mesh_path) -> None:
         goal_source=getattr(args, "goal_source", "auto"),
         goal=None if getattr(args, "goal", None) is None else _xz_yaw(args.goal, "goal", 4),
         foot_cleanup=args.foot_cleanup,
-        bf16=args.bf16,
+        precision=args.precision,
         mesh_path=mesh_path,
     )
     res = generate(req, weights)
@@ -174,7 +174,7 @@ def _cmd_evaluate(args) -> None:
         samples=args.samples,
         seed=args.seed,
         steps=args.steps,
-        bf16=args.bf16,
+        precision=args.precision,
         goal_from_clip=args.goal_from_clip,
         train_data=[Path(d) for d in args.train_data] if args.train_data else None,
         progress=not args.quiet,
@@ -192,11 +192,20 @@ def _cmd_bench(args) -> None:
         runs=args.runs,
         reference_steps=args.reference_steps,
         device=args.device,
-        bf16=args.bf16,
+        precision=args.precision,
     )
     print(format_table(b))
     if args.json:
         write_json(b, Path(args.json))
+
+
+def _add_precision(p) -> None:
+    p.add_argument(
+        "--precision",
+        default="auto",
+        choices=["auto", "fp32", "bf16"],
+        help="denoisers in fp32 or under bf16 autocast; auto = bf16 where it is fast (AMX CPUs, GPUs)",
+    )
 
 
 def _add_generation_args(g, demo: bool) -> None:
@@ -206,9 +215,7 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--samples", type=int, default=3)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="DDIM sampling steps per stage")
-    g.add_argument(
-        "--bf16", action="store_true", help="denoisers under bfloat16 autocast (CPUs with AMX, GPUs)"
-    )
+    _add_precision(g)
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
     g.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (a GPU if there is one)")
     g.add_argument(
@@ -297,7 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True)
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--steps", type=int, default=DEFAULT_STEPS)
-    e.add_argument("--bf16", action="store_true", help="denoisers under bfloat16 autocast")
+    _add_precision(e)
     e.add_argument(
         "--goal-from-clip",
         action="store_true",
@@ -311,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     bn = sub.add_parser("bench", help="seconds per stage for a 720-frame interaction (and a batch of 10)")
     bn.add_argument("--weights", default=None)
     bn.add_argument("--steps", type=int, default=DEFAULT_STEPS)
-    bn.add_argument("--bf16", action="store_true", help="every setting under bfloat16 autocast")
+    _add_precision(bn)
     bn.add_argument("--reference-steps", type=int, default=250)
     bn.add_argument("--runs", type=int, default=5)
     bn.add_argument("--device", default="cpu")

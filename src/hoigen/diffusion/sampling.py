@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import nn
@@ -25,6 +26,22 @@ class Samples:
     x0: torch.Tensor
     mask: torch.Tensor | None = None
     lengths: torch.Tensor | None = None
+
+
+Precision = Literal["auto", "fp32", "bf16"]
+
+
+def use_bf16(precision: Precision, device: torch.device) -> bool:
+    """Whether to sample under bf16 autocast: ``auto`` = where bf16 matrix products are fast (a CUDA GPU
+    with bf16, a CPU with AMX tiles; elsewhere bf16 is emulated and slower than fp32)."""
+    if precision not in ("auto", "fp32", "bf16"):
+        raise ValueError(f"precision must be auto, fp32 or bf16, got {precision!r}")
+    if precision != "auto":
+        return precision == "bf16"
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    amx = getattr(torch.cpu, "_is_amx_tile_supported", None)  # torch has no public probe for AMX
+    return device.type == "cpu" and amx is not None and bool(amx())
 
 
 @contextmanager

@@ -21,6 +21,7 @@ from hoigen.data import features as F
 from hoigen.data.clips import LIEDOWN, SIT, find_clips, load_clip
 from hoigen.data.sequence import MotionSequence
 from hoigen.diffusion import DEFAULT_STEPS
+from hoigen.diffusion.sampling import use_bf16
 from hoigen.errors import HoigenError
 from hoigen.eval import metrics as M
 from hoigen.geometry.object_field import ObjectField, rigid_part
@@ -141,7 +142,7 @@ def run_method(
     samples: int,
     seed: int,
     steps: int,
-    bf16: bool = False,
+    precision: str = "auto",
     goal_from_clip: bool = False,
 ) -> list[MotionSequence]:
     """The K sequences of one method on one clip (``goal_from_clip``: at the clip's own goal)."""
@@ -159,7 +160,7 @@ def run_method(
         samples=samples,
         seed=seed,
         steps=steps,
-        bf16=bf16,
+        precision=precision,
         goal=clip_goal(case) if goal_from_clip else None,
         ablation=None if method in ("hoigen", "hoigen-feet") else method,
         foot_cleanup=method == "hoigen-feet",
@@ -168,7 +169,7 @@ def run_method(
     return generate(req, weights).sequences
 
 
-def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, bf16, goal_from_clip):
+def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, precision, goal_from_clip):
     from hoigen.io.export import read_npz, write_npz
 
     folder = report_dir / "samples" / method / case.name
@@ -176,7 +177,7 @@ def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, b
     if done.exists():
         n = json.loads(done.read_text())["samples"]
         return [read_npz(folder / f"sample_{k}.npz") for k in range(n)]
-    seqs = run_method(method, case, weights, samples, seed, steps, bf16, goal_from_clip)
+    seqs = run_method(method, case, weights, samples, seed, steps, precision, goal_from_clip)
     folder.mkdir(parents=True, exist_ok=True)
     for k, s in enumerate(seqs):
         write_npz(folder / f"sample_{k}.npz", s)
@@ -258,7 +259,7 @@ def evaluate(
     samples: int = 10,
     seed: int = 0,
     steps: int = DEFAULT_STEPS,
-    bf16: bool = False,
+    precision: str = "auto",
     goal_from_clip: bool = False,
     train_data: list[Path] | None = None,
     progress: bool = True,
@@ -287,7 +288,7 @@ def evaluate(
         cases.append(case)
         field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
         for m in methods:
-            seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps, bf16, goal_from_clip)
+            seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps, precision, goal_from_clip)
             per[m][case.name] = case_metrics(case, seqs, field_world)
             all_seqs[m].extend(seqs)
             first_seqs[m].append(seqs[0])
@@ -326,7 +327,9 @@ def evaluate(
         "samples_per_clip": samples,
         "seed": seed,
         "steps": steps,
-        "bf16": bf16,
+        "precision": precision
+        if weights is None
+        else ("bf16" if use_bf16(precision, weights.device) else "fp32"),
         "goal_from_clip": goal_from_clip,
         "weights": None if weights is None else str(weights.folder),
         "units": {

@@ -39,7 +39,7 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, torch {torch.__version__} ({torch.get_num_threads()} threads)"
 
 
-def _request(samples: int, steps: int, seed: int, bf16: bool = False):
+def _request(samples: int, steps: int, seed: int, precision: str = "auto"):
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
     from hoigen.pipeline.generate import Request
@@ -56,15 +56,15 @@ def _request(samples: int, steps: int, seed: int, bf16: bool = False):
         steps=steps,
         hold_seconds=HOLD_FRAMES / 30.0,
         milestones=(APPROACH_N, LEAVE_N),
-        bf16=bf16,
+        precision=precision,
     )
 
 
-def _time(weights, samples: int, steps: int, runs: int, bf16: bool) -> dict:
+def _time(weights, samples: int, steps: int, runs: int, precision: str) -> dict:
     from hoigen.pipeline.generate import generate
 
-    generate(_request(samples, steps, 0, bf16), weights)  # warm-up
-    results = [generate(_request(samples, steps, r + 1, bf16), weights) for r in range(runs)]
+    generate(_request(samples, steps, 0, precision), weights)  # warm-up
+    results = [generate(_request(samples, steps, r + 1, precision), weights) for r in range(runs)]
     frames = {s.num_frames for res in results for s in res.sequences}
     assert frames == {FRAMES}, frames
     stages = sorted({k for res in results for k in res.seconds if k != "total"})
@@ -82,15 +82,17 @@ def run_bench(
     runs: int = 5,
     reference_steps: int = 250,
     device: str = "cpu",
-    bf16: bool = False,
+    precision: str = "auto",
 ) -> dict:
+    from hoigen.diffusion.sampling import use_bf16
     from hoigen.pipeline.weights import load_weights
 
     w = load_weights(weights_dir, device=device)
-    out = {"machine": machine(), "frames": FRAMES, "runs": runs, "bf16": bf16}
-    out["default"] = _time(w, 1, steps, runs, bf16)
-    out["batch10"] = _time(w, 10, steps, runs, bf16)
-    out["reference_250"] = _time(w, 1, reference_steps, runs, bf16)
+    bf16 = use_bf16(precision, w.device)
+    out = {"machine": machine(), "frames": FRAMES, "runs": runs, "precision": "bf16" if bf16 else "fp32"}
+    out["default"] = _time(w, 1, steps, runs, precision)
+    out["batch10"] = _time(w, 10, steps, runs, precision)
+    out["reference_250"] = _time(w, 1, reference_steps, runs, precision)
     out["speedup_vs_250"] = round(out["reference_250"]["total_s"] / out["default"]["total_s"], 2)
     out["batch10_over_single"] = round(out["batch10"]["total_s"] / out["default"]["total_s"], 2)
     out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)
@@ -105,7 +107,7 @@ def format_table(b: dict) -> str:
         + " ".join(f"{s[:12]:>12s}" for s in stages)
         + f" {'total':>8s}"
     )
-    precision = "bf16 autocast" if b.get("bf16") else "fp32"
+    precision = {"bf16": "bf16 autocast", "fp32": "fp32"}.get(b.get("precision"), "fp32")
     lines = [
         f"machine: {b['machine']}",
         f"{b['frames']} frames per sample, {precision}, median of {b['runs']} runs",

@@ -19,6 +19,7 @@ import torch
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
 from hoigen.diffusion import DEFAULT_STEPS
+from hoigen.diffusion.sampling import Precision, use_bf16
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
@@ -56,7 +57,7 @@ class Request:
     ablation: Ablation | Literal["single-stage"] | None = None
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
-    bf16: bool = False  # denoisers under bfloat16 autocast (fast on CPUs with AMX and on GPUs)
+    precision: Precision = "auto"  # bf16 autocast where it is fast (hoigen.diffusion.sampling.use_bf16)
 
 
 @dataclass
@@ -210,7 +211,7 @@ def generate(req: Request, w: ChainWeights) -> Result:
     torch.manual_seed(req.seed)
     gen = torch.Generator(device=w.device).manual_seed(req.seed)
     rng = np.random.default_rng(req.seed)
-    s = chain.Sampling(steps=req.steps, generator=gen, bf16=req.bf16)
+    s = chain.Sampling(steps=req.steps, generator=gen, bf16=use_bf16(req.precision, w.device))
     k, action = req.samples, ACTION_INDEX[req.action]
     # 1. goals and goal poses
     if req.goal is not None:

@@ -351,30 +351,27 @@ def motion_stage(
     """Per-frame poses (T_k, 264): overlapping 91-frame windows in one batch, cross-faded (2.9 step 6)."""
     st = w["motion"].stats
     offsets = np.arange(-W.MOTION_CONTEXT, W.TRAJ_WINDOW + W.MOTION_CONTEXT)  # (91,)
-    conds, owners = [], []
+    parts: dict[str, list[np.ndarray]] = {"grid": [], "cyl": [], "state": [], "keyframe_pose": []}
+    owners = []
     for i, (roots, states) in enumerate(zip(tr.roots, tr.states, strict=True)):
-        t_len = len(roots)
+        t_len, n_seg = len(roots), len(milestone_poses[i]) - 1
         grid, cyl = sense(field, roots)  # (T, 2048), (T, 315): every frame once
-        for j in range(len(milestone_poses[i]) - 1):
-            f = np.clip(j * W.MILESTONE_SPACING + offsets, 0, t_len - 1)
-            key = np.zeros((len(offsets), F.POSE_DIM))
-            key[W.KEYFRAMES[0]] = st["pose"].z(milestone_poses[i][j])
-            key[W.KEYFRAMES[1]] = st["pose"].z(milestone_poses[i][j + 1])
-            conds.append(
-                {
-                    "grid": st["object_grid"].z(grid[f]),
-                    "cyl": st["cylinder"].z(cyl[f]),
-                    "state": st["state"].z(states[f]),
-                    "keyframe_pose": key,
-                }
-            )
-            owners.append((i, j))
-    cond = {c: to_tensor(np.stack([d[c] for d in conds]), w) for c in conds[0]}
+        # z-score each frame once, then gather the (n_seg, 91) window frames
+        f = np.clip(np.arange(n_seg)[:, None] * W.MILESTONE_SPACING + offsets[None], 0, t_len - 1)
+        parts["grid"].append(st["object_grid"].z(grid).astype(np.float32)[f])
+        parts["cyl"].append(st["cylinder"].z(cyl).astype(np.float32)[f])
+        parts["state"].append(st["state"].z(states).astype(np.float32)[f])
+        key = np.zeros((n_seg, len(offsets), F.POSE_DIM), np.float32)  # keyframe poses at 15 and 75
+        pose_z = st["pose"].z(milestone_poses[i])  # (n_seg + 1, 264)
+        key[:, W.KEYFRAMES[0]], key[:, W.KEYFRAMES[1]] = pose_z[:-1], pose_z[1:]
+        parts["keyframe_pose"].append(key)
+        owners += [(i, j) for j in range(n_seg)]
+    cond = {c: to_tensor(np.concatenate(v), w) for c, v in parts.items()}  # (S, 91, D) each
     out = sample(
         w["motion"].model,
         w.scheduler,
         cond,
-        (len(conds), len(offsets), F.POSE_DIM),
+        (len(owners), len(offsets), F.POSE_DIM),
         s.steps,
         s.eta,
         generator=s.generator,

@@ -73,6 +73,14 @@ def test_single_stage_baseline(tiny_weights):
     assert "single_stage" in res.seconds and "milestones" not in res.seconds
 
 
+def test_milestone_guidance_changes_the_paths(tiny_weights):
+    w = load_weights(tiny_weights)
+    plain = generate(chair_request(end=None, milestones=(4, 4)), w).sequences[0]
+    guided = generate(chair_request(end=None, milestones=(4, 4), milestone_guidance=0.5), w).sequences[0]
+    assert plain.num_frames == guided.num_frames and not np.allclose(plain.root, guided.root)
+    np.testing.assert_allclose(guided.root[-1], plain.root[-1], atol=1e-6)  # the same goal
+
+
 def test_same_seed_same_motion(tiny_weights):
     w = load_weights(tiny_weights)
     a = generate(chair_request(end=None), w).sequences[0]

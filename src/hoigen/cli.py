@@ -117,6 +117,7 @@ def _run_generation(args, mesh, placement, mesh_path) -> None:
         goal=None if getattr(args, "goal", None) is None else _xz_yaw(args.goal, "goal", 4),
         foot_cleanup=args.foot_cleanup,
         precision=args.precision,
+        milestone_guidance=args.milestone_guidance,
         mesh_path=mesh_path,
     )
     res = generate(req, weights)
@@ -176,6 +177,7 @@ def _cmd_evaluate(args) -> None:
         steps=args.steps,
         precision=args.precision,
         goal_from_clip=args.goal_from_clip,
+        milestone_guidance=args.milestone_guidance,
         train_data=[Path(d) for d in args.train_data] if args.train_data else None,
         progress=not args.quiet,
         clips=[c for c in args.clips.split(",") if c] if args.clips else None,
@@ -199,6 +201,15 @@ def _cmd_bench(args) -> None:
         write_json(b, Path(args.json))
 
 
+def _add_milestone_guidance(p) -> None:
+    p.add_argument(
+        "--milestone-guidance",
+        type=float,
+        default=None,
+        help="classifier-free guidance of the milestone stage; below 1 gives more varied paths",
+    )
+
+
 def _add_precision(p) -> None:
     p.add_argument(
         "--precision",
@@ -216,6 +227,7 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="DDIM sampling steps per stage")
     _add_precision(g)
+    _add_milestone_guidance(g)
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
     g.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (a GPU if there is one)")
     g.add_argument(
@@ -305,6 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--steps", type=int, default=DEFAULT_STEPS)
     _add_precision(e)
+    _add_milestone_guidance(e)
     e.add_argument(
         "--goal-from-clip",
         action="store_true",

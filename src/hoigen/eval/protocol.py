@@ -144,6 +144,7 @@ def run_method(
     steps: int,
     precision: str = "auto",
     goal_from_clip: bool = False,
+    milestone_guidance: float | None = None,
 ) -> list[MotionSequence]:
     """The K sequences of one method on one clip (``goal_from_clip``: at the clip's own goal)."""
     if method == "gt":
@@ -161,6 +162,7 @@ def run_method(
         seed=seed,
         steps=steps,
         precision=precision,
+        milestone_guidance=milestone_guidance,
         goal=clip_goal(case) if goal_from_clip else None,
         ablation=None if method in ("hoigen", "hoigen-feet") else method,
         foot_cleanup=method == "hoigen-feet",
@@ -169,7 +171,7 @@ def run_method(
     return generate(req, weights).sequences
 
 
-def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, precision, goal_from_clip):
+def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, *options):
     from hoigen.io.export import read_npz, write_npz
 
     folder = report_dir / "samples" / method / case.name
@@ -177,7 +179,7 @@ def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, p
     if done.exists():
         n = json.loads(done.read_text())["samples"]
         return [read_npz(folder / f"sample_{k}.npz") for k in range(n)]
-    seqs = run_method(method, case, weights, samples, seed, steps, precision, goal_from_clip)
+    seqs = run_method(method, case, weights, samples, seed, steps, *options)
     folder.mkdir(parents=True, exist_ok=True)
     for k, s in enumerate(seqs):
         write_npz(folder / f"sample_{k}.npz", s)
@@ -261,6 +263,7 @@ def evaluate(
     steps: int = DEFAULT_STEPS,
     precision: str = "auto",
     goal_from_clip: bool = False,
+    milestone_guidance: float | None = None,
     train_data: list[Path] | None = None,
     progress: bool = True,
     clips: list[str] | None = None,
@@ -288,7 +291,18 @@ def evaluate(
         cases.append(case)
         field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
         for m in methods:
-            seqs = _cached_run(report_dir, m, case, weights, samples, seed, steps, precision, goal_from_clip)
+            seqs = _cached_run(
+                report_dir,
+                m,
+                case,
+                weights,
+                samples,
+                seed,
+                steps,
+                precision,
+                goal_from_clip,
+                milestone_guidance,
+            )
             per[m][case.name] = case_metrics(case, seqs, field_world)
             all_seqs[m].extend(seqs)
             first_seqs[m].append(seqs[0])
@@ -331,6 +345,7 @@ def evaluate(
         if weights is None
         else ("bf16" if use_bf16(precision, weights.device) else "fp32"),
         "goal_from_clip": goal_from_clip,
+        "milestone_guidance": milestone_guidance,
         "weights": None if weights is None else str(weights.folder),
         "units": {
             "PE": "cm",

@@ -35,6 +35,9 @@ class Sampling:
     eta: float = 1.0  # the reference samples the stochastic DDIM variant
     generator: torch.Generator | None = None
     bf16: bool = False  # denoisers under bfloat16 autocast (hoigen.diffusion.sampling.sample)
+    # classifier-free guidance of the milestone stage (None: off); below 1 it trades fidelity to the
+    # conditions for more varied paths
+    milestone_guidance: float | None = None
 
 
 @dataclass
@@ -183,6 +186,7 @@ def milestone_stage(
         lengths=n_t,
         generator=s.generator,
         bf16=s.bf16,
+        guidance_scale=s.milestone_guidance,
     )
     x0, lengths = to_numpy(out.x0), out.lengths.cpu().numpy()
     traj = st["traj_milestone"].from_target(x0[..., :12])  # (K, 19, 12)

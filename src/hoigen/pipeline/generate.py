@@ -57,6 +57,7 @@ class Request:
     ablation: Ablation | Literal["single-stage"] | None = None
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
+    milestone_guidance: float | None = None  # < 1: more varied paths (chain.Sampling)
     precision: Precision = "auto"  # bf16 autocast where it is fast (hoigen.diffusion.sampling.use_bf16)
 
 
@@ -211,7 +212,12 @@ def generate(req: Request, w: ChainWeights) -> Result:
     torch.manual_seed(req.seed)
     gen = torch.Generator(device=w.device).manual_seed(req.seed)
     rng = np.random.default_rng(req.seed)
-    s = chain.Sampling(steps=req.steps, generator=gen, bf16=use_bf16(req.precision, w.device))
+    s = chain.Sampling(
+        steps=req.steps,
+        generator=gen,
+        bf16=use_bf16(req.precision, w.device),
+        milestone_guidance=req.milestone_guidance,
+    )
     k, action = req.samples, ACTION_INDEX[req.action]
     # 1. goals and goal poses
     if req.goal is not None:

@@ -75,10 +75,17 @@ def test_single_stage_baseline(tiny_weights):
 
 def test_milestone_guidance_changes_the_paths(tiny_weights):
     w = load_weights(tiny_weights)
-    plain = generate(chair_request(end=None, milestones=(4, 4)), w).sequences[0]
+    plain = generate(chair_request(end=None, milestones=(4, 4), milestone_guidance=None), w).sequences[0]
     guided = generate(chair_request(end=None, milestones=(4, 4), milestone_guidance=0.5), w).sequences[0]
+    one = generate(chair_request(end=None, milestones=(4, 4), milestone_guidance=1.0), w).sequences[0]
+    np.testing.assert_array_equal(one.root, plain.root)  # guidance 1 is no guidance
     assert plain.num_frames == guided.num_frames and not np.allclose(plain.root, guided.root)
     np.testing.assert_allclose(guided.root[-1], plain.root[-1], atol=1e-6)  # the same goal
+    from hoigen.cli import build_parser
+    from hoigen.pipeline.chain import DEFAULT_MILESTONE_GUIDANCE
+
+    args = build_parser().parse_args(["generate", "--object", "x.obj", "--out", "o"])
+    assert args.milestone_guidance == DEFAULT_MILESTONE_GUIDANCE  # the CLI's literal agrees
 
 
 def test_same_seed_same_motion(tiny_weights):

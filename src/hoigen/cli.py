@@ -205,8 +205,9 @@ def _add_milestone_guidance(p) -> None:
     p.add_argument(
         "--milestone-guidance",
         type=float,
-        default=None,
-        help="classifier-free guidance of the milestone stage; below 1 gives more varied paths",
+        default=0.5,
+        help="classifier-free guidance of the milestone stage: below 1 more varied paths, 1 = off "
+        "(default 0.5, see docs/eval/diversity.md)",
     )
 
 

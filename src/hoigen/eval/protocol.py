@@ -26,6 +26,7 @@ from hoigen.errors import HoigenError
 from hoigen.eval import metrics as M
 from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
+from hoigen.pipeline.chain import DEFAULT_MILESTONE_GUIDANCE
 
 METHODS = (
     "hoigen",
@@ -144,7 +145,7 @@ def run_method(
     steps: int,
     precision: str = "auto",
     goal_from_clip: bool = False,
-    milestone_guidance: float | None = None,
+    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE,
 ) -> list[MotionSequence]:
     """The K sequences of one method on one clip (``goal_from_clip``: at the clip's own goal)."""
     if method == "gt":
@@ -263,7 +264,7 @@ def evaluate(
     steps: int = DEFAULT_STEPS,
     precision: str = "auto",
     goal_from_clip: bool = False,
-    milestone_guidance: float | None = None,
+    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE,
     train_data: list[Path] | None = None,
     progress: bool = True,
     clips: list[str] | None = None,

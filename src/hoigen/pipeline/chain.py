@@ -27,6 +27,8 @@ from hoigen.pipeline.weights import ChainWeights
 STYLE_PIVOT = slice(F.PIVOT * 9 + 4, F.PIVOT * 9 + 9)  # the current action weights inside a state
 STYLE_ALL = np.concatenate([np.arange(k * 9 + 4, k * 9 + 9) for k in range(F.NUM_TRAJ_SAMPLES)])
 CONTACTS = slice(117, 122)
+# at 0.5 the paths to a fixed goal vary 1.6x as much at equal FD and sliding (docs/eval/diversity.md)
+DEFAULT_MILESTONE_GUIDANCE = 0.5
 
 
 @dataclass
@@ -35,9 +37,9 @@ class Sampling:
     eta: float = 1.0  # the reference samples the stochastic DDIM variant
     generator: torch.Generator | None = None
     bf16: bool = False  # denoisers under bfloat16 autocast (hoigen.diffusion.sampling.sample)
-    # classifier-free guidance of the milestone stage (None: off); below 1 it trades fidelity to the
-    # conditions for more varied paths
-    milestone_guidance: float | None = None
+    # classifier-free guidance of the milestone stage (None or 1: off); below 1 it mixes in the
+    # unconditional prediction, for more varied paths (docs/eval/diversity.md)
+    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE
 
 
 @dataclass
@@ -186,7 +188,7 @@ def milestone_stage(
         lengths=n_t,
         generator=s.generator,
         bf16=s.bf16,
-        guidance_scale=s.milestone_guidance,
+        guidance_scale=None if s.milestone_guidance in (None, 1.0) else s.milestone_guidance,
     )
     x0, lengths = to_numpy(out.x0), out.lengths.cpu().numpy()
     traj = st["traj_milestone"].from_target(x0[..., :12])  # (K, 19, 12)

@@ -57,7 +57,7 @@ class Request:
     ablation: Ablation | Literal["single-stage"] | None = None
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
-    milestone_guidance: float | None = None  # < 1: more varied paths (chain.Sampling)
+    milestone_guidance: float | None = chain.DEFAULT_MILESTONE_GUIDANCE  # < 1: more varied paths
     precision: Precision = "auto"  # bf16 autocast where it is fast (hoigen.diffusion.sampling.use_bf16)
 
 

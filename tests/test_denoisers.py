@@ -274,21 +274,25 @@ def test_encode_once_equals_reencoding(stage, eta):
 
 
 def test_bf16_autocast_sampling_stays_float32_and_close():
+    from hoigen.diffusion.sampling import BF16_MIN_TOKENS
+
     model = make_model("trajectory").eval()
-    batch = make_batch("trajectory", b=2)
-    shape = (2,) + STAGES["trajectory"][2]
-    runs = [
-        sample(
-            model,
-            DiffusionScheduler(),
-            batch["cond"],
-            shape,
-            steps=1,
-            generator=torch.Generator().manual_seed(0),
-            bf16=b,
-        )
-        for b in (False, True)
-    ]
-    assert runs[1].x0.dtype == torch.float32
-    assert not torch.equal(runs[0].x0, runs[1].x0)  # bf16 did run
-    torch.testing.assert_close(runs[1].x0, runs[0].x0, rtol=0, atol=0.05)  # bf16: ~3 significant digits
+    for b, used in ((40, True), (2, False)):  # 40 x 61 tokens reach BF16_MIN_TOKENS, 2 x 61 do not
+        assert (b * 61 >= BF16_MIN_TOKENS) == used
+        batch = make_batch("trajectory", b=b)
+        shape = (b,) + STAGES["trajectory"][2]
+        runs = [
+            sample(
+                model,
+                DiffusionScheduler(),
+                batch["cond"],
+                shape,
+                steps=1,
+                generator=torch.Generator().manual_seed(0),
+                bf16=x,
+            )
+            for x in (False, True)
+        ]
+        assert runs[1].x0.dtype == torch.float32
+        assert torch.equal(runs[0].x0, runs[1].x0) != used  # bf16 ran only on the large call
+        torch.testing.assert_close(runs[1].x0, runs[0].x0, rtol=0, atol=0.05)  # bf16: ~3 digits

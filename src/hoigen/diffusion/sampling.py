@@ -29,6 +29,10 @@ class Samples:
 
 
 Precision = Literal["auto", "fp32", "bf16"]
+# bf16 autocast only pays on calls with at least this many tokens (batch x sequence): measured with
+# `hoigen bench` on the 2-core AMX CPU, a 1-sample milestone stage (28 tokens) ran 1.7x slower under
+# autocast, a 1-sample motion stage (910 tokens) equally fast, a 10-sample one (9100) 1.9x faster
+BF16_MIN_TOKENS = 2048
 
 
 def use_bf16(precision: Precision, device: torch.device) -> bool:
@@ -94,7 +98,8 @@ def sample(
         null condition = all condition tokens zeroed (the training-time condition dropout).
     clip : clamp the x0 estimate to [-1, 1] at every step (2.0).
     bf16 : run the denoiser under bfloat16 autocast (matrix products in bf16, norms and softmax in
-        float32); the noise, the scheduler and the returned samples stay float32.
+        float32) when the call has at least ``BF16_MIN_TOKENS`` tokens; the noise, the scheduler and
+        the returned samples stay float32.
 
     Returns
     -------
@@ -103,18 +108,19 @@ def sample(
     param = next(denoiser.parameters())
     device, dtype = param.device, param.dtype
     B, N = shape[0], shape[1]
-    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16)
-    with torch.inference_mode(), eval_mode(denoiser):
+    # one autocast region for the whole loop: its cache keeps the bf16 copies of the weights from
+    # step to step (re-entering per step re-cast every weight at every step); the scheduler's
+    # element-wise arithmetic is not autocast and stays float32
+    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16 and B * N >= BF16_MIN_TOKENS)
+    with torch.inference_mode(), eval_mode(denoiser), autocast:
         # 1. Encode the conditions once.
-        with autocast:
-            memory = denoiser.encode_conditions(cond)
+        memory = denoiser.encode_conditions(cond)
         null = None
         if guidance_scale is not None:
             null = denoiser.drop_memory(memory, torch.ones(B, dtype=torch.bool, device=device))
         # 2. Lengths and padding mask (the milestone stages).
         if mask is None and lengths is None and hasattr(denoiser, "sample_lengths"):
-            with autocast:
-                lengths = denoiser.sample_lengths(memory, generator)
+            lengths = denoiser.sample_lengths(memory, generator)
         if mask is None and lengths is not None:
             mask = torch.arange(N, device=device)[None] < lengths[:, None]  # (B, N)
         if mask is not None and lengths is None:
@@ -127,11 +133,10 @@ def sample(
         for t in scheduler.timesteps.tolist():
             tt = torch.full((B,), t, dtype=torch.long, device=device)
             sc = x0 if self_condition else None
-            with autocast:
-                pred = denoiser.denoise(x, tt, memory, sc, mask=mask, lengths=lengths).float()
-                if null is not None:
-                    pred_null = denoiser.denoise(x, tt, null, sc, mask=mask, lengths=lengths).float()
-                    pred = pred_null + guidance_scale * (pred - pred_null)
+            pred = denoiser.denoise(x, tt, memory, sc, mask=mask, lengths=lengths).float()
+            if null is not None:
+                pred_null = denoiser.denoise(x, tt, null, sc, mask=mask, lengths=lengths).float()
+                pred = pred_null + guidance_scale * (pred - pred_null)
             x, x0 = scheduler.step(pred, t, x, eta=eta, clip=clip, generator=generator)
             x, x0 = _keep(x, mask), _keep(x0, mask)
     return Samples(x0=x, mask=mask, lengths=lengths)

@@ -90,12 +90,12 @@ def fit_skeleton(
     positions (T, 22, 3) by forward kinematics and world rotations (T, 22, 3, 3), both float64.
     """
     rot = rotations.copy()
-    for j, c in MAIN_CHILD.items():
-        bone = positions[:, c] - positions[:, j]  # (T, 3) predicted bone
-        want = bone / np.maximum(np.linalg.norm(bone, axis=-1, keepdims=True), 1e-9)
-        have = rot[:, j] @ offsets[c]  # (T, 3) the bone the rotation implies
-        have = have / max(np.linalg.norm(offsets[c]), 1e-9)
-        rot[:, j] = _align(have, want) @ rot[:, j]
+    j, c = (np.array(v) for v in zip(*MAIN_CHILD.items(), strict=True))  # (J,) joints and their children
+    bone = positions[:, c] - positions[:, j]  # (T, J, 3) predicted bones
+    want = bone / np.maximum(np.linalg.norm(bone, axis=-1, keepdims=True), 1e-9)
+    have = (rot[:, j] @ offsets[c][..., None])[..., 0]  # (T, J, 3) the bones the rotations imply
+    have = have / np.maximum(np.linalg.norm(offsets[c], axis=-1), 1e-9)[:, None]
+    rot[:, j] = _align(have, want) @ rot[:, j]
     parents = np.asarray(sk.BODY_PARENTS)
     local = local_from_world_rotations(parents, rot)
     trans = np.broadcast_to(offsets, positions.shape).copy()

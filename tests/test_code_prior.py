@@ -1,6 +1,7 @@
 """Code prior: order conversion, attention mask, causality, learning a known conditional distribution,
 seeded determinism."""
 
+import pytest
 import torch
 
 from hoigen.models.code_prior import (
@@ -64,6 +65,7 @@ def test_changing_code_k_leaves_logits_up_to_k_unchanged():
             assert (out[:, k + 1] - base[:, k + 1]).abs().max() > 1e-4  # the next code does see it
 
 
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 def test_learns_a_known_conditional_distribution():
     # action 0 -> all codes 1; action 3 -> all codes 5; action 1 -> contact code 2 or 6 with p = 1/2 and
     # every other code equal to the contact code (so the later codes must read the sampled earlier one)

@@ -136,6 +136,7 @@ def test_padding_does_not_leak(stage):
     torch.testing.assert_close(a[mask], b[mask], rtol=1e-5, atol=1e-5)  # ... valid ones do not
 
 
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 @pytest.mark.parametrize("stage", list(STAGES))
 def test_overfits_one_batch(stage):
     torch.manual_seed(0)
@@ -188,6 +189,7 @@ def _train_length_head(model, make_lengths, steps=150, b=32):
     return model.eval()
 
 
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 def test_length_head_learns_distribution():
     """Lengths uniform on {4, 5, 6}, independent of the conditions -> p close to 1/3 each."""
     model = _train_length_head(make_model("milestone"), lambda c, g: torch.randint(4, 7, (32,), generator=g))
@@ -198,6 +200,7 @@ def test_length_head_learns_distribution():
     assert p[:, 4:7].sum(-1).min() > 0.95
 
 
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 def test_length_head_reads_conditions():
     """N = 4 if goal_token[0] > 0 else 12: the head must use the condition tokens."""
     rule = lambda c: torch.where(c["goal_token"][:, 0] > 0, 4, 12)  # noqa: E731

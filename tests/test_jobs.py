@@ -75,6 +75,7 @@ def test_resumes_and_leaves_no_partial_folders(tiny_weights, jobs_file, tmp_path
     assert (out / "a" / "sample_0.npz").stat().st_mtime_ns == before
 
 
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 def test_two_processes_share_the_jobs_and_match_one(tiny_weights, jobs_file, tmp_path):
     one = tmp_path / "one"
     run_jobs(jobs_file, one, tiny_weights, "cpu", progress=False)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from hoigen.diffusion.scheduler import DiffusionScheduler
@@ -70,6 +71,7 @@ def test_padding_does_not_leak():
     assert a.shape == batch["x0"].shape
 
 
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 def test_overfits_one_batch_and_reads_lengths():
     torch.manual_seed(0)
     model = SingleStageDenoiser(SingleStageConfig.tiny(dropout=0.0, cond_drop=0.0)).train()

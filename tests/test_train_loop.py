@@ -112,6 +112,7 @@ def test_bad_checkpoints_give_clear_errors(tiny_run, tmp_path):
         load_checkpoint(tmp_path / "x")
 
 
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 def test_two_process_data_parallel_training(tiny_cache, tmp_path):
     """torchrun with 2 CPU processes (gloo): ranks stay in sync and rank 0 writes the checkpoint."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

@@ -106,6 +106,7 @@ def chromium_screenshot(url: str, png: Path, size=(800, 600)) -> list[str]:
     return [ln for ln in run.stderr.splitlines() if "CONSOLE" in ln]
 
 
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
 def test_viewer_renders_in_chromium(tmp_path):
     samp = Path(os.environ.get("HOIGEN_DATA", REPO.parent / "shared" / "data")) / "samp"

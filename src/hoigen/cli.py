@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -88,21 +87,12 @@ def _start_pose(path: str | None):
     return F.pose_features(m.positions[:2], m.rotations[:2], roots, m.fps)[0].astype(float)
 
 
-def _device(name: str) -> str:
-    """``auto``: the GPU of this process (LOCAL_RANK under torchrun) if there is one, else the CPU."""
-    if name != "auto":
-        return name
-    import torch
-
-    return f"cuda:{os.environ.get('LOCAL_RANK', '0')}" if torch.cuda.is_available() else "cpu"
-
-
 def _run_generation(args, mesh, placement, mesh_path) -> None:
     from hoigen.pipeline.generate import Request, generate
     from hoigen.pipeline.outputs import summary_dict, write_result
-    from hoigen.pipeline.weights import load_weights
+    from hoigen.pipeline.weights import load_weights, resolve_device
 
-    weights = load_weights(args.weights, device=_device(args.device))
+    weights = load_weights(args.weights, device=resolve_device(args.device))
     req = Request(
         mesh=mesh,
         placement=placement,
@@ -132,7 +122,7 @@ def _cmd_generate(args) -> None:
     if args.jobs is not None:
         from hoigen.pipeline.jobs import run_jobs
 
-        result = run_jobs(args.jobs, args.out, args.weights, _device(args.device))
+        result = run_jobs(args.jobs, args.out, args.weights, args.device)
         print(json.dumps(result, indent=1))
         return
     if args.object is None:

@@ -208,9 +208,7 @@ def single_stage_roots(store: FeatureStore, windows: np.ndarray, frames: np.ndar
 def fit_root_in_start(store: FeatureStore, windows: np.ndarray, max_windows: int = 4000) -> GroupStats:
     """Statistics of the frames' roots in their window's start frame, over (a subsample of) windows (W, 2)."""
     sub = windows[:: max(1, len(windows) // max_windows)]
-    frames, _ = single_stage_frames(sub, 1)
-    real = frames <= sub[:, 1:2]  # frames past a window's end repeat it; count each once
-    real[:, 1:] &= frames[:, 1:] != frames[:, :-1]
+    frames, real = single_stage_frames(sub, 1)  # one frame per token: the mask marks the real frames
     return GroupStats.fit(single_stage_roots(store, sub, frames)[real])
 
 

@@ -54,6 +54,11 @@ TABLE_COLUMNS = (
     "curve_pose",
     "curve_traj",
 )
+# what case_metrics measures per clip (FD and FD_1 are computed over all clips at once)
+PER_CLIP_METRICS = tuple(c for c in TABLE_COLUMNS if not c.startswith("FD")) + (
+    "penetration_depth_cm",
+    "sliding_contact",
+)
 CURVE_STEP = 3  # curve distances on every 3rd frame (10 fps): the O(T^2) programme 9x cheaper
 PAPER_SAMP = {
     "FD": 22.34,
@@ -172,7 +177,8 @@ def run_method(
     return generate(req, weights).sequences
 
 
-def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, *options):
+def _cached_run(report_dir: Path, method: str, case: Case, weights, run: dict) -> list[MotionSequence]:
+    """``run_method(method, case, weights, **run)``, saved under REPORT_DIR/samples and reused."""
     from hoigen.io.export import read_npz, write_npz
 
     folder = report_dir / "samples" / method / case.name
@@ -180,7 +186,7 @@ def _cached_run(report_dir: Path, method, case, weights, samples, seed, steps, *
     if done.exists():
         n = json.loads(done.read_text())["samples"]
         return [read_npz(folder / f"sample_{k}.npz") for k in range(n)]
-    seqs = run_method(method, case, weights, samples, seed, steps, *options)
+    seqs = run_method(method, case, weights, **run)
     folder.mkdir(parents=True, exist_ok=True)
     for k, s in enumerate(seqs):
         write_npz(folder / f"sample_{k}.npz", s)
@@ -282,6 +288,14 @@ def evaluate(
 
         weights = load_weights(weights_dir)
     report_dir.mkdir(parents=True, exist_ok=True)
+    run = dict(
+        samples=samples,
+        seed=seed,
+        steps=steps,
+        precision=precision,
+        goal_from_clip=goal_from_clip,
+        milestone_guidance=milestone_guidance,
+    )
     t0 = time.perf_counter()
     per: dict[str, dict[str, dict]] = {m: {} for m in methods}
     all_seqs: dict[str, list[MotionSequence]] = {m: [] for m in methods}
@@ -292,18 +306,7 @@ def evaluate(
         cases.append(case)
         field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
         for m in methods:
-            seqs = _cached_run(
-                report_dir,
-                m,
-                case,
-                weights,
-                samples,
-                seed,
-                steps,
-                precision,
-                goal_from_clip,
-                milestone_guidance,
-            )
+            seqs = _cached_run(report_dir, m, case, weights, run)
             per[m][case.name] = case_metrics(case, seqs, field_world)
             all_seqs[m].extend(seqs)
             first_seqs[m].append(seqs[0])
@@ -315,7 +318,7 @@ def evaluate(
         ref = reference_stats(train, report_dir / "fd_reference.npz")
     for m in methods:
         row = {}
-        for key in TABLE_COLUMNS + ("penetration_depth_cm", "sliding_contact"):
+        for key in PER_CLIP_METRICS:
             vals = (
                 np.concatenate([np.asarray(per[m][c].get(key, []), float) for c in per[m]]) if per[m] else []
             )
@@ -342,9 +345,7 @@ def evaluate(
         "samples_per_clip": samples,
         "seed": seed,
         "steps": steps,
-        "precision": precision
-        if weights is None
-        else ("bf16" if use_bf16(precision, weights.device) else "fp32"),
+        "precision": precision if weights is None else ("fp32", "bf16")[use_bf16(precision, weights.device)],
         "goal_from_clip": goal_from_clip,
         "milestone_guidance": milestone_guidance,
         "weights": None if weights is None else str(weights.folder),

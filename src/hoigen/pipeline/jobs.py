@@ -120,39 +120,37 @@ def read_jobs(path: str | Path) -> list[Job]:
     return jobs
 
 
-def shard_info() -> tuple[int, int, int]:
-    """(rank, world size, local rank) from torchrun's environment (0, 1, 0 without it)."""
+def shard_info() -> tuple[int, int]:
+    """(rank, world size) from torchrun's environment ((0, 1) without it)."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     if not 0 <= rank < world:
         raise HoigenError(f"RANK {rank} is outside WORLD_SIZE {world}")
-    return rank, world, int(os.environ.get("LOCAL_RANK", "0"))
+    return rank, world
 
 
 def run_jobs(
     jobs_path: str | Path,
     out: str | Path,
     weights_dir: str | Path | None = None,
-    device: str | None = None,
+    device: str = "auto",
     progress: bool = True,
 ) -> dict:
     """Run this rank's share of the jobs that have no output folder yet; returns counts and seconds."""
-    import torch
     from tqdm import tqdm
 
     from hoigen.io.mesh import load_mesh, placement_matrix
     from hoigen.pipeline.generate import Request, generate
     from hoigen.pipeline.outputs import write_result
-    from hoigen.pipeline.weights import load_weights
+    from hoigen.pipeline.weights import load_weights, resolve_device
 
     jobs = read_jobs(jobs_path)
-    rank, world, local = shard_info()
-    device = device or (f"cuda:{local}" if torch.cuda.is_available() else "cpu")
+    rank, world = shard_info()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     mine = jobs[rank::world]
     todo = [j for j in mine if not (out / j.id / "summary.json").exists()]
-    weights = load_weights(weights_dir, device=device)
+    weights = load_weights(weights_dir, device=resolve_device(device))
     meshes: dict[Path, object] = {}
     t0 = time.perf_counter()
     for job in tqdm(todo, desc=f"jobs (rank {rank}/{world})", disable=not progress):

@@ -8,6 +8,7 @@ GoalNet is optional: without it the geometric goal finder is used.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -45,6 +46,13 @@ class ChainWeights:
 
     def has(self, stage: str) -> bool:
         return stage in self.stages
+
+
+def resolve_device(name: str = "auto") -> str:
+    """``auto``: the GPU of this process (LOCAL_RANK under torchrun) if there is one, else the CPU."""
+    if name != "auto":
+        return name
+    return f"cuda:{os.environ.get('LOCAL_RANK', '0')}" if torch.cuda.is_available() else "cpu"
 
 
 def default_weights_dir() -> Path:

@@ -227,3 +227,14 @@ def test_show_writes_a_picture(samp_dir, tmp_path):
 
     png = show_clip(samp_dir, "sofa", tmp_path / "sofa.png", frames=3)
     assert png.stat().st_size > 20000 and Path(png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_target_space_round_trips():
+    from hoigen.data.stats import GroupStats
+
+    x = np.random.default_rng(0).normal(size=(40, 6)) * [1, 2, 3, 4, 5, 0]  # one constant feature
+    st = GroupStats.fit(x)
+    y = st.to_target(x)
+    assert y.min() >= -1 - 1e-6 and y.max() <= 1 + 1e-6
+    np.testing.assert_allclose(st.target_to_z(y), st.z(x), atol=1e-5)
+    np.testing.assert_allclose(st.from_target(y), x, atol=1e-5)

@@ -276,11 +276,11 @@ def test_encode_once_equals_reencoding(stage, eta):
     torch.testing.assert_close(guided.x0, x, rtol=1e-5, atol=1e-5)
 
 
-def test_bf16_autocast_sampling_stays_float32_and_close():
+def test_bf16_sampling_stays_float32_and_close():
     from hoigen.diffusion.sampling import BF16_MIN_TOKENS
 
     model = make_model("trajectory").eval()
-    for b, used in ((40, True), (2, False)):  # 40 x 61 tokens reach BF16_MIN_TOKENS, 2 x 61 do not
+    for b, used in ((5, True), (2, False)):  # 5 x 61 tokens reach BF16_MIN_TOKENS, 2 x 61 do not
         assert (b * 61 >= BF16_MIN_TOKENS) == used
         batch = make_batch("trajectory", b=b)
         shape = (b,) + STAGES["trajectory"][2]
@@ -299,3 +299,32 @@ def test_bf16_autocast_sampling_stays_float32_and_close():
         assert runs[1].x0.dtype == torch.float32
         assert torch.equal(runs[0].x0, runs[1].x0) != used  # bf16 ran only on the large call
         torch.testing.assert_close(runs[1].x0, runs[0].x0, rtol=0, atol=0.05)  # bf16: ~3 digits
+
+
+def test_motion_encodes_shared_frames_once_with_the_same_tokens():
+    """Per-frame rows + a window index give the tokens of the gathered windows (the motion stage)."""
+    model = make_model("motion").eval()
+    g = torch.Generator().manual_seed(0)
+    rows = {k: torch.randn(150, d, generator=g) for k, d in (("grid", 2048), ("cyl", 315), ("state", 122))}
+    frames = (torch.arange(3)[:, None] * 30 + torch.arange(91)[None]).clamp(max=149)  # (3, 91) overlapping
+    key = torch.randn(3, 91, 264, generator=g)
+    with torch.inference_mode():
+        shared = model.encode_conditions({**rows, "keyframe_pose": key, "frames": frames})["fused"]
+        windows = model.encode_conditions({**{k: v[frames] for k, v in rows.items()}, "keyframe_pose": key})
+    torch.testing.assert_close(shared, windows["fused"], rtol=1e-5, atol=1e-6)
+
+
+def test_bf16_twin_is_cached_until_the_weights_change():
+    from hoigen.diffusion.sampling import bf16_twin
+
+    model = make_model("trajectory")
+    keys = set(model.state_dict())
+    twin = bf16_twin(model)
+    assert twin is bf16_twin(model) and not twin.training
+    assert {p.dtype for p in twin.parameters()} == {torch.bfloat16}
+    assert set(model.state_dict()) == keys  # the copy is not registered on the module
+    with torch.no_grad():
+        model.head.out.bias.add_(1.0)  # an optimizer step or load_state_dict changes a version counter
+    fresh = bf16_twin(model)
+    assert fresh is not twin
+    torch.testing.assert_close(fresh.head.out.bias.float(), model.head.out.bias, rtol=1e-2, atol=1e-2)

@@ -231,3 +231,34 @@ def test_matches_diffusers_ddpm():
         # diffusers keeps alphas_cumprod in float32: near t = 0, 1 - alpha_bar ~ 4e-5 is resolved to
         # only ~1e-3 relative, so the steps there agree to ~5e-4 (ours are float64)
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5 if t > 10 else 1e-3)
+
+
+@pytest.mark.parametrize("eta", [0.0, 0.5, 1.0])
+def test_ddim_step_is_equation_12(eta):
+    """The fused step equals sqrt(abar_prev) x0 + sqrt(1 - abar_prev - sigma^2) eps + sigma z."""
+    sched = DiffusionScheduler()
+    g = torch.Generator().manual_seed(4)
+    x_t = torch.randn(3, 7, 5, generator=g, dtype=torch.float64)
+    pred = torch.rand(3, 7, 5, generator=g, dtype=torch.float64) * 2 - 1
+    t, t_prev = 700, 350
+    out, x0 = sched.ddim_step(pred, t, t_prev, x_t, eta=eta, generator=torch.Generator().manual_seed(9))
+    ab, ab_prev = sched.alphas_cumprod[t], sched.alphas_cumprod[t_prev]
+    eps = (x_t - math.sqrt(ab) * x0) / math.sqrt(1 - ab)
+    sigma = eta * math.sqrt((1 - ab_prev) / (1 - ab) * (1 - ab / ab_prev))
+    z = torch.randn(x_t.shape, generator=torch.Generator().manual_seed(9), dtype=torch.float64)
+    want = math.sqrt(ab_prev) * x0 + math.sqrt(1 - ab_prev - sigma**2) * eps + (sigma * z if eta > 0 else 0)
+    torch.testing.assert_close(out, want, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("steps", [1, 3, 1000])
+def test_last_step_lands_on_x0_without_drawing_noise(steps):
+    sched = DiffusionScheduler()
+    sched.set_timesteps(steps)
+    t = int(sched.timesteps[-1])
+    x_t = torch.randn(2, 4, 3, generator=torch.Generator().manual_seed(0))
+    pred = torch.randn(2, 4, 3, generator=torch.Generator().manual_seed(1))
+    g = torch.Generator().manual_seed(5)
+    state = g.get_state()
+    out, x0 = sched.step(pred, t, x_t, eta=1.0, generator=g)
+    assert torch.equal(out, pred.clamp(-1, 1)) and torch.equal(x0, out)
+    assert torch.equal(g.get_state(), state)  # the stream is left to the next stage

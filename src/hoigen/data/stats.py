@@ -42,14 +42,19 @@ class GroupStats:
     def unz(self, z):
         return z * self.std + self.mean
 
+    def _range(self) -> np.ndarray:
+        return np.where(self.hi - self.lo < EPS, 1.0, self.hi - self.lo).astype(np.float32)
+
     def to_target(self, x):
         """Raw -> [-1, 1] diffusion target space."""
-        rng = np.where(self.hi - self.lo < EPS, 1.0, self.hi - self.lo).astype(np.float32)
-        return 2.0 * (self.z(x) - self.lo) / rng - 1.0
+        return 2.0 * (self.z(x) - self.lo) / self._range() - 1.0
+
+    def target_to_z(self, y):
+        """[-1, 1] target space -> z-scores (``from_target`` without the final ``unz``)."""
+        return (y + 1.0) * (0.5 * self._range()) + self.lo
 
     def from_target(self, y):
-        rng = np.where(self.hi - self.lo < EPS, 1.0, self.hi - self.lo).astype(np.float32)
-        return self.unz((y + 1.0) * 0.5 * rng + self.lo)
+        return self.unz(self.target_to_z(y))
 
 
 @dataclass

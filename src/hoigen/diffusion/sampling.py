@@ -8,6 +8,8 @@ gives the null condition for classifier-free guidance, and a denoiser with a len
 
 from __future__ import annotations
 
+import copy
+import weakref
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -29,10 +31,11 @@ class Samples:
 
 
 Precision = Literal["auto", "fp32", "bf16"]
-# bf16 autocast only pays on calls with at least this many tokens (batch x sequence): measured with
-# `hoigen bench` on the 2-core AMX CPU, a 1-sample milestone stage (28 tokens) ran 1.7x slower under
-# autocast, a 1-sample motion stage (910 tokens) equally fast, a 10-sample one (9100) 1.9x faster
-BF16_MIN_TOKENS = 2048
+# bf16 only pays on calls with at least this many diffused tokens (batch x sequence): measured with
+# `hoigen bench` on the 2-core AMX CPU, the 1-sample milestone-pose stage (19 tokens) ran 25 % slower
+# in bf16 and the 10-sample one (190) equally fast, while a 1-sample trajectory stage (305) ran 15 %
+# and a 10-sample motion stage (9100) 10 % faster (whole stage, conditioning and scheduler included)
+BF16_MIN_TOKENS = 256
 
 
 def use_bf16(precision: Precision, device: torch.device) -> bool:
@@ -46,6 +49,27 @@ def use_bf16(precision: Precision, device: torch.device) -> bool:
         return torch.cuda.is_bf16_supported()
     amx = getattr(torch.cpu, "_is_amx_tile_supported", None)  # torch has no public probe for AMX
     return device.type == "cpu" and amx is not None and bool(amx())
+
+
+# bf16 copies of the denoisers, made once per module and parameter state (see `bf16_twin`)
+_BF16_TWINS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def bf16_twin(module: nn.Module) -> nn.Module:
+    """A bfloat16 copy of `module` in eval mode, cached while its parameters are unchanged.
+
+    Sampling runs the copy with bf16 activations end to end: measured with the shipped motion
+    denoiser on the 2-core AMX CPU, faster than fp32 at every size (2.4 vs 2.9 ms at 19 tokens,
+    13 vs 25 ms at 1820) and than autocast, which casts the float32 activations before every
+    matrix product (18 ms at 1820). The cache key holds each parameter's storage and version
+    counter, so an optimizer step or a `load_state_dict` makes a fresh copy.
+    """
+    stamp = tuple((p.data_ptr(), p._version) for p in module.parameters())
+    hit = _BF16_TWINS.get(module)
+    if hit is None or hit[0] != stamp:
+        twin = copy.deepcopy(module).to(torch.bfloat16).eval()
+        hit = _BF16_TWINS[module] = (stamp, twin)
+    return hit[1]
 
 
 @contextmanager
@@ -97,9 +121,9 @@ def sample(
     guidance_scale : classifier-free guidance s (off when None): pred = null + s (cond - null), with the
         null condition = all condition tokens zeroed (the training-time condition dropout).
     clip : clamp the x0 estimate to [-1, 1] at every step (2.0).
-    bf16 : run the denoiser under bfloat16 autocast (matrix products in bf16, norms and softmax in
-        float32) when the call has at least ``BF16_MIN_TOKENS`` tokens; the noise, the scheduler and
-        the returned samples stay float32.
+    bf16 : run a bfloat16 copy of the denoiser (`bf16_twin`: weights and activations in bf16) when the
+        call has at least ``BF16_MIN_TOKENS`` tokens; the noise, the scheduler and the returned
+        samples stay float32.
 
     Returns
     -------
@@ -108,19 +132,20 @@ def sample(
     param = next(denoiser.parameters())
     device, dtype = param.device, param.dtype
     B, N = shape[0], shape[1]
-    # one autocast region for the whole loop: its cache keeps the bf16 copies of the weights from
-    # step to step (re-entering per step re-cast every weight at every step); the scheduler's
-    # element-wise arithmetic is not autocast and stays float32
-    autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16 and B * N >= BF16_MIN_TOKENS)
-    with torch.inference_mode(), eval_mode(denoiser), autocast:
+    bf16 = bf16 and B * N >= BF16_MIN_TOKENS
+    net = bf16_twin(denoiser) if bf16 else denoiser
+    net_dtype = torch.bfloat16 if bf16 else dtype  # the scheduler's arithmetic stays in `dtype`
+    with torch.inference_mode(), eval_mode(net):
         # 1. Encode the conditions once.
-        memory = denoiser.encode_conditions(cond)
+        memory = net.encode_conditions(
+            {k: v.to(net_dtype) if v.is_floating_point() else v for k, v in cond.items()}
+        )
         null = None
         if guidance_scale is not None:
-            null = denoiser.drop_memory(memory, torch.ones(B, dtype=torch.bool, device=device))
+            null = net.drop_memory(memory, torch.ones(B, dtype=torch.bool, device=device))
         # 2. Lengths and padding mask (the milestone stages).
-        if mask is None and lengths is None and hasattr(denoiser, "sample_lengths"):
-            lengths = denoiser.sample_lengths(memory, generator)
+        if mask is None and lengths is None and hasattr(net, "sample_lengths"):
+            lengths = net.sample_lengths(memory, generator)
         if mask is None and lengths is not None:
             mask = torch.arange(N, device=device)[None] < lengths[:, None]  # (B, N)
         if mask is not None and lengths is None:
@@ -132,10 +157,11 @@ def sample(
         # 4. Reverse loop: predict, guide, step (scheduler.step), re-apply the mask.
         for t in scheduler.timesteps.tolist():
             tt = torch.full((B,), t, dtype=torch.long, device=device)
-            sc = x0 if self_condition else None
-            pred = denoiser.denoise(x, tt, memory, sc, mask=mask, lengths=lengths).float()
+            x_in = x.to(net_dtype)
+            sc = x0.to(net_dtype) if self_condition and x0 is not None else None
+            pred = net.denoise(x_in, tt, memory, sc, mask=mask, lengths=lengths).to(dtype)
             if null is not None:
-                pred_null = denoiser.denoise(x, tt, null, sc, mask=mask, lengths=lengths).float()
+                pred_null = net.denoise(x_in, tt, null, sc, mask=mask, lengths=lengths).to(dtype)
                 pred = pred_null + guidance_scale * (pred - pred_null)
             x, x0 = scheduler.step(pred, t, x, eta=eta, clip=clip, generator=generator)
             x, x0 = _keep(x, mask), _keep(x0, mask)

@@ -217,18 +217,21 @@ class DiffusionScheduler:
 
         Returns (x_prev, x0_pred).
         """
-        ab, ab_prev = self.alpha_bar(t, x_t), self.alpha_bar(t_prev, x_t)
-        # 1. x0 estimate, clipped; epsilon re-derived from the clipped x0 (as the reference does).
+        abar = self._tables["abar"]  # float64, index t + 1: the coefficients are Python floats
+        ab, ab_prev = float(abar[int(t) + 1]), float(abar[int(t_prev) + 1])
+        # 1. x0 estimate, clipped; epsilon re-derived from the clipped x0 (as the reference does):
+        #    eps = (x_t - sqrt(abar_t) x0) / sqrt(1 - abar_t).
         x0 = self._x0_from_output(model_output, t, x_t, clip)
-        eps = self.predict_epsilon(x0, t, x_t)
         # 2. sigma_t(eta) = eta sqrt((1 - abar_prev) / (1 - abar_t)) sqrt(1 - abar_t / abar_prev), Eq. (16).
-        sigma = eta * ((1 - ab_prev) / (1 - ab) * (1 - ab / ab_prev)).clamp_min(0).sqrt()
-        # 3. Eq. (12): "predicted x0" + "direction pointing to x_t" + random noise.
-        direction = (1 - ab_prev - sigma**2).clamp_min(0).sqrt() * eps
-        x_prev = ab_prev.sqrt() * x0 + direction
-        if eta > 0:
+        sigma = eta * math.sqrt(max((1 - ab_prev) / (1 - ab) * (1 - ab / ab_prev), 0.0))
+        # 3. Eq. (12): x_prev = sqrt(abar_prev) x0 + sqrt(1 - abar_prev - sigma^2) eps + sigma noise,
+        #    with eps expanded: x_prev = (sqrt(abar_prev) - k sqrt(abar_t)) x0 + k x_t + sigma noise,
+        #    k = sqrt(1 - abar_prev - sigma^2) / sqrt(1 - abar_t) (3 passes over x instead of 10)
+        k = math.sqrt(max(1 - ab_prev - sigma**2, 0.0)) / math.sqrt(1 - ab)
+        x_prev = torch.add(x0 * (math.sqrt(ab_prev) - k * math.sqrt(ab)), x_t, alpha=k)
+        if sigma > 0:
             noise = torch.randn(x_t.shape, generator=generator, device=x_t.device, dtype=x_t.dtype)
-            x_prev = x_prev + sigma * noise
+            x_prev.add_(noise, alpha=sigma)
         return x_prev, x0
 
     def step(
@@ -258,6 +261,9 @@ class DiffusionScheduler:
         """
         t = int(t)
         t_prev = self.previous_timestep(t)
+        if t_prev < 0:  # abar_{-1} = 1: the last step lands on the x0 estimate exactly, no noise drawn
+            x0 = self._x0_from_output(model_output, t, x_t, clip)
+            return x0, x0
         if t_prev == t - 1 and eta == 1.0:
             return self.ddpm_step(model_output, t, x_t, clip=clip, generator=generator)
         return self.ddim_step(model_output, t, t_prev, x_t, eta=eta, clip=clip, generator=generator)

@@ -55,13 +55,17 @@ class MotionDenoiser(DenoiserBase):
         self.build_backbone(c)
 
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
-        """Per-frame fused condition tokens {"fused": (B, T, D)}."""
-        parts = [
-            self.grid_enc(cond["grid"]),
-            self.cyl_enc(cond["cyl"]),
-            self.state_enc(cond["state"]),
-            self.pose_enc(cond["keyframe_pose"]),
-        ]
+        """Per-frame fused condition tokens {"fused": (B, T, D)}.
+
+        `cond` holds windows, "grid" / "cyl" / "state" (B, T, D_c) each, or, with "frames" (B, T) long,
+        rows (F, D_c) of distinct frames that "frames" indexes: overlapping windows then encode each
+        shared frame once (the encoders act on every frame alone, so both give the same tokens).
+        "keyframe_pose" is always (B, T, 264).
+        """
+        scene = [self.grid_enc(cond["grid"]), self.cyl_enc(cond["cyl"]), self.state_enc(cond["state"])]
+        if "frames" in cond:
+            scene = [e[cond["frames"]] for e in scene]  # (F, D) -> (B, T, D)
+        parts = scene + [self.pose_enc(cond["keyframe_pose"])]
         return {"fused": self.fuse(torch.cat(parts, dim=-1))}  # (B, T, 4D) -> (B, T, D)
 
     def denoise(self, x_t, t, memory: Memory, self_cond=None, mask=None, lengths=None) -> torch.Tensor:

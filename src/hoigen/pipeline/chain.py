@@ -16,6 +16,7 @@ import torch
 
 from hoigen.data import features as F
 from hoigen.data import windows as W
+from hoigen.data.stats import GroupStats
 from hoigen.diffusion import DEFAULT_STEPS
 from hoigen.diffusion.sampling import eval_mode, sample
 from hoigen.geometry import planar
@@ -56,6 +57,13 @@ class Trajectory:
 
 def to_tensor(x, w: ChainWeights) -> torch.Tensor:
     return torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=w.device)
+
+
+def z_tensor(stats: GroupStats, x: np.ndarray, w: ChainWeights) -> torch.Tensor:
+    """z-scores of raw features (..., D) as a float32 tensor: one fused pass in torch (large inputs:
+    the motion stage's per-frame object grids are (F, 2048))."""
+    scale = to_tensor(1.0 / stats.std, w)
+    return torch.addcmul(to_tensor(-stats.mean / stats.std, w), to_tensor(x, w), scale)
 
 
 def to_numpy(x: torch.Tensor) -> np.ndarray:
@@ -357,22 +365,26 @@ def motion_stage(
     """Per-frame poses (T_k, 264): overlapping 91-frame windows in one batch, cross-faded (2.9 step 6)."""
     st = w["motion"].stats
     offsets = np.arange(-W.MOTION_CONTEXT, W.TRAJ_WINDOW + W.MOTION_CONTEXT)  # (91,)
-    parts: dict[str, list[np.ndarray]] = {"grid": [], "cyl": [], "state": [], "keyframe_pose": []}
-    owners = []
-    for i, (roots, states) in enumerate(zip(tr.roots, tr.states, strict=True)):
-        t_len, n_seg = len(roots), len(milestone_poses[i]) - 1
-        grid, cyl = sense(field, roots)  # (T, 2048), (T, 315): every frame once
-        # z-score each frame once, then gather the (n_seg, 91) window frames
-        f = np.clip(np.arange(n_seg)[:, None] * W.MILESTONE_SPACING + offsets[None], 0, t_len - 1)
-        parts["grid"].append(st["object_grid"].z(grid).astype(np.float32)[f])
-        parts["cyl"].append(st["cylinder"].z(cyl).astype(np.float32)[f])
-        parts["state"].append(st["state"].z(states).astype(np.float32)[f])
+    roots = np.concatenate(tr.roots)  # (F, 4): every sample's frames, sensed and encoded once
+    grid, cyl = sense(field, roots)  # (F, 2048), (F, 315)
+    starts = np.cumsum([0] + [len(r) for r in tr.roots])  # (K + 1,) row of each sample's first frame
+    frames, keys, owners = [], [], []
+    for i in range(len(tr.roots)):
+        n_seg = len(milestone_poses[i]) - 1
+        f = np.arange(n_seg)[:, None] * W.MILESTONE_SPACING + offsets[None]  # (n_seg, 91)
+        frames.append(starts[i] + np.clip(f, 0, starts[i + 1] - starts[i] - 1))  # ends padded by repetition
         key = np.zeros((n_seg, len(offsets), F.POSE_DIM), np.float32)  # keyframe poses at 15 and 75
         pose_z = st["pose"].z(milestone_poses[i])  # (n_seg + 1, 264)
         key[:, W.KEYFRAMES[0]], key[:, W.KEYFRAMES[1]] = pose_z[:-1], pose_z[1:]
-        parts["keyframe_pose"].append(key)
+        keys.append(key)
         owners += [(i, j) for j in range(n_seg)]
-    cond = {c: to_tensor(np.concatenate(v), w) for c, v in parts.items()}  # (S, 91, D) each
+    cond = {
+        "grid": z_tensor(st["object_grid"], grid, w),  # (F, 2048)
+        "cyl": z_tensor(st["cylinder"], cyl, w),  # (F, 315)
+        "state": z_tensor(st["state"], np.concatenate(tr.states), w),  # (F, 122)
+        "keyframe_pose": to_tensor(np.concatenate(keys), w),  # (S, 91, 264)
+        "frames": torch.as_tensor(np.concatenate(frames), device=w.device),  # (S, 91) long
+    }
     out = sample(
         w["motion"].model,
         w.scheduler,
@@ -383,21 +395,20 @@ def motion_stage(
         generator=s.generator,
         bf16=s.bf16,
     )
-    windows_z = st["pose"].z(st["pose"].from_target(to_numpy(out.x0)))  # (S, 91, 264) z-space for blending
-    fade = traj_ops.crossfade_weights(len(offsets), 2 * W.MOTION_CONTEXT + 1)
+    windows_z = st["pose"].target_to_z(out.x0.cpu().numpy())  # (S, 91, 264) float32 z-space for blending
+    fade = traj_ops.crossfade_weights(len(offsets), 2 * W.MOTION_CONTEXT + 1)  # (91,)
+    acc, wsum = np.zeros((len(roots), F.POSE_DIM)), np.zeros((len(roots), 1))  # (F, 264), (F, 1)
+    for p, (i, j) in enumerate(owners):
+        f = j * W.MILESTONE_SPACING + offsets
+        ok = (f >= 0) & (f < starts[i + 1] - starts[i])  # context frames beyond the ends are dropped
+        acc[starts[i] + f[ok]] += fade[ok, None] * windows_z[p, ok]
+        wsum[starts[i] + f[ok]] += fade[ok, None]
     result = []
-    for i, roots in enumerate(tr.roots):
-        t_len = len(roots)
-        acc, wsum = np.zeros((t_len, F.POSE_DIM)), np.zeros((t_len, 1))
-        for p, (ii, j) in enumerate(owners):
-            if ii != i:
-                continue
-            f = j * W.MILESTONE_SPACING + offsets
-            ok = (f >= 0) & (f < t_len)
-            acc[f[ok]] += fade[ok, None] * windows_z[p, ok]
-            wsum[f[ok]] += fade[ok, None]
-        z = traj_ops.smooth_keep_ends(acc / np.maximum(wsum, 1e-9))
-        n = min(start_blend, t_len)
+    for i in range(len(tr.roots)):
+        z = traj_ops.smooth_keep_ends(
+            acc[starts[i] : starts[i + 1]] / np.maximum(wsum[starts[i] : starts[i + 1]], 1e-9)
+        )
+        n = min(start_blend, len(z))
         ramp = np.linspace(0, 1, n)[:, None]
         z[:n] = (1 - ramp) * st["pose"].z(start_pose[i])[None] + ramp * z[:n]
         result.append(st["pose"].unz(z))

@@ -15,7 +15,6 @@ import numpy as np
 
 from hoigen.data import skeleton as sk
 from hoigen.geometry import planar
-from hoigen.geometry.kinematics import forward_kinematics, local_from_world_rotations
 from hoigen.geometry.rotations import forward_up_to_mat
 
 # the child whose bone direction fixes each joint's swing (-1: leaf, keep the predicted rotation)
@@ -54,17 +53,25 @@ def unpack_pose(pose: np.ndarray, roots: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def _align(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Smallest rotations taking unit vectors u (..., 3) onto v (..., 3): (..., 3, 3) (Rodrigues)."""
+    """Smallest rotations taking unit vectors u (..., 3) onto v (..., 3): (..., 3, 3).
+
+    Rodrigues about the unit axis k = u x v / |u x v|: R = c I + s [k]x + (1 - c) k k^T with
+    c = u . v, s = |u x v|.
+    """
     axis = np.cross(u, v)
-    s = np.linalg.norm(axis, axis=-1, keepdims=True)
+    s = np.linalg.norm(axis, axis=-1, keepdims=True)  # (..., 1)
     c = np.sum(u * v, axis=-1, keepdims=True)
     k = axis / np.maximum(s, 1e-12)
-    kx = np.zeros(u.shape + (3,))
-    kx[..., 0, 1], kx[..., 0, 2] = -k[..., 2], k[..., 1]
-    kx[..., 1, 0], kx[..., 1, 2] = k[..., 2], -k[..., 0]
-    kx[..., 2, 0], kx[..., 2, 1] = -k[..., 1], k[..., 0]
-    eye = np.broadcast_to(np.eye(3), kx.shape)
-    r = eye + s[..., None] * kx + (1 - c)[..., None] * (kx @ kx)
+    sk = s * k
+    r = (1 - c)[..., None] * k[..., :, None] * k[..., None, :]  # (..., 3, 3)
+    r[..., 0, 1] -= sk[..., 2]
+    r[..., 0, 2] += sk[..., 1]
+    r[..., 1, 0] += sk[..., 2]
+    r[..., 1, 2] -= sk[..., 0]
+    r[..., 2, 0] -= sk[..., 1]
+    r[..., 2, 1] += sk[..., 0]
+    for d in range(3):
+        r[..., d, d] += c[..., 0]
     # antiparallel vectors: any half turn about an axis orthogonal to u (rare for real motion)
     flip = (c[..., 0] < -0.9999) & (s[..., 0] < 1e-6)
     if np.any(flip):
@@ -89,19 +96,21 @@ def fit_skeleton(
     -------
     positions (T, 22, 3) by forward kinematics and world rotations (T, 22, 3, 3), both float64.
     """
-    rot = rotations.copy()
+    rot = np.array(rotations, dtype=np.float64)
     j, c = (np.array(v) for v in zip(*MAIN_CHILD.items(), strict=True))  # (J,) joints and their children
     bone = positions[:, c] - positions[:, j]  # (T, J, 3) predicted bones
     want = bone / np.maximum(np.linalg.norm(bone, axis=-1, keepdims=True), 1e-9)
     have = (rot[:, j] @ offsets[c][..., None])[..., 0]  # (T, J, 3) the bones the rotations imply
     have = have / np.maximum(np.linalg.norm(offsets[c], axis=-1), 1e-9)[:, None]
     rot[:, j] = _align(have, want) @ rot[:, j]
+    # forward kinematics with these world rotations (the local ones would only round-trip): each
+    # bone is its parent's world rotation applied to the rest offset, added down the chain
     parents = np.asarray(sk.BODY_PARENTS)
-    local = local_from_world_rotations(parents, rot)
-    trans = np.broadcast_to(offsets, positions.shape).copy()
-    trans[:, 0] = positions[:, 0]
-    world_pos, world_rot = forward_kinematics(parents, trans, local)
-    return world_pos, world_rot
+    world_pos = (rot[:, np.maximum(parents, 0)] @ offsets[:, :, None])[..., 0]  # (T, 22, 3) bones
+    world_pos[:, 0] = positions[:, 0]
+    for joint, parent in enumerate(parents[1:], start=1):  # parents come before their children
+        world_pos[:, joint] += world_pos[:, parent]
+    return world_pos, rot
 
 
 def lift_above_floor(positions: np.ndarray, floor: float = -0.02, window: int = 9) -> np.ndarray:

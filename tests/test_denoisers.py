@@ -274,6 +274,27 @@ def test_encode_once_equals_reencoding(stage, eta):
         guidance_scale=1.0,
     )
     torch.testing.assert_close(guided.x0, x, rtol=1e-5, atol=1e-5)
+    # Scale 0 is the null condition alone: every condition token zeroed.
+    unguided = sample(
+        model,
+        sched,
+        batch["cond"],
+        shape,
+        steps=4,
+        eta=eta,
+        mask=mask,
+        generator=torch.Generator().manual_seed(3),
+        guidance_scale=0.0,
+    )
+    g = torch.Generator().manual_seed(3)
+    x, x0 = keep(torch.randn(shape, generator=g)), None
+    with torch.no_grad():
+        null = model.drop_memory(model.encode_conditions(batch["cond"]), torch.ones(2, dtype=torch.bool))
+        for t in sched.timesteps.tolist():
+            out = _pred(model.denoise(x, torch.full((2,), t), null, x0, mask=mask, lengths=lengths))
+            x, x0 = sched.step(out, t, x, eta=eta, generator=g)
+            x, x0 = keep(x), keep(x0)
+    torch.testing.assert_close(unguided.x0, x, rtol=1e-5, atol=1e-5)
 
 
 def test_bf16_sampling_stays_float32_and_close():

@@ -206,7 +206,7 @@ def _add_precision(p) -> None:
         "--precision",
         default="auto",
         choices=["auto", "fp32", "bf16"],
-        help="denoisers in fp32 or under bf16 autocast; auto = bf16 where it is fast (AMX CPUs, GPUs)",
+        help="denoisers in fp32 or bf16; auto = bf16 where it is fast (AMX CPUs, GPUs)",
     )
 
 

@@ -32,15 +32,16 @@ class Samples:
 
 Precision = Literal["auto", "fp32", "bf16"]
 # bf16 only pays on calls with at least this many diffused tokens (batch x sequence): measured with
-# `hoigen bench` on the 2-core AMX CPU, the 1-sample milestone-pose stage (19 tokens) ran 25 % slower
-# in bf16 and the 10-sample one (190) equally fast, while a 1-sample trajectory stage (305) ran 15 %
-# and a 10-sample motion stage (9100) 10 % faster (whole stage, conditioning and scheduler included)
+# the bench scene on the 2-core AMX CPU (whole stages, medians of 7), bf16 against fp32 ran the
+# 1-sample milestone-pose stage (19 tokens) 45 % and the 10-sample one (190) 9 % slower, the 1-sample
+# trajectory stage (305) equally fast, the 1-sample motion stage (455) 5 % and the 10-sample
+# trajectory (3050) and motion (9100) stages 29 % and 27 % faster
 BF16_MIN_TOKENS = 256
 
 
 def use_bf16(precision: Precision, device: torch.device) -> bool:
-    """Whether to sample under bf16 autocast: ``auto`` = where bf16 matrix products are fast (a CUDA GPU
-    with bf16, a CPU with AMX tiles; elsewhere bf16 is emulated and slower than fp32)."""
+    """Whether to sample in bf16 (`bf16_twin`): ``auto`` = where bf16 matrix products are fast (a CUDA
+    GPU with bf16, a CPU with AMX tiles; elsewhere bf16 is emulated and slower than fp32)."""
     if precision not in ("auto", "fp32", "bf16"):
         raise ValueError(f"precision must be auto, fp32 or bf16, got {precision!r}")
     if precision != "auto":
@@ -89,6 +90,11 @@ def eval_mode(module: nn.Module) -> Iterator[None]:
 def _keep(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     """Zero the padded positions of (B, N, D) x where mask (B, N) is False."""
     return x if mask is None else x * mask[..., None].to(x.dtype)  # (B, N, D) * (B, N, 1)
+
+
+def _repeat(x: torch.Tensor | None, copies: int) -> torch.Tensor | None:
+    """x (B, ...) stacked `copies` times along the batch: (copies B, ...)."""
+    return x if x is None or copies == 1 else torch.cat([x] * copies)
 
 
 def sample(
@@ -140,9 +146,6 @@ def sample(
         memory = net.encode_conditions(
             {k: v.to(net_dtype) if v.is_floating_point() else v for k, v in cond.items()}
         )
-        null = None
-        if guidance_scale is not None:
-            null = net.drop_memory(memory, torch.ones(B, dtype=torch.bool, device=device))
         # 2. Lengths and padding mask (the milestone stages).
         if mask is None and lengths is None and hasattr(net, "sample_lengths"):
             lengths = net.sample_lengths(memory, generator)
@@ -154,14 +157,20 @@ def sample(
         x = _keep(torch.randn(tuple(shape), generator=generator, device=device, dtype=dtype), mask)
         x0 = None
         scheduler.set_timesteps(steps)
-        # 4. Reverse loop: predict, guide, step (scheduler.step), re-apply the mask.
+        # 4. Reverse loop: predict, guide, step (scheduler.step), re-apply the mask. With guidance the
+        #    conditional and the null halves run as one batch of 2B (one call per step, not two).
+        copies = 1 if guidance_scale is None else 2
+        if copies == 2:
+            null = net.drop_memory(memory, torch.ones(B, dtype=torch.bool, device=device))
+            memory = {k: torch.cat([memory[k], null[k]]) for k in memory}  # (2B, ...)
+        mask_in, lengths_in = _repeat(mask, copies), _repeat(lengths, copies)
         for t in scheduler.timesteps.tolist():
-            tt = torch.full((B,), t, dtype=torch.long, device=device)
-            x_in = x.to(net_dtype)
-            sc = x0.to(net_dtype) if self_condition and x0 is not None else None
-            pred = net.denoise(x_in, tt, memory, sc, mask=mask, lengths=lengths).to(dtype)
-            if null is not None:
-                pred_null = net.denoise(x_in, tt, null, sc, mask=mask, lengths=lengths).to(dtype)
+            tt = torch.full((copies * B,), t, dtype=torch.long, device=device)
+            x_in = _repeat(x.to(net_dtype), copies)
+            sc = _repeat(x0.to(net_dtype), copies) if self_condition and x0 is not None else None
+            pred = net.denoise(x_in, tt, memory, sc, mask=mask_in, lengths=lengths_in).to(dtype)
+            if copies == 2:
+                pred, pred_null = pred.chunk(2)
                 pred = pred_null + guidance_scale * (pred - pred_null)
             x, x0 = scheduler.step(pred, t, x, eta=eta, clip=clip, generator=generator)
             x, x0 = _keep(x, mask), _keep(x0, mask)

@@ -107,7 +107,9 @@ def format_table(b: dict) -> str:
         + " ".join(f"{s[:12]:>12s}" for s in stages)
         + f" {'total':>8s}"
     )
-    precision = {"bf16": "bf16 autocast", "fp32": "fp32"}.get(b.get("precision"), "fp32")
+    from hoigen.diffusion.sampling import BF16_MIN_TOKENS
+
+    precision = f"bf16 on calls of >= {BF16_MIN_TOKENS} tokens" if b.get("precision") == "bf16" else "fp32"
     lines = [
         f"machine: {b['machine']}",
         f"{b['frames']} frames per sample, {precision}, median of {b['runs']} runs",

@@ -37,7 +37,7 @@ class Sampling:
     steps: int = DEFAULT_STEPS  # DDIM steps per stage
     eta: float = 1.0  # the reference samples the stochastic DDIM variant
     generator: torch.Generator | None = None
-    bf16: bool = False  # denoisers under bfloat16 autocast (hoigen.diffusion.sampling.sample)
+    bf16: bool = False  # denoisers in bfloat16 on large calls (hoigen.diffusion.sampling.sample)
     # classifier-free guidance of the milestone stage (None or 1: off); below 1 it mixes in the
     # unconditional prediction, for more varied paths (docs/eval/diversity.md)
     milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE

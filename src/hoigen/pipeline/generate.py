@@ -58,7 +58,7 @@ class Request:
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
     milestone_guidance: float | None = chain.DEFAULT_MILESTONE_GUIDANCE  # < 1: more varied paths
-    precision: Precision = "auto"  # bf16 autocast where it is fast (hoigen.diffusion.sampling.use_bf16)
+    precision: Precision = "auto"  # bf16 where it is fast (hoigen.diffusion.sampling.use_bf16)
 
 
 @dataclass

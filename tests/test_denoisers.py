@@ -235,66 +235,39 @@ def test_sample_end_to_end_deterministic(stage):
 @pytest.mark.parametrize("stage", ["milestone", "trajectory"])
 @pytest.mark.parametrize("eta", [0.0, 1.0])
 def test_encode_once_equals_reencoding(stage, eta):
-    """sample() (conditions encoded once) == a loop that calls forward (re-encoding) at every step."""
+    """sample() (conditions encoded once) == a loop that calls the network at every step; guidance
+    scale 1 is the conditional prediction itself, scale 0 the null condition (all tokens zeroed)."""
     model = make_model(stage).eval()
     batch = make_batch(stage, b=2, lengths=torch.tensor([4, 19]))
     shape = (2,) + STAGES[stage][2]
     mask, lengths = batch.get("mask"), batch.get("lengths")
     sched = DiffusionScheduler()
-    got = sample(
-        model,
-        sched,
-        batch["cond"],
-        shape,
-        steps=4,
-        eta=eta,
-        mask=mask,
-        generator=torch.Generator().manual_seed(3),
-    )
-    g = torch.Generator().manual_seed(3)
     keep = (lambda v: v) if mask is None else (lambda v: v * mask[..., None])
-    x, x0 = keep(torch.randn(shape, generator=g)), None
-    sched.set_timesteps(4)
-    with torch.no_grad():
-        for t in sched.timesteps.tolist():
-            out = _pred(model(x, torch.full((2,), t), batch["cond"], x0, mask=mask, lengths=lengths))
-            x, x0 = sched.step(out, t, x, eta=eta, generator=g)
-            x, x0 = keep(x), keep(x0)
-    torch.testing.assert_close(got.x0, x, rtol=1e-6, atol=1e-6)
-    # Guidance with scale 1 is the conditional prediction itself.
-    guided = sample(
-        model,
-        sched,
-        batch["cond"],
-        shape,
-        steps=4,
-        eta=eta,
-        mask=mask,
-        generator=torch.Generator().manual_seed(3),
-        guidance_scale=1.0,
-    )
-    torch.testing.assert_close(guided.x0, x, rtol=1e-5, atol=1e-5)
-    # Scale 0 is the null condition alone: every condition token zeroed.
-    unguided = sample(
-        model,
-        sched,
-        batch["cond"],
-        shape,
-        steps=4,
-        eta=eta,
-        mask=mask,
-        generator=torch.Generator().manual_seed(3),
-        guidance_scale=0.0,
-    )
-    g = torch.Generator().manual_seed(3)
-    x, x0 = keep(torch.randn(shape, generator=g)), None
+
+    def sampled(guidance_scale=None):
+        g = torch.Generator().manual_seed(3)
+        out = sample(
+            model, sched, batch["cond"], shape, 4, eta, mask, generator=g, guidance_scale=guidance_scale
+        )
+        return out.x0
+
+    def reference_loop(predict):
+        g = torch.Generator().manual_seed(3)
+        x, x0 = keep(torch.randn(shape, generator=g)), None
+        sched.set_timesteps(4)
+        with torch.no_grad():
+            for t in sched.timesteps.tolist():
+                x, x0 = sched.step(_pred(predict(x, torch.full((2,), t), x0)), t, x, eta=eta, generator=g)
+                x, x0 = keep(x), keep(x0)
+        return x
+
+    conditional = reference_loop(lambda x, t, sc: model(x, t, batch["cond"], sc, mask=mask, lengths=lengths))
+    torch.testing.assert_close(sampled(), conditional, rtol=1e-6, atol=1e-6)
+    torch.testing.assert_close(sampled(guidance_scale=1.0), conditional, rtol=1e-5, atol=1e-5)
     with torch.no_grad():
         null = model.drop_memory(model.encode_conditions(batch["cond"]), torch.ones(2, dtype=torch.bool))
-        for t in sched.timesteps.tolist():
-            out = _pred(model.denoise(x, torch.full((2,), t), null, x0, mask=mask, lengths=lengths))
-            x, x0 = sched.step(out, t, x, eta=eta, generator=g)
-            x, x0 = keep(x), keep(x0)
-    torch.testing.assert_close(unguided.x0, x, rtol=1e-5, atol=1e-5)
+    unconditional = reference_loop(lambda x, t, sc: model.denoise(x, t, null, sc, mask=mask, lengths=lengths))
+    torch.testing.assert_close(sampled(guidance_scale=0.0), unconditional, rtol=1e-5, atol=1e-5)
 
 
 def test_bf16_sampling_stays_float32_and_close():

@@ -301,11 +301,15 @@ def test_motion_encodes_shared_frames_once_with_the_same_tokens():
     g = torch.Generator().manual_seed(0)
     rows = {k: torch.randn(150, d, generator=g) for k, d in (("grid", 2048), ("cyl", 315), ("state", 122))}
     frames = (torch.arange(3)[:, None] * 30 + torch.arange(91)[None]).clamp(max=149)  # (3, 91) overlapping
-    key = torch.randn(3, 91, 264, generator=g)
+    key_table = torch.cat([torch.zeros(1, 264), torch.randn(4, 264, generator=g)])  # zero row + 4 keys
+    key_rows = torch.zeros(3, 91, dtype=torch.long)
+    key_rows[:, 15], key_rows[:, 75] = torch.arange(1, 4), torch.arange(2, 5)  # window j: keys j, j + 1
+    windows = {k: v[frames] for k, v in rows.items()}
+    windows["keyframe_pose"] = key_table[key_rows]  # (3, 91, 264), zero but at the keyframes
+    shared = {**rows, "frames": frames, "keyframe_pose": key_table, "keyframe_rows": key_rows}
     with torch.inference_mode():
-        shared = model.encode_conditions({**rows, "keyframe_pose": key, "frames": frames})["fused"]
-        windows = model.encode_conditions({**{k: v[frames] for k, v in rows.items()}, "keyframe_pose": key})
-    torch.testing.assert_close(shared, windows["fused"], rtol=1e-5, atol=1e-6)
+        got, want = model.encode_conditions(shared)["fused"], model.encode_conditions(windows)["fused"]
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6)
 
 
 def test_bf16_twin_is_cached_until_the_weights_change():

@@ -57,16 +57,19 @@ class MotionDenoiser(DenoiserBase):
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
         """Per-frame fused condition tokens {"fused": (B, T, D)}.
 
-        `cond` holds windows, "grid" / "cyl" / "state" (B, T, D_c) each, or, with "frames" (B, T) long,
-        rows (F, D_c) of distinct frames that "frames" indexes: overlapping windows then encode each
-        shared frame once (the encoders act on every frame alone, so both give the same tokens).
-        "keyframe_pose" is always (B, T, 264).
+        `cond` holds windows, (B, T, D_c) each, or rows and an index into them: with "frames" (B, T)
+        long, "grid" / "cyl" / "state" are rows (F, D_c) of distinct frames; with "keyframe_rows"
+        (B, T) long, "keyframe_pose" holds rows (R, 264) (e.g. one zero row and the keyframes). Each
+        row is then encoded once however many window frames share it; the encoders act on every
+        frame alone, so both forms give the same tokens.
         """
         scene = [self.grid_enc(cond["grid"]), self.cyl_enc(cond["cyl"]), self.state_enc(cond["state"])]
         if "frames" in cond:
             scene = [e[cond["frames"]] for e in scene]  # (F, D) -> (B, T, D)
-        parts = scene + [self.pose_enc(cond["keyframe_pose"])]
-        return {"fused": self.fuse(torch.cat(parts, dim=-1))}  # (B, T, 4D) -> (B, T, D)
+        pose = self.pose_enc(cond["keyframe_pose"])
+        if "keyframe_rows" in cond:
+            pose = pose[cond["keyframe_rows"]]  # (R, D) -> (B, T, D)
+        return {"fused": self.fuse(torch.cat(scene + [pose], dim=-1))}  # (B, T, 4D) -> (B, T, D)
 
     def denoise(self, x_t, t, memory: Memory, self_cond=None, mask=None, lengths=None) -> torch.Tensor:
         """x_t (B, T, 264), t (B,) -> prediction (B, T, 264); `mask` / `lengths` are unused."""

@@ -368,22 +368,26 @@ def motion_stage(
     roots = np.concatenate(tr.roots)  # (F, 4): every sample's frames, sensed and encoded once
     grid, cyl = sense(field, roots)  # (F, 2048), (F, 315)
     starts = np.cumsum([0] + [len(r) for r in tr.roots])  # (K + 1,) row of each sample's first frame
-    frames, keys, owners = [], [], []
+    frames, key_rows, owners = [], [], []
+    key_poses = [np.zeros((1, F.POSE_DIM))]  # keyframe pose rows (z-scores); row 0 = the other frames' zeros
     for i in range(len(tr.roots)):
         n_seg = len(milestone_poses[i]) - 1
         f = np.arange(n_seg)[:, None] * W.MILESTONE_SPACING + offsets[None]  # (n_seg, 91)
         frames.append(starts[i] + np.clip(f, 0, starts[i + 1] - starts[i] - 1))  # ends padded by repetition
-        key = np.zeros((n_seg, len(offsets), F.POSE_DIM), np.float32)  # keyframe poses at 15 and 75
-        pose_z = st["pose"].z(milestone_poses[i])  # (n_seg + 1, 264)
-        key[:, W.KEYFRAMES[0]], key[:, W.KEYFRAMES[1]] = pose_z[:-1], pose_z[1:]
-        keys.append(key)
+        first = sum(len(k) for k in key_poses)
+        key_poses.append(st["pose"].z(milestone_poses[i]))  # (n_seg + 1, 264)
+        rows = np.zeros((n_seg, len(offsets)), np.int64)  # window j: milestones j and j + 1 at 15 and 75
+        rows[:, W.KEYFRAMES[0]] = first + np.arange(n_seg)
+        rows[:, W.KEYFRAMES[1]] = first + 1 + np.arange(n_seg)
+        key_rows.append(rows)
         owners += [(i, j) for j in range(n_seg)]
     cond = {
         "grid": z_tensor(st["object_grid"], grid, w),  # (F, 2048)
         "cyl": z_tensor(st["cylinder"], cyl, w),  # (F, 315)
         "state": z_tensor(st["state"], np.concatenate(tr.states), w),  # (F, 122)
-        "keyframe_pose": to_tensor(np.concatenate(keys), w),  # (S, 91, 264)
         "frames": torch.as_tensor(np.concatenate(frames), device=w.device),  # (S, 91) long
+        "keyframe_pose": to_tensor(np.concatenate(key_poses), w),  # (R, 264)
+        "keyframe_rows": torch.as_tensor(np.concatenate(key_rows), device=w.device),  # (S, 91) long
     }
     out = sample(
         w["motion"].model,

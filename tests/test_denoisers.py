@@ -310,6 +310,18 @@ def test_motion_encodes_shared_frames_once_with_the_same_tokens():
     with torch.inference_mode():
         got, want = model.encode_conditions(shared)["fused"], model.encode_conditions(windows)["fused"]
     torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6)
+    # and with the grid given by its factors (the motion stage): never formed, the same tokens
+    basis, matrix, offset = (
+        torch.randn(150, 20, generator=g),
+        torch.randn(20, 2048, generator=g),
+        torch.randn(2048, generator=g),
+    )
+    factored = {**shared, "grid_basis": basis, "grid_matrix": matrix, "grid_offset": offset}
+    del factored["grid"]
+    windows["grid"] = (basis @ matrix + offset)[frames]
+    with torch.inference_mode():
+        got, want = model.encode_conditions(factored)["fused"], model.encode_conditions(windows)["fused"]
+    torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-4)
 
 
 def test_bf16_twin_is_cached_until_the_weights_change():
@@ -326,3 +338,21 @@ def test_bf16_twin_is_cached_until_the_weights_change():
     fresh = bf16_twin(model)
     assert fresh is not twin
     torch.testing.assert_close(fresh.head.out.bias.float(), model.head.out.bias, rtol=1e-2, atol=1e-2)
+
+
+def test_factored_encoder_input_gives_the_same_encoding():
+    """ConditionEncoder.forward_factored(basis, matrix, offset) == encoder(basis @ matrix + offset)."""
+    from hoigen.models.blocks import ConditionEncoder
+
+    torch.manual_seed(0)
+    enc = ConditionEncoder(2048, 64, 3, 0.0).eval()
+    g = torch.Generator().manual_seed(1)
+    basis, matrix, offset = (
+        torch.randn(4, 30, 20, generator=g),
+        torch.randn(20, 2048, generator=g),
+        torch.randn(2048, generator=g),
+    )
+    with torch.no_grad():
+        torch.testing.assert_close(
+            enc.forward_factored(basis, matrix, offset), enc(basis @ matrix + offset), rtol=1e-4, atol=1e-4
+        )

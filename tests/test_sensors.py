@@ -92,6 +92,10 @@ def test_object_grid_is_the_cell_centres_in_each_root_frame(wall_field):
     np.testing.assert_allclose(cells[..., :3], expected, atol=2e-5)
     np.testing.assert_array_equal(cells[..., 3], np.broadcast_to(wall_field.grid_occupancy, (50, 512)))
     assert sensors.object_grid(wall_field, roots[0]).shape == (2048,)
+    # the factored form is the same grid: basis (50, 20) @ cells (20, 2048)
+    basis, cells = sensors.object_grid_factors(wall_field, roots)
+    assert basis.shape == (50, 20) and cells.shape == (20, 2048)
+    np.testing.assert_allclose(basis @ cells, grid, atol=1e-5)
 
 
 def test_object_grid_local_and_centre_frame():

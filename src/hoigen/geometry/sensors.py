@@ -99,18 +99,49 @@ def object_grid(field: ObjectField, roots: np.ndarray) -> np.ndarray:
         and the object's grid occupancy (1), interleaved.
     """
     flat, lead = _as_roots(roots)
-    # out[t, p] = [centre_p, 1, occ_p] @ B_t with B_t (5, 4) = [[world-to-root_t (3, 4)^T, 0], [0, 0, 0, 1]]
-    cells = np.concatenate(
-        [field.grid_centres_world, np.ones((GRID_CELLS**3, 1)), field.grid_occupancy[:, None]], axis=1
-    ).astype(np.float32)  # (512, 5)
+    # out[t, p] = [centre_p, 1, occ_p] @ B_t, B_t (5, 4) = [[world-to-root_t (3, 4)^T, 0], [0, 0, 0, 1]]
+    cells = _grid_cells(field)  # (512, 5)
     out = np.empty((len(flat), GRID_CELLS**3, 4), np.float32)  # (T, 512, 4)
     for s in range(0, len(flat), _FRAMES_PER_CHUNK):
-        to_root = _world_to_root_mats(flat[s : s + _FRAMES_PER_CHUNK])  # (T, 4, 4)
-        b = np.zeros((len(to_root), 5, 4), np.float32)
-        b[:, :4, :3] = to_root[:, :3, :].transpose(0, 2, 1)
-        b[:, 4, 3] = 1.0
-        np.matmul(cells, b, out=out[s : s + _FRAMES_PER_CHUNK])  # (T, 512, 4)
+        np.matmul(cells, _grid_bases(flat[s : s + _FRAMES_PER_CHUNK]), out=out[s : s + _FRAMES_PER_CHUNK])
     return out.reshape(lead + (4 * GRID_CELLS**3,))  # (T, 512 * 4) interleaved
+
+
+def object_grid_factors(field: ObjectField, roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The object grid as a product, ``object_grid(field, roots) == basis @ cells``.
+
+    Returns
+    -------
+    basis : np.ndarray
+        (T, 20) float32 (or (..., 20)): each root's B_t (see ``object_grid``) flattened; it depends
+        on the root only.
+    cells : np.ndarray
+        (20, 2048) float32: the object's 512 [centre, 1, occupancy] rows spread over the interleaved
+        layout (row 4 k + c holds cells[:, k] in the columns of coordinate c).
+
+    A linear layer on the grid folds into 20 inputs per frame (``ConditionEncoder.forward_factored``):
+    the motion stage senses every frame of every sample this way.
+    """
+    flat, lead = _as_roots(roots)
+    basis = _grid_bases(flat).reshape(len(flat), 20)
+    cells = np.einsum("pk,cd->kcpd", _grid_cells(field), np.eye(4, dtype=np.float32)).reshape(20, -1)
+    return basis.reshape(lead + (20,)), cells
+
+
+def _grid_cells(field: ObjectField) -> np.ndarray:
+    """(512, 5) float32 rows [cell centre in the world (3), 1, occupancy]."""
+    return np.concatenate(
+        [field.grid_centres_world, np.ones((GRID_CELLS**3, 1)), field.grid_occupancy[:, None]], axis=1
+    ).astype(np.float32)
+
+
+def _grid_bases(flat_roots: np.ndarray) -> np.ndarray:
+    """(T, 5, 4) float32 B_t = [[world-to-root_t (3, 4)^T, 0], [0, 0, 0, 1]] of (T, 4) roots."""
+    to_root = _world_to_root_mats(flat_roots)  # (T, 4, 4)
+    b = np.zeros((len(to_root), 5, 4), np.float32)
+    b[:, :4, :3] = to_root[:, :3, :].transpose(0, 2, 1)
+    b[:, 4, 3] = 1.0
+    return b
 
 
 def object_centre_to_world(field: ObjectField) -> np.ndarray:

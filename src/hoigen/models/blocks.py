@@ -64,7 +64,10 @@ class MLPBlock(nn.Module):
         self.drop = nn.Dropout(dropout)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.drop(self.act(self.norm(self.linear(x))))
+        return self.after_linear(self.linear(x))
+
+    def after_linear(self, h: torch.Tensor) -> torch.Tensor:
+        return self.drop(self.act(self.norm(h)))
 
 
 class ConditionEncoder(nn.Sequential):
@@ -77,6 +80,20 @@ class ConditionEncoder(nn.Sequential):
             for i, (a, b) in enumerate(zip(dims[:-1], dims[1:], strict=True))
         ]
         super().__init__(*blocks)
+
+    def forward_factored(
+        self, basis: torch.Tensor, matrix: torch.Tensor, offset: torch.Tensor
+    ) -> torch.Tensor:
+        """The encoding of x = basis @ matrix + offset without forming x: basis (..., R), matrix
+        (R, d_in), offset (d_in,) -> (..., D). x is affine in `basis`, so the first linear layer
+        folds into one of R inputs: W x + b = basis @ (matrix W^T) + (offset W^T + b)."""
+        first = self[0]
+        w = first.linear.weight  # (D, d_in)
+        h = torch.addmm(offset @ w.T + first.linear.bias, basis.reshape(-1, basis.shape[-1]), matrix @ w.T)
+        h = first.after_linear(h.reshape(basis.shape[:-1] + (w.shape[0],)))
+        for block in list(self)[1:]:
+            h = block(h)
+        return h
 
 
 # ------------------------------------------------------------------ sinusoids

@@ -61,9 +61,17 @@ class MotionDenoiser(DenoiserBase):
         long, "grid" / "cyl" / "state" are rows (F, D_c) of distinct frames; with "keyframe_rows"
         (B, T) long, "keyframe_pose" holds rows (R, 264) (e.g. one zero row and the keyframes). Each
         row is then encoded once however many window frames share it; the encoders act on every
-        frame alone, so both forms give the same tokens.
+        frame alone, so both forms give the same tokens. Instead of "grid" (F, 2048), the factors of
+        its z-scores may be given: "grid_basis" (F, 20), "grid_matrix" (20, 2048) and "grid_offset"
+        (2048,) (``hoigen.geometry.sensors.object_grid_factors``): the 2048-d grids are never formed.
         """
-        scene = [self.grid_enc(cond["grid"]), self.cyl_enc(cond["cyl"]), self.state_enc(cond["state"])]
+        if "grid" in cond:
+            grid = self.grid_enc(cond["grid"])
+        else:  # the grid as a product, z(grid) = grid_basis @ grid_matrix + grid_offset (sensors)
+            grid = self.grid_enc.forward_factored(
+                cond["grid_basis"], cond["grid_matrix"], cond["grid_offset"]
+            )
+        scene = [grid, self.cyl_enc(cond["cyl"]), self.state_enc(cond["state"])]
         if "frames" in cond:
             scene = [e[cond["frames"]] for e in scene]  # (F, D) -> (B, T, D)
         pose = self.pose_enc(cond["keyframe_pose"])

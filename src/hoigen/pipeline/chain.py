@@ -21,7 +21,7 @@ from hoigen.diffusion import DEFAULT_STEPS
 from hoigen.diffusion.sampling import eval_mode, sample
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
-from hoigen.geometry.sensors import cylinder_occupancy, object_grid
+from hoigen.geometry.sensors import cylinder_occupancy, object_grid, object_grid_factors
 from hoigen.pipeline import traj_ops
 from hoigen.pipeline.weights import ChainWeights
 
@@ -366,7 +366,9 @@ def motion_stage(
     st = w["motion"].stats
     offsets = np.arange(-W.MOTION_CONTEXT, W.TRAJ_WINDOW + W.MOTION_CONTEXT)  # (91,)
     roots = np.concatenate(tr.roots)  # (F, 4): every sample's frames, sensed and encoded once
-    grid, cyl = sense(field, roots)  # (F, 2048), (F, 315)
+    grid_basis, grid_cells = object_grid_factors(field, roots)  # (F, 20), (20, 2048): grid = product
+    cyl = cylinder_occupancy(field, roots)  # (F, 315)
+    gst = st["object_grid"]
     starts = np.cumsum([0] + [len(r) for r in tr.roots])  # (K + 1,) row of each sample's first frame
     frames, key_rows, owners = [], [], []
     key_poses = [np.zeros((1, F.POSE_DIM))]  # keyframe pose rows (z-scores); row 0 = the other frames' zeros
@@ -382,7 +384,9 @@ def motion_stage(
         key_rows.append(rows)
         owners += [(i, j) for j in range(n_seg)]
     cond = {
-        "grid": z_tensor(st["object_grid"], grid, w),  # (F, 2048)
+        "grid_basis": to_tensor(grid_basis, w),  # (F, 20); z(grid) = basis @ cells / std - mean / std
+        "grid_matrix": to_tensor(grid_cells / gst.std, w),  # (20, 2048)
+        "grid_offset": to_tensor(-gst.mean / gst.std, w),  # (2048,)
         "cyl": z_tensor(st["cylinder"], cyl, w),  # (F, 315)
         "state": z_tensor(st["state"], np.concatenate(tr.states), w),  # (F, 122)
         "frames": torch.as_tensor(np.concatenate(frames), device=w.device),  # (S, 91) long

@@ -59,11 +59,12 @@ _BF16_TWINS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def bf16_twin(module: nn.Module) -> nn.Module:
     """A bfloat16 copy of `module` in eval mode, cached while its parameters are unchanged.
 
-    Sampling runs the copy with bf16 activations end to end: measured with the shipped motion
-    denoiser on the 2-core AMX CPU, faster than fp32 at every size (2.4 vs 2.9 ms at 19 tokens,
-    13 vs 25 ms at 1820) and than autocast, which casts the float32 activations before every
-    matrix product (18 ms at 1820). The cache key holds each parameter's storage and version
-    counter, so an optimizer step or a `load_state_dict` makes a fresh copy.
+    Sampling runs the copy with bf16 activations end to end instead of autocast, which casts the
+    float32 activations before every matrix product: one call of the shipped motion denoiser at
+    1820 tokens on the 2-core AMX CPU took 13 ms in bf16, 18 ms under autocast and 25 ms in fp32
+    (whole stages of few tokens are still faster in fp32: ``BF16_MIN_TOKENS``). The cache key holds
+    each parameter's storage and version counter, so an optimizer step or a `load_state_dict` makes
+    a fresh copy.
     """
     stamp = tuple((p.data_ptr(), p._version) for p in module.parameters())
     hit = _BF16_TWINS.get(module)

@@ -60,8 +60,8 @@ def to_tensor(x, w: ChainWeights) -> torch.Tensor:
 
 
 def z_tensor(stats: GroupStats, x: np.ndarray, w: ChainWeights) -> torch.Tensor:
-    """z-scores of raw features (..., D) as a float32 tensor: one fused pass in torch (large inputs:
-    the motion stage's per-frame object grids are (F, 2048))."""
+    """z-scores of raw features (..., D) as a float32 tensor, in one fused torch pass (the motion
+    stage's per-frame cylinders and states of every sample, (F, 315) and (F, 122))."""
     scale = to_tensor(1.0 / stats.std, w)
     return torch.addcmul(to_tensor(-stats.mean / stats.std, w), to_tensor(x, w), scale)
 

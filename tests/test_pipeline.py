@@ -82,7 +82,7 @@ def test_milestone_guidance_changes_the_paths(tiny_weights):
     assert plain.num_frames == guided.num_frames and not np.allclose(plain.root, guided.root)
     np.testing.assert_allclose(guided.root[-1], plain.root[-1], atol=1e-6)  # the same goal
     from hoigen.cli import build_parser
-    from hoigen.pipeline.chain import DEFAULT_MILESTONE_GUIDANCE
+    from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE
 
     args = build_parser().parse_args(["generate", "--object", "x.obj", "--out", "o"])
     assert args.milestone_guidance == DEFAULT_MILESTONE_GUIDANCE  # the CLI's literal agrees

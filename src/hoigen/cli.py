@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from hoigen.diffusion import DEFAULT_STEPS
+from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS, PRECISIONS
 from hoigen.errors import HoigenError
 
 
@@ -195,9 +195,9 @@ def _add_milestone_guidance(p) -> None:
     p.add_argument(
         "--milestone-guidance",
         type=float,
-        default=0.5,
+        default=DEFAULT_MILESTONE_GUIDANCE,
         help="classifier-free guidance of the milestone stage: below 1 more varied paths, 1 = off "
-        "(default 0.5, see docs/eval/diversity.md)",
+        f"(default {DEFAULT_MILESTONE_GUIDANCE}, see docs/eval/diversity.md)",
     )
 
 
@@ -205,7 +205,7 @@ def _add_precision(p) -> None:
     p.add_argument(
         "--precision",
         default="auto",
-        choices=["auto", "fp32", "bf16"],
+        choices=PRECISIONS,
         help="denoisers in fp32 or bf16; auto = bf16 where it is fast (AMX CPUs, GPUs)",
     )
 

@@ -18,6 +18,7 @@ from typing import Literal
 import torch
 from torch import nn
 
+from hoigen.diffusion import PRECISIONS
 from hoigen.diffusion.scheduler import DiffusionScheduler
 
 
@@ -42,8 +43,8 @@ BF16_MIN_TOKENS = 256
 def use_bf16(precision: Precision, device: torch.device) -> bool:
     """Whether to sample in bf16 (`bf16_twin`): ``auto`` = where bf16 matrix products are fast (a CUDA
     GPU with bf16, a CPU with AMX tiles; elsewhere bf16 is emulated and slower than fp32)."""
-    if precision not in ("auto", "fp32", "bf16"):
-        raise ValueError(f"precision must be auto, fp32 or bf16, got {precision!r}")
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     if precision != "auto":
         return precision == "bf16"
     if device.type == "cuda":

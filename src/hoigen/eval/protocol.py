@@ -20,13 +20,12 @@ import numpy as np
 from hoigen.data import features as F
 from hoigen.data.clips import LIEDOWN, SIT, find_clips, load_clip
 from hoigen.data.sequence import MotionSequence
-from hoigen.diffusion import DEFAULT_STEPS
+from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS
 from hoigen.diffusion.sampling import use_bf16
 from hoigen.errors import HoigenError
 from hoigen.eval import metrics as M
 from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
-from hoigen.pipeline.chain import DEFAULT_MILESTONE_GUIDANCE
 
 METHODS = (
     "hoigen",

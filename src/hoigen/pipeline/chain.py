@@ -17,7 +17,7 @@ import torch
 from hoigen.data import features as F
 from hoigen.data import windows as W
 from hoigen.data.stats import GroupStats
-from hoigen.diffusion import DEFAULT_STEPS
+from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS
 from hoigen.diffusion.sampling import eval_mode, sample
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
@@ -28,8 +28,6 @@ from hoigen.pipeline.weights import ChainWeights
 STYLE_PIVOT = slice(F.PIVOT * 9 + 4, F.PIVOT * 9 + 9)  # the current action weights inside a state
 STYLE_ALL = np.concatenate([np.arange(k * 9 + 4, k * 9 + 9) for k in range(F.NUM_TRAJ_SAMPLES)])
 CONTACTS = slice(117, 122)
-# at 0.5 the paths to a fixed goal vary 1.6x as much at equal FD and sliding (docs/eval/diversity.md)
-DEFAULT_MILESTONE_GUIDANCE = 0.5
 
 
 @dataclass
@@ -372,16 +370,17 @@ def motion_stage(
     starts = np.cumsum([0] + [len(r) for r in tr.roots])  # (K + 1,) row of each sample's first frame
     frames, key_rows, owners = [], [], []
     key_poses = [np.zeros((1, F.POSE_DIM))]  # keyframe pose rows (z-scores); row 0 = the other frames' zeros
+    first = 1  # row of the current sample's first milestone pose
     for i in range(len(tr.roots)):
         n_seg = len(milestone_poses[i]) - 1
         f = np.arange(n_seg)[:, None] * W.MILESTONE_SPACING + offsets[None]  # (n_seg, 91)
         frames.append(starts[i] + np.clip(f, 0, starts[i + 1] - starts[i] - 1))  # ends padded by repetition
-        first = sum(len(k) for k in key_poses)
         key_poses.append(st["pose"].z(milestone_poses[i]))  # (n_seg + 1, 264)
         rows = np.zeros((n_seg, len(offsets)), np.int64)  # window j: milestones j and j + 1 at 15 and 75
         rows[:, W.KEYFRAMES[0]] = first + np.arange(n_seg)
         rows[:, W.KEYFRAMES[1]] = first + 1 + np.arange(n_seg)
         key_rows.append(rows)
+        first += n_seg + 1
         owners += [(i, j) for j in range(n_seg)]
     cond = {
         "grid_basis": to_tensor(grid_basis, w),  # (F, 20); z(grid) = basis @ cells / std - mean / std

@@ -18,7 +18,7 @@ import torch
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
-from hoigen.diffusion import DEFAULT_STEPS
+from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS
 from hoigen.diffusion.sampling import Precision, use_bf16
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
@@ -57,7 +57,7 @@ class Request:
     ablation: Ablation | Literal["single-stage"] | None = None
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
-    milestone_guidance: float | None = chain.DEFAULT_MILESTONE_GUIDANCE  # < 1: more varied paths
+    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE  # < 1: more varied paths
     precision: Precision = "auto"  # bf16 where it is fast (hoigen.diffusion.sampling.use_bf16)
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import torch
 
 from hoigen.diffusion.scheduler import DiffusionScheduler
-from hoigen.train.checkpoint import MODEL_CLASSES
+from hoigen.models.checkpoint import MODEL_CLASSES
 from hoigen.train.loop import DIFFUSION_STAGES, MODEL_FOR_STAGE, _make_optimizer, batch_indices
 from hoigen.train.presets import preset
 from hoigen.train.stages import stage_data, stage_loss, to_torch

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.errors import HoigenError
+from hoigen.geometry.goal_finder import find_goals
 from hoigen.io.mesh import load_mesh
-from hoigen.pipeline.goal_finder import find_goals
 
 REPO = Path(__file__).resolve().parents[1]
 POS_TOL, ANGLE_TOL = 0.20, 45.0  # recall thresholds: metres, degrees

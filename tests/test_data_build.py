@@ -11,14 +11,9 @@ import pytest
 
 from hoigen.data.build import BuildOptions, build_cache
 from hoigen.data.clips import load_clip
-from hoigen.data.datasets import (
-    FeatureStore,
-    milestone_batch,
-    milestone_pose_batch,
-    motion_batch,
-    trajectory_batch,
-)
 from hoigen.data.stats import Stats
+from hoigen.data.store import FeatureStore
+from hoigen.train.datasets import milestone_batch, milestone_pose_batch, motion_batch, trajectory_batch
 
 TWO_CLIPS = ("sofa", "table")
 
@@ -101,12 +96,14 @@ def test_stage_batches_have_contract_shapes(cache):
     assert t["x0"].shape == (4, 61, 134) and t["cond"]["cyl_end"].shape == (4, 315)
     m = motion_batch(store, stats, win["motion"][idx, 0], win["motion"][idx, 1])
     assert m["x0"].shape == (4, 91, 264)
-    key = m["cond"]["keyframe_pose"]
+    key = m["cond"]["keyframe_pose"][m["cond"]["keyframe_rows"]]  # (4, 91, 264) keyframe z-scores per frame
     assert np.count_nonzero(np.abs(key).sum(-1), axis=1).tolist() == [2, 2, 2, 2]
+    assert (m["cond"]["frames"] == np.arange(4 * 91).reshape(4, 91)).all()
 
 
 def test_single_stage_batch_decodes_to_the_clip(cache):
-    from hoigen.data.datasets import fit_root_in_start, single_stage_batch
+    from hoigen.data.store import fit_root_in_start
+    from hoigen.train.datasets import single_stage_batch
 
     out, summary = cache
     store = FeatureStore.load(out, summary["split"]["train"])

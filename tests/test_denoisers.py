@@ -83,6 +83,8 @@ def make_batch(stage: str, b: int = B, seed: int = 0, lengths=None, low_rank: bo
         basis = torch.cat([torch.sin(freq * n + phase), torch.cos(freq * n + phase)], -1)  # (B, N, 8)
         x0 = basis @ torch.randn(8, x_shape[1], generator=g)  # (B, N, D)
         x0 = x0 / x0.abs().amax()
+    if stage == "motion":
+        cond = windows_as_rows(cond)
     batch = {"x0": x0, "cond": cond}
     if padded:
         if lengths is None:
@@ -91,6 +93,19 @@ def make_batch(stage: str, b: int = B, seed: int = 0, lengths=None, low_rank: bo
         batch["mask"] = lengths_to_mask(lengths, x_shape[0])
         batch["x0"] = x0 * batch["mask"][..., None]
     return batch
+
+
+def windows_as_rows(windows: dict) -> dict:
+    """Motion conditions (B, 91, D) per window frame -> the rows + index form, one row per frame."""
+    b, t = windows["cyl"].shape[:2]
+    rows = {k: v.reshape(b * t, -1) for k, v in windows.items()}
+    index = torch.arange(b * t).reshape(b, t)
+    return {
+        **{k: rows[k] for k in ("grid", "cyl", "state")},
+        "frames": index,
+        "keyframe_pose": torch.cat([torch.zeros(1, rows["keyframe_pose"].shape[1]), rows["keyframe_pose"]]),
+        "keyframe_rows": index + 1,
+    }
 
 
 def _pred(out):
@@ -254,10 +269,10 @@ def test_encode_once_equals_reencoding(stage, eta):
     def reference_loop(predict):
         g = torch.Generator().manual_seed(3)
         x, x0 = keep(torch.randn(shape, generator=g)), None
-        sched.set_timesteps(4)
         with torch.no_grad():
-            for t in sched.timesteps.tolist():
-                x, x0 = sched.step(_pred(predict(x, torch.full((2,), t), x0)), t, x, eta=eta, generator=g)
+            for t, t_prev in sched.schedule(4):
+                pred = _pred(predict(x, torch.full((2,), t), x0))
+                x, x0 = sched.step(pred, t, t_prev, x, eta=eta, generator=g)
                 x, x0 = keep(x), keep(x0)
         return x
 
@@ -308,7 +323,8 @@ def test_motion_encodes_shared_frames_once_with_the_same_tokens():
     windows["keyframe_pose"] = key_table[key_rows]  # (3, 91, 264), zero but at the keyframes
     shared = {**rows, "frames": frames, "keyframe_pose": key_table, "keyframe_rows": key_rows}
     with torch.inference_mode():
-        got, want = model.encode_conditions(shared)["fused"], model.encode_conditions(windows)["fused"]
+        got = model.encode_conditions(shared)["fused"]
+        want = model.encode_conditions(windows_as_rows(windows))["fused"]
     torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6)
     # and with the grid given by its factors (the motion stage): never formed, the same tokens
     basis, matrix, offset = (
@@ -320,7 +336,8 @@ def test_motion_encodes_shared_frames_once_with_the_same_tokens():
     del factored["grid"]
     windows["grid"] = (basis @ matrix + offset)[frames]
     with torch.inference_mode():
-        got, want = model.encode_conditions(factored)["fused"], model.encode_conditions(windows)["fused"]
+        got = model.encode_conditions(factored)["fused"]
+        want = model.encode_conditions(windows_as_rows(windows))["fused"]
     torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-4)
 
 

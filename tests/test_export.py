@@ -17,11 +17,11 @@ import trimesh
 from hoigen.data.features import root_from_joints
 from hoigen.data.sequence import MotionSequence
 from hoigen.data.skeleton import BODY_JOINTS, BODY_PARENTS, load_body_motion
+from hoigen.errors import HoigenError
+from hoigen.export.files import read_npz, read_npz_extra, write_bvh_sequence, write_npz
+from hoigen.export.gltf import write_glb
 from hoigen.geometry.kinematics import forward_kinematics
 from hoigen.geometry.rotations import axis_angle_to_mat, quat_to_mat
-from hoigen.io import export
-from hoigen.io.export import read_npz, read_npz_extra, write_bvh_sequence, write_npz
-from hoigen.io.gltf import write_glb
 
 REPO = Path(__file__).resolve().parents[1]
 VALIDATE = REPO / "scripts" / "validate_gltf.mjs"
@@ -122,7 +122,7 @@ def test_npz_no_phases_and_bad_input(tmp_path):
     with pytest.raises(ValueError, match="contacts"):
         write_npz(tmp_path / "c.npz", seq)
     (tmp_path / "d.npz").write_bytes(b"not a zip")
-    with pytest.raises(export.HoigenError, match="d.npz"):
+    with pytest.raises(HoigenError, match="d.npz"):
         read_npz(tmp_path / "d.npz")
 
 

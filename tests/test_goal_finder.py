@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from hoigen.errors import HoigenError
+from hoigen.geometry.goal_finder import find_goals
 from hoigen.io.mesh import placement_matrix
-from hoigen.pipeline.goal_finder import find_goals
 
 trimesh = pytest.importorskip("trimesh")
 

@@ -31,8 +31,28 @@ def jobs_file(tmp_path):
 def test_reads_defaults_and_paths(jobs_file):
     jobs = read_jobs(jobs_file)
     assert [j.id for j in jobs] == ["a", "job_00002", "c"]
-    assert jobs[1].seed == 2 and jobs[1].samples == 1 and jobs[1].end is None and jobs[1].action == "sit"
+    o = jobs[1].options
+    assert o["sampling"].seed == 2 and o["samples"] == 1 and o["end"] is None and o["action"] == "sit"
+    assert o["sampling"].steps == 2 and o["sampling"].milestone_guidance == 0.5  # the sampling default
     assert jobs[0].object == jobs_file.parent / "chair.obj"
+
+
+def test_jobs_take_every_option_of_the_command_line(tmp_path):
+    """precision, milestone guidance, goal source, foot clean-up and a start pose, as in generate."""
+    from hoigen.data.skeleton import load_body_motion  # noqa: F401  (the start pose loader)
+    from hoigen.pipeline.request import FIELDS
+
+    line = {
+        "object": "chair.obj", "precision": "fp32", "milestone_guidance": 1.0, "goal_source": "geometric",
+        "foot_cleanup": True, "hold_seconds": 1.5, "goal": [0, 0.5, 0, 180],
+    }  # fmt: skip
+    path = tmp_path / "jobs.jsonl"
+    path.write_text(json.dumps(line) + "\n")
+    o = read_jobs(path)[0].options
+    assert o["sampling"].precision == "fp32" and o["sampling"].milestone_guidance == 1.0
+    assert o["goal_source"] == "geometric" and o["foot_cleanup"] is True and o["hold_seconds"] == 1.5
+    assert o["goal"] == (0.0, 0.5, 0.0, 180.0)
+    assert "start_pose" in FIELDS
 
 
 @pytest.mark.parametrize(
@@ -40,8 +60,11 @@ def test_reads_defaults_and_paths(jobs_file):
     [
         ("{not json", "not JSON"),
         ('{"start": [0, 3, 180]}', "needs an object"),
-        ('{"object": "x.obj", "samples": 0}', "samples must be an integer >= 1"),
-        ('{"object": "x.obj", "start": [0, 3]}', "start must be a list of 3 numbers"),
+        ('{"object": "x.obj", "samples": 0}', "samples must be a whole number >= 1"),
+        ('{"object": "x.obj", "start": [0, 3]}', "start must be 3 comma-separated numbers"),
+        ('{"object": "x.obj", "steps": 0}', "steps must be a whole number >= 1"),
+        ('{"object": "x.obj", "precision": "fp8"}', "precision must be one of"),
+        ('{"object": "x.obj", "foot_cleanup": "yes"}', "foot_cleanup must be true or false"),
         ('{"object": "x.obj", "colour": "red"}', "unknown keys colour"),
         ('{"object": "x.obj", "id": "../up"}', "not a plain folder name"),
         ('{"object": "x.obj", "action": "fly"}', "unknown action"),

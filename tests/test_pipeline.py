@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
 from hoigen.io.mesh import placement_matrix
@@ -27,12 +28,14 @@ def chair_request(**kw):
         start=(0.0, 3.0, 180.0),
         end=(2.5, 2.5, 90.0),
         samples=2,
-        steps=3,
-        seed=5,
         hold_seconds=1.0,
     )
+    sampling = dict(steps=3, seed=5)
+    for k in ("steps", "seed", "precision", "milestone_guidance"):
+        if k in kw:
+            sampling[k] = kw.pop(k)
     base.update(kw)
-    req = Request(**base)
+    req = Request(**base, sampling=SamplingOptions(**sampling))
     if "goal" not in kw:  # the chair's own annotated goal, placed like the chair
         p = req.placement @ np.array([*g["pelvis_position"], 1.0])
         req.goal = (p[0], p[1], p[2], yaw + 30.0)
@@ -63,7 +66,7 @@ def test_chain_shapes_frames_and_phases(tiny_weights):
 
 
 def test_single_stage_baseline(tiny_weights):
-    res = generate(chair_request(ablation="single-stage"), load_weights(tiny_weights))
+    res = generate(chair_request(method="single-stage"), load_weights(tiny_weights))
     for s in res.sequences:
         a0, a1 = s.phases["approach"]
         assert a0 == 0 and a1 % 60 == 0 and a1 >= 120  # N >= 3 milestones' worth of frames
@@ -81,11 +84,11 @@ def test_milestone_guidance_changes_the_paths(tiny_weights):
     np.testing.assert_array_equal(one.root, plain.root)  # guidance 1 is no guidance
     assert plain.num_frames == guided.num_frames and not np.allclose(plain.root, guided.root)
     np.testing.assert_allclose(guided.root[-1], plain.root[-1], atol=1e-6)  # the same goal
-    from hoigen.cli import build_parser
-    from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE
+    from hoigen.cli import _request_fields, build_parser
+    from hoigen.pipeline.request import sampling_options
 
     args = build_parser().parse_args(["generate", "--object", "x.obj", "--out", "o"])
-    assert args.milestone_guidance == DEFAULT_MILESTONE_GUIDANCE  # the CLI's literal agrees
+    assert sampling_options(_request_fields(args)) == SamplingOptions()  # the CLI has no defaults of its own
 
 
 def test_same_seed_same_motion(tiny_weights):
@@ -99,7 +102,7 @@ def test_same_seed_same_motion(tiny_weights):
 
 def test_outputs_round_trip(tiny_weights, tmp_path):
     from hoigen.data.skeleton import load_body_motion
-    from hoigen.io.export import read_npz
+    from hoigen.export.files import read_npz
 
     w = load_weights(tiny_weights)
     req = chair_request(samples=1)

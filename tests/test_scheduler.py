@@ -16,10 +16,9 @@ def _x0_oracle(x0):
 
 
 def _run(sched: DiffusionScheduler, model, x_T, steps, eta, generator=None, clip=False):
-    sched.set_timesteps(steps)
     x = x_T
-    for t in sched.timesteps.tolist():
-        x, _ = sched.step(model(x, t), t, x, eta=eta, clip=clip, generator=generator)
+    for t, t_prev in sched.schedule(steps):
+        x, _ = sched.step(model(x, t), t, t_prev, x, eta=eta, clip=clip, generator=generator)
     return x
 
 
@@ -44,7 +43,7 @@ def test_bad_config_rejected():
     with pytest.raises(ValueError):
         SchedulerConfig(beta_schedule="quadratic")
     with pytest.raises(ValueError):
-        DiffusionScheduler().set_timesteps(1001)
+        DiffusionScheduler().schedule(1001)
 
 
 def test_add_noise_statistics():
@@ -81,12 +80,10 @@ def test_ddim_eta0_follows_the_deterministic_path():
     g = torch.Generator().manual_seed(2)
     x0 = torch.rand(2, 6, dtype=torch.float64) * 2 - 1
     eps = torch.randn(2, 6, generator=g, dtype=torch.float64)
-    sched.set_timesteps(10)
-    t0 = int(sched.timesteps[0])
-    x = sched.add_noise(x0, eps, torch.full((2,), t0))
-    for t in sched.timesteps.tolist():
-        x, _ = sched.step(x0, t, x, eta=0.0, clip=False)
-        t_prev = sched.previous_timestep(t)
+    schedule = sched.schedule(10)
+    x = sched.add_noise(x0, eps, torch.full((2,), schedule.timesteps[0]))
+    for t, t_prev in schedule:
+        x, _ = sched.step(x0, t, t_prev, x, eta=0.0, clip=False)
         ab = 1.0 if t_prev < 0 else sched.alphas_cumprod[t_prev]
         torch.testing.assert_close(x, math.sqrt(ab) * x0 + math.sqrt(1 - ab) * eps, rtol=0, atol=1e-10)
 
@@ -94,14 +91,20 @@ def test_ddim_eta0_follows_the_deterministic_path():
 def test_any_step_count():
     sched = DiffusionScheduler()
     for n in range(1, 1001):
-        sched.set_timesteps(n)
-        ts, prev = sched.timesteps, sched.prev_timesteps
-        assert len(ts) == n and ts[0] == 999 and prev[-1] == -1
-        assert torch.all(ts[1:] < ts[:-1]) and torch.equal(ts[1:], prev[:-1]) and ts.min() >= 0
-    sched.set_timesteps(250)  # the reference's linspace(-1, 999, 251) truncated
-    assert sched.timesteps[:3].tolist() == [999, 995, 991] and sched.timesteps[-1] == 3
-    sched.set_timesteps(1000)
-    assert torch.equal(sched.timesteps, torch.arange(999, -1, -1))
+        s = sched.schedule(n)
+        ts, prev = np.array(s.timesteps), np.array(s.prev_timesteps)
+        assert len(s) == n and ts[0] == 999 and prev[-1] == -1
+        assert np.all(ts[1:] < ts[:-1]) and np.array_equal(ts[1:], prev[:-1]) and ts.min() >= 0
+    s = sched.schedule(250)  # the reference's linspace(-1, 999, 251) truncated
+    assert list(s.timesteps[:3]) == [999, 995, 991] and s.timesteps[-1] == 3
+    assert sched.schedule(1000).timesteps == tuple(range(999, -1, -1))
+
+
+def test_schedule_is_a_value():
+    """Sampling does not change the scheduler: two schedules of one instance are independent."""
+    sched = DiffusionScheduler()
+    a, b = sched.schedule(3), sched.schedule(250)
+    assert sched.schedule(3) == a and len(b) == 250 and list(a)[-1][1] == -1
 
 
 def _posterior_by_gaussian_product(sched, x0, x_t, t):
@@ -142,9 +145,8 @@ def test_ddpm_posterior_closed_form(t):
 
 def test_step_dispatches_ddpm_at_full_T():
     sched = DiffusionScheduler()
-    sched.set_timesteps(1000)
     x0, x_t = torch.rand(2, 3) * 2 - 1, torch.randn(2, 3)
-    a, _ = sched.step(x0, 500, x_t, eta=1.0, generator=torch.Generator().manual_seed(0))
+    a, _ = sched.step(x0, 500, 499, x_t, eta=1.0, generator=torch.Generator().manual_seed(0))
     b, _ = sched.ddpm_step(x0, 500, x_t, generator=torch.Generator().manual_seed(0))
     torch.testing.assert_close(a, b)
 
@@ -156,22 +158,20 @@ def test_x0_and_epsilon_prediction_agree(eta, steps):
     s_eps = DiffusionScheduler(SchedulerConfig(prediction_type="epsilon"))
     g = torch.Generator().manual_seed(5)
     x0_hat = torch.rand(2, 7, 3, generator=g, dtype=torch.float64) * 1.8 - 0.9  # inside [-1, 1]
-    for s in (s_x0, s_eps):
-        s.set_timesteps(steps)
-    for t in s_x0.timesteps[:: max(1, steps // 4)].tolist():
+    for t, t_prev in list(s_x0.schedule(steps))[:: max(1, steps // 4)]:
         x_t = torch.randn(2, 7, 3, generator=g, dtype=torch.float64)
         eps_hat = s_x0.predict_epsilon(x0_hat, t, x_t)  # the epsilon consistent with x0_hat
-        a = s_x0.step(x0_hat, t, x_t, eta=eta, generator=torch.Generator().manual_seed(t))
-        b = s_eps.step(eps_hat, t, x_t, eta=eta, generator=torch.Generator().manual_seed(t))
+        a = s_x0.step(x0_hat, t, t_prev, x_t, eta=eta, generator=torch.Generator().manual_seed(t))
+        b = s_eps.step(eps_hat, t, t_prev, x_t, eta=eta, generator=torch.Generator().manual_seed(t))
         torch.testing.assert_close(a[0], b[0], rtol=1e-7, atol=1e-8)
         torch.testing.assert_close(a[1], b[1], rtol=1e-7, atol=1e-8)
 
 
 def test_clip_and_device_dtype():
     sched = DiffusionScheduler()
-    sched.set_timesteps(10)
+    t, t_prev = next(iter(sched.schedule(10)))
     x_t = torch.randn(2, 3, dtype=torch.float32)
-    _, x0 = sched.step(torch.full((2, 3), 5.0), int(sched.timesteps[0]), x_t, eta=0.0)
+    _, x0 = sched.step(torch.full((2, 3), 5.0), t, t_prev, x_t, eta=0.0)
     assert torch.all(x0 == 1.0) and x0.dtype == torch.float32
     assert sched.add_noise(x_t, x_t, torch.tensor([3, 4])).dtype == torch.float32
 
@@ -200,13 +200,13 @@ def test_matches_diffusers_ddim(steps):
     )
     ref.set_timesteps(steps)
     ours = DiffusionScheduler()
-    ours.set_timesteps(steps, timesteps=ref.timesteps.tolist())
+    schedule = ours.schedule(steps, timesteps=ref.timesteps.tolist())
     np.testing.assert_allclose(ours.alphas_cumprod, ref.alphas_cumprod.numpy(), rtol=1e-4, atol=1e-7)
     g = torch.Generator().manual_seed(0)
     x = torch.randn(2, 4, 3, generator=g)
-    for t in ref.timesteps.tolist():
+    for t, t_prev in schedule:
         pred = torch.tanh(x * 0.5 + t / 1000)  # any x0 prediction
-        a, _ = ours.step(pred, t, x, eta=0.0, clip=False)
+        a, _ = ours.step(pred, t, t_prev, x, eta=0.0, clip=False)
         b = ref.step(pred, t, x, eta=0.0).prev_sample
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
         x = b
@@ -253,12 +253,11 @@ def test_ddim_step_is_equation_12(eta):
 @pytest.mark.parametrize("steps", [1, 3, 1000])
 def test_last_step_lands_on_x0_without_drawing_noise(steps):
     sched = DiffusionScheduler()
-    sched.set_timesteps(steps)
-    t = int(sched.timesteps[-1])
+    t = sched.schedule(steps).timesteps[-1]
     x_t = torch.randn(2, 4, 3, generator=torch.Generator().manual_seed(0))
     pred = torch.randn(2, 4, 3, generator=torch.Generator().manual_seed(1))
     g = torch.Generator().manual_seed(5)
     state = g.get_state()
-    out, x0 = sched.step(pred, t, x_t, eta=1.0, generator=g)
+    out, x0 = sched.step(pred, t, -1, x_t, eta=1.0, generator=g)
     assert torch.equal(out, pred.clamp(-1, 1)) and torch.equal(x0, out)
     assert torch.equal(g.get_state(), state)  # the stream is left to the next stage

@@ -12,6 +12,7 @@ pytestmark = pytest.mark.skipif(
 
 
 def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
+    from hoigen.diffusion import SamplingOptions
     from hoigen.eval import metrics as M
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
@@ -26,8 +27,7 @@ def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
         start=(0.4, 3.0, 190.0),
         end=(2.5, 2.5, 60.0),
         samples=2,
-        seed=0,
-        steps=20,
+        sampling=SamplingOptions(seed=0, steps=20),
     )
     res = generate(req, load_weights())
     for seq, goal in zip(res.sequences, res.goals, strict=True):

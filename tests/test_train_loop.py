@@ -11,8 +11,8 @@ import pytest
 import torch
 
 from hoigen.errors import HoigenError
+from hoigen.models.checkpoint import load_checkpoint
 from hoigen.train import STAGES
-from hoigen.train.checkpoint import load_checkpoint
 from hoigen.train.loop import batch_indices, train_stage
 
 STAGES_FROM_CACHE = tuple(s for s in STAGES if s != "goalnet")  # goalnet reads furniture folders

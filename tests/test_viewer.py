@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hoigen.io.export import write_npz
+from hoigen.export.files import write_npz
 from hoigen.viz import viewer
 from hoigen.viz.viewer import OBJECT_COLOUR, SAMPLE_COLOURS, THREE_JS, view_dir, write_viewer
 from test_export import real_clip_sequence, stool, synthetic_sequence

@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS, PRECISIONS
+from hoigen.diffusion import PRECISIONS, SamplingOptions
 from hoigen.errors import HoigenError
 
 
@@ -65,60 +65,32 @@ def _cmd_train(args) -> None:
     print(json.dumps(result, indent=1))
 
 
-def _xz_yaw(text: str, what: str, n: int = 3) -> tuple[float, ...]:
-    try:
-        v = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise HoigenError(f"--{what} must be {n} comma-separated numbers, got {text!r}") from None
-    if len(v) != n:
-        raise HoigenError(f"--{what} must be {n} comma-separated numbers, got {text!r}")
-    return v
+def _request_fields(args) -> dict:
+    """The request fields (``hoigen.pipeline.request``) among the parsed options."""
+    from hoigen.pipeline.request import FIELDS
+
+    names = {"object_pose": "placement"}
+    fields = {names.get(k, k): v for k, v in vars(args).items()}
+    return {k: v for k, v in fields.items() if k in FIELDS}
 
 
-def _start_pose(path: str | None):
-    """Pose features (264,) of the first frame of a BVH, in its own root frame."""
-    if path is None:
-        return None
-    from hoigen.data import features as F
-    from hoigen.data.skeleton import load_body_motion
-
-    m = load_body_motion(path)
-    roots = F.root_from_joints(m.positions[:2])
-    return F.pose_features(m.positions[:2], m.rotations[:2], roots, m.fps)[0].astype(float)
-
-
-def _run_generation(args, mesh, placement, mesh_path) -> None:
-    from hoigen.pipeline.generate import Request, generate
+def _run_generation(args, mesh=None) -> None:
+    """Build and check the request, then load the weights, generate and write ``--out``."""
+    from hoigen.pipeline.generate import generate, prepare
     from hoigen.pipeline.outputs import summary_dict, write_result
+    from hoigen.pipeline.request import build_request
     from hoigen.pipeline.weights import load_weights, resolve_device
 
+    req = build_request(_request_fields(args), mesh=mesh)
+    prepared = prepare(req)  # every check that needs no weights runs before they load
     weights = load_weights(args.weights, device=resolve_device(args.device))
-    req = Request(
-        mesh=mesh,
-        placement=placement,
-        action=args.action,
-        start=_xz_yaw(args.start, "start"),
-        end=None if args.end in (None, "none") else _xz_yaw(args.end, "end"),
-        start_pose=_start_pose(getattr(args, "start_pose", None)),
-        samples=args.samples,
-        seed=args.seed,
-        steps=args.steps,
-        goal_source=getattr(args, "goal_source", "auto"),
-        goal=None if getattr(args, "goal", None) is None else _xz_yaw(args.goal, "goal", 4),
-        foot_cleanup=args.foot_cleanup,
-        precision=args.precision,
-        milestone_guidance=args.milestone_guidance,
-        mesh_path=mesh_path,
-    )
-    res = generate(req, weights)
+    res = generate(req, weights, prepared)
     out = write_result(req, res, Path(args.out))
     s = summary_dict(req, res)
     print(json.dumps({"out": str(out), "frames": s["frames"], "seconds": s["seconds"]}, indent=1))
 
 
 def _cmd_generate(args) -> None:
-    from hoigen.io.mesh import load_mesh, parse_placement
-
     if args.jobs is not None:
         from hoigen.pipeline.jobs import run_jobs
 
@@ -127,16 +99,14 @@ def _cmd_generate(args) -> None:
         return
     if args.object is None:
         raise HoigenError("generate needs --object MESH (or --jobs JOBS.jsonl)")
-    mesh = load_mesh(args.object)
-    _run_generation(args, mesh, parse_placement(args.object_pose), args.object)
+    _run_generation(args)
 
 
 def _cmd_demo(args) -> None:
     from hoigen.geometry.furniture import chair
-    from hoigen.io.mesh import placement_matrix
 
     mesh, _ = chair()
-    _run_generation(args, mesh, placement_matrix(0.0, 0.0, 0.0), "bundled chair")
+    _run_generation(args, mesh=(mesh, "bundled chair"))
 
 
 def _cmd_view(args) -> None:
@@ -146,7 +116,7 @@ def _cmd_view(args) -> None:
 
 
 def _cmd_render(args) -> None:
-    from hoigen.io.export import read_npz
+    from hoigen.export.files import read_npz
     from hoigen.io.mesh import load_mesh
     from hoigen.viz.render import render_gif
 
@@ -156,18 +126,20 @@ def _cmd_render(args) -> None:
 
 def _cmd_evaluate(args) -> None:
     from hoigen.eval.protocol import evaluate, markdown_table
+    from hoigen.pipeline.request import sampling_options
 
+    o = sampling_options(vars(args))
     report = evaluate(
         [Path(d) for d in args.data],
         Path(args.weights) if args.weights else None,
         [m for m in args.method.split(",") if m],
         Path(args.out),
         samples=args.samples,
-        seed=args.seed,
-        steps=args.steps,
-        precision=args.precision,
+        seed=o.seed,
+        steps=o.steps,
+        precision=o.precision,
         goal_from_clip=args.goal_from_clip,
-        milestone_guidance=args.milestone_guidance,
+        milestone_guidance=o.milestone_guidance,
         train_data=[Path(d) for d in args.train_data] if args.train_data else None,
         progress=not args.quiet,
         clips=[c for c in args.clips.split(",") if c] if args.clips else None,
@@ -177,27 +149,36 @@ def _cmd_evaluate(args) -> None:
 
 def _cmd_bench(args) -> None:
     from hoigen.pipeline.bench import format_table, run_bench, write_json
+    from hoigen.pipeline.request import sampling_options
 
     b = run_bench(
         Path(args.weights) if args.weights else None,
-        steps=args.steps,
+        sampling_options(vars(args)),
         runs=args.runs,
         reference_steps=args.reference_steps,
         device=args.device,
-        precision=args.precision,
     )
     print(format_table(b))
     if args.json:
         write_json(b, Path(args.json))
 
 
+def _add_steps(p) -> None:
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help=f"DDIM sampling steps per stage (default {SamplingOptions.steps})",
+    )
+
+
 def _add_milestone_guidance(p) -> None:
     p.add_argument(
         "--milestone-guidance",
         type=float,
-        default=DEFAULT_MILESTONE_GUIDANCE,
+        default=None,
         help="classifier-free guidance of the milestone stage: below 1 more varied paths, 1 = off "
-        f"(default {DEFAULT_MILESTONE_GUIDANCE}, see docs/eval/diversity.md)",
+        f"(default {SamplingOptions.milestone_guidance}, see docs/eval/diversity.md)",
     )
 
 
@@ -216,7 +197,7 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--end", default="2.5,2.5,60" if demo else None, help="x,z,yaw to walk to afterwards")
     g.add_argument("--samples", type=int, default=3)
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="DDIM sampling steps per stage")
+    _add_steps(g)
     _add_precision(g)
     _add_milestone_guidance(g)
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
@@ -306,7 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--method", default="hoigen,gt", help="comma-separated: hoigen, gt, no-goalpose, ...")
     e.add_argument("--out", required=True)
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--steps", type=int, default=DEFAULT_STEPS)
+    _add_steps(e)
     _add_precision(e)
     _add_milestone_guidance(e)
     e.add_argument(
@@ -321,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bn = sub.add_parser("bench", help="seconds per stage for a 720-frame interaction (and a batch of 10)")
     bn.add_argument("--weights", default=None)
-    bn.add_argument("--steps", type=int, default=DEFAULT_STEPS)
+    _add_steps(bn)
     _add_precision(bn)
     bn.add_argument("--reference-steps", type=int, default=250)
     bn.add_argument("--runs", type=int, default=5)

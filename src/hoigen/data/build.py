@@ -29,8 +29,8 @@ import numpy as np
 from hoigen.data import features as F
 from hoigen.data import windows as W
 from hoigen.data.clips import ACTIONS, Clip, find_clips, load_clip
-from hoigen.data.datasets import FeatureStore, fit_stats
 from hoigen.data.mirror import mirror_clip
+from hoigen.data.store import FeatureStore, fit_stats
 from hoigen.errors import HoigenError
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.sensors import cylinder_occupancy, object_grid

@@ -13,6 +13,7 @@ Conventions: right-handed, +Y up, metres, 30 fps. Roots are planar (x, z, fx, fz
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -151,6 +152,22 @@ def bidirectional_traj(roots: np.ndarray) -> np.ndarray:
     absolute = planar.relative_root(roots[..., :1, :], roots)
     inverse = planar.relative_root(roots[..., -1:, :], roots)
     return np.concatenate([step, absolute, inverse], axis=-1)
+
+
+@dataclass
+class FrameFeatures:
+    """What the condition builders read at a batch of frames (leading axes (...) shared by all fields).
+
+    Read from the feature cache in training (``FeatureStore.frames``) and sensed around generated
+    roots at sampling time (``hoigen.pipeline.chain``), so that both build the same conditions.
+    """
+
+    root: np.ndarray  # (..., 4) world planar root
+    grid: np.ndarray | None = None  # (..., 2048) object grid around the root
+    cyl: np.ndarray | None = None  # (..., 315) cylinder occupancy
+    action: np.ndarray | None = None  # (..., 5) action weights
+    pose: np.ndarray | None = None  # (..., 264) pose features in the frame's own root frame
+    state: np.ndarray | None = None  # (..., 122) state features
 
 
 def root_token(start: np.ndarray, goal: np.ndarray, start_action: np.ndarray) -> np.ndarray:

@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 
-from hoigen.data.stats import GroupStats, Stats
 from hoigen.errors import HoigenError
 
 AUGMENT = 8  # augmented copies per object (plus the original)
@@ -154,21 +153,3 @@ def build_goal_samples(objects_dir: Path, out: Path, jobs: int = 2, seed: int = 
     np.savez(tmp, **arrays)
     os.replace(tmp, out)
     return arrays
-
-
-def goalnet_dataset(objects_dir: Path, run_dir: Path | None = None):
-    """The GoalNet training stage's data (``hoigen.train.stages.StageData``)."""
-    from hoigen.train.stages import StageData
-
-    cache = (Path(run_dir) if run_dir else Path(objects_dir)) / "goalnet" / "samples.npz"
-    a = build_goal_samples(objects_dir, cache)
-    train = ~a["heldout"]
-    grid, goal = a["grid"][train], a["goal"][train]
-    stats = Stats({"goal_grid": GroupStats.fit(grid), "goal": GroupStats.fit(goal)})
-    gz, yz = stats["goal_grid"].z(grid).astype(np.float32), stats["goal"].z(goal).astype(np.float32)
-    info = {
-        "objects": str(objects_dir),
-        "train_pairs": int(train.sum()),
-        "heldout_pairs": int((~train).sum()),
-    }
-    return StageData(len(gz), lambda i: {"grid": gz[i], "goal": yz[i]}, stats, info)

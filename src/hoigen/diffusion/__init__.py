@@ -10,9 +10,43 @@ slide more (+4 %).
 
 ``PRECISIONS``: the denoisers' precision options (``hoigen.diffusion.sampling.use_bf16``).
 
+``SamplingOptions``: how every stage denoiser is sampled, one value from the command line (or a
+job line) down to the sampling loop, recorded whole in each output's ``summary.json``.
+
 These live here, free of torch, so that the command line can show them without importing it.
 """
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from hoigen.errors import HoigenError
 
 DEFAULT_STEPS = 3
 DEFAULT_MILESTONE_GUIDANCE = 0.5
 PRECISIONS = ("auto", "fp32", "bf16")
+Precision = Literal["auto", "fp32", "bf16"]
+
+
+@dataclass(frozen=True)
+class SamplingOptions:
+    """How the stage denoisers are sampled; the random streams all start from ``seed``."""
+
+    steps: int = DEFAULT_STEPS  # DDIM steps per stage
+    seed: int = 0
+    precision: Precision = "auto"  # bf16 copies of the denoisers where bf16 is fast (sampling.use_bf16)
+    # classifier-free guidance of the milestone stage (None or 1: off); below 1 it mixes in the
+    # unconditional prediction, for more varied paths (docs/eval/diversity.md)
+    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE
+    eta: float = 1.0  # DDIM eta; the reference samples the stochastic variant
+
+    def __post_init__(self):
+        if not isinstance(self.steps, int) or self.steps < 1:
+            raise HoigenError(f"steps must be a whole number of at least 1, got {self.steps!r}")
+        if self.precision not in PRECISIONS:
+            raise HoigenError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
+        if self.milestone_guidance is not None and not 0.0 <= self.milestone_guidance <= 10.0:
+            raise HoigenError(f"milestone guidance must be in [0, 10], got {self.milestone_guidance}")
+        if not 0.0 <= self.eta <= 1.0:
+            raise HoigenError(f"eta must be in [0, 1], got {self.eta}")

@@ -13,12 +13,11 @@ import weakref
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Literal
 
 import torch
 from torch import nn
 
-from hoigen.diffusion import PRECISIONS
+from hoigen.diffusion import PRECISIONS, Precision
 from hoigen.diffusion.scheduler import DiffusionScheduler
 
 
@@ -31,7 +30,6 @@ class Samples:
     lengths: torch.Tensor | None = None
 
 
-Precision = Literal["auto", "fp32", "bf16"]
 # bf16 only pays on calls with at least this many diffused tokens (batch x sequence): measured with
 # the bench scene on the 2-core AMX CPU (whole stages, medians of 7), bf16 against fp32 ran the
 # 1-sample milestone-pose stage (19 tokens) 45 % and the 10-sample one (190) 9 % slower, the 1-sample
@@ -119,7 +117,7 @@ def sample(
     Parameters
     ----------
     denoiser : a stage denoiser (see the module docstring); run in eval mode, its mode restored after.
-    scheduler : the scheduler it was trained with; `set_timesteps(steps)` is called on it.
+    scheduler : the scheduler it was trained with (its `schedule(steps)` is sampled; it is not changed).
     cond : the stage's condition dict (contracts.md), on the denoiser's device.
     shape : (B, N, D) of x0, e.g. (B, 19, 134) for milestones.
     mask : (B, N) bool, True for real milestones; built from `lengths` when only those are given.
@@ -158,7 +156,6 @@ def sample(
         # 3. x_T ~ N(0, I), padded milestones kept at zero.
         x = _keep(torch.randn(tuple(shape), generator=generator, device=device, dtype=dtype), mask)
         x0 = None
-        scheduler.set_timesteps(steps)
         # 4. Reverse loop: predict, guide, step (scheduler.step), re-apply the mask. With guidance the
         #    conditional and the null halves run as one batch of 2B (one call per step, not two).
         copies = 1 if guidance_scale is None else 2
@@ -166,7 +163,7 @@ def sample(
             null = net.drop_memory(memory, torch.ones(B, dtype=torch.bool, device=device))
             memory = {k: torch.cat([memory[k], null[k]]) for k in memory}  # (2B, ...)
         mask_in, lengths_in = _repeat(mask, copies), _repeat(lengths, copies)
-        for t in scheduler.timesteps.tolist():
+        for t, t_prev in scheduler.schedule(steps):
             tt = torch.full((copies * B,), t, dtype=torch.long, device=device)
             x_in = _repeat(x.to(net_dtype), copies)
             sc = _repeat(x0.to(net_dtype), copies) if self_condition and x0 is not None else None
@@ -174,6 +171,6 @@ def sample(
             if copies == 2:
                 pred, pred_null = pred.chunk(2)
                 pred = pred_null + guidance_scale * (pred - pred_null)
-            x, x0 = scheduler.step(pred, t, x, eta=eta, clip=clip, generator=generator)
+            x, x0 = scheduler.step(pred, t, t_prev, x, eta=eta, clip=clip, generator=generator)
             x, x0 = _keep(x, mask), _keep(x0, mask)
     return Samples(x0=x, mask=mask, lengths=lengths)

@@ -1,7 +1,9 @@
 """DDPM / DDIM noise scheduler shared by the four stage denoisers (method_spec 2.0).
 
-The scheduler holds no parameters and no network: it maps (x0, noise, t) to x_t for training and
-(model output, t, x_t) to x_{t_prev} for sampling. Schedule tables are float64 on the CPU; every
+The scheduler holds no parameters, no network and no sampling state: it maps (x0, noise, t) to x_t
+for training and (model output, t, t_prev, x_t) to x_{t_prev} for sampling; ``schedule(n)`` returns
+the (t, t_prev) pairs of an n-step sampling schedule as a value, so one scheduler instance serves
+any number of concurrent sampling loops. Schedule tables are float64 on the CPU; every
 public method returns tensors on the device and in the dtype of its input, so one scheduler serves
 any device.
 
@@ -48,6 +50,21 @@ class SchedulerConfig:
             raise ValueError("num_train_timesteps must be >= 1")
 
 
+@dataclass(frozen=True)
+class Schedule:
+    """A sampling schedule: evaluations at ``timesteps``; step i goes to ``prev_timesteps[i]``."""
+
+    timesteps: tuple[int, ...]
+    prev_timesteps: tuple[int, ...]
+
+    def __iter__(self):
+        """The (t, t_prev) pairs, in sampling order."""
+        return iter(zip(self.timesteps, self.prev_timesteps, strict=True))
+
+    def __len__(self) -> int:
+        return len(self.timesteps)
+
+
 def cosine_alpha_bar(u: np.ndarray, s: float = 0.008) -> np.ndarray:
     """f(u) / f(0) with f(u) = cos^2((u + s) / (1 + s) * pi / 2), u = t / T in [0, 1] (Eq. 17)."""
     f = np.cos((u + s) / (1 + s) * math.pi / 2) ** 2
@@ -87,8 +104,6 @@ class DiffusionScheduler:
             "alpha": torch.from_numpy(self.alphas),
         }
         self._cache: dict[tuple, torch.Tensor] = {}
-        self.timesteps: torch.Tensor = torch.arange(self.num_train_timesteps - 1, -1, -1)
-        self.prev_timesteps: torch.Tensor = self.timesteps - 1
 
     @property
     def num_train_timesteps(self) -> int:
@@ -145,8 +160,8 @@ class DiffusionScheduler:
         return (x_t - ab.sqrt() * x0) / (1.0 - ab).sqrt()
 
     # ---------------------------------------------------------------- sampling
-    def set_timesteps(self, num_inference_steps: int, timesteps: Sequence[int] | None = None) -> None:
-        """Choose the sampling schedule.
+    def schedule(self, num_inference_steps: int, timesteps: Sequence[int] | None = None) -> Schedule:
+        """The sampling schedule of ``num_inference_steps`` network evaluations.
 
         Default spacing is the reference's: `linspace(-1, T - 1, n + 1)` truncated to integers and
         read in descending order, giving n model evaluations at `timesteps` and the matching
@@ -163,15 +178,7 @@ class DiffusionScheduler:
             if not 1 <= num_inference_steps <= T:
                 raise ValueError(f"num_inference_steps must be in [1, {T}], got {num_inference_steps}")
             grid = np.linspace(-1, T - 1, num_inference_steps + 1).astype(np.int64)[::-1].tolist()
-        self.timesteps = torch.tensor(grid[:-1], dtype=torch.long)
-        self.prev_timesteps = torch.tensor(grid[1:], dtype=torch.long)
-
-    def previous_timestep(self, t: int) -> int:
-        """The timestep that `step` goes to from t in the current schedule."""
-        hits = (self.timesteps == int(t)).nonzero()
-        if len(hits) == 0:
-            raise ValueError(f"timestep {t} is not in the current sampling schedule")
-        return int(self.prev_timesteps[hits[0, 0]])
+        return Schedule(tuple(grid[:-1]), tuple(grid[1:]))
 
     def posterior_mean_variance(self, x0: torch.Tensor, x_t: torch.Tensor, t):
         """Mean and variance of q(x_{t-1} | x_t, x0), Eq. (6)/(7) of DDPM.
@@ -238,12 +245,13 @@ class DiffusionScheduler:
         self,
         model_output: torch.Tensor,
         t: int,
+        t_prev: int,
         x_t: torch.Tensor,
         eta: float = 1.0,
         clip: bool = True,
         generator: torch.Generator | None = None,
     ):
-        """One reverse step from timestep t of the current schedule (see `set_timesteps`).
+        """One reverse step from timestep t to t_prev (a pair of ``schedule(n)``; -1 lands on x0).
 
         Consecutive steps (t_prev = t - 1) with eta = 1 use the DDPM ancestral step, strided ones the
         DDIM step; the two coincide where both apply. `eta` = 0 is deterministic DDIM.
@@ -251,7 +259,7 @@ class DiffusionScheduler:
         Parameters
         ----------
         model_output : (B, ...) network output (x0 or epsilon, per `prediction_type`).
-        t : int, a timestep in `self.timesteps`.
+        t, t_prev : int, consecutive timesteps of a schedule.
         x_t : (B, ...) current sample.
         clip : clamp the x0 estimate to [-1, 1].
 
@@ -259,8 +267,7 @@ class DiffusionScheduler:
         -------
         (x_prev, x0_pred) : two (B, ...) tensors.
         """
-        t = int(t)
-        t_prev = self.previous_timestep(t)
+        t, t_prev = int(t), int(t_prev)
         if t_prev < 0:  # abar_{-1} = 1: the last step lands on the x0 estimate exactly, no noise drawn
             x0 = self._x0_from_output(model_output, t, x_t, clip)
             return x0, x0

@@ -28,7 +28,7 @@ def plot_report(report: dict, out: Path, cases, seqs_by_method: dict) -> None:
         v = np.asarray(case.mesh_local.copy().apply_transform(case.placement).vertices)
         ax.scatter(v[::7, 0], v[::7, 2], s=1, c="0.7")
         for m in methods:
-            from hoigen.io.export import read_npz
+            from hoigen.export.files import read_npz
 
             folder = out / "samples" / m / case.name
             for f in sorted(folder.glob("sample_*.npz")):

@@ -154,6 +154,7 @@ def run_method(
     """The K sequences of one method on one clip (``goal_from_clip``: at the clip's own goal)."""
     if method == "gt":
         return [case.gt]
+    from hoigen.diffusion import SamplingOptions
     from hoigen.pipeline.generate import Request, generate
 
     req = Request(
@@ -164,12 +165,11 @@ def run_method(
         end=case.end,
         start_pose=case.start_pose,
         samples=samples,
-        seed=seed,
-        steps=steps,
-        precision=precision,
-        milestone_guidance=milestone_guidance,
+        sampling=SamplingOptions(
+            steps=steps, seed=seed, precision=precision, milestone_guidance=milestone_guidance
+        ),
         goal=clip_goal(case) if goal_from_clip else None,
-        ablation=None if method in ("hoigen", "hoigen-feet") else method,
+        method="hoigen" if method == "hoigen-feet" else method,
         foot_cleanup=method == "hoigen-feet",
         mesh_path=case.name,
     )
@@ -178,7 +178,7 @@ def run_method(
 
 def _cached_run(report_dir: Path, method: str, case: Case, weights, run: dict) -> list[MotionSequence]:
     """``run_method(method, case, weights, **run)``, saved under REPORT_DIR/samples and reused."""
-    from hoigen.io.export import read_npz, write_npz
+    from hoigen.export.files import read_npz, write_npz
 
     folder = report_dir / "samples" / method / case.name
     done = folder / "done.json"

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 from hoigen.errors import HoigenError
 from hoigen.geometry.kinematics import validate_parents
 from hoigen.geometry.rotations import axis_angle_to_mat, mat_to_euler
+from hoigen.io.atomic import atomic_write
 
 EulerOrder = Literal["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -567,7 +567,7 @@ def _format_bvh(bvh: Bvh, precision: int) -> str:
 
 
 def write_bvh(path: str | os.PathLike, bvh: Bvh, precision: int = 4) -> Path:
-    """Write a BVH file atomically (a temporary file in the same folder, then ``os.replace``).
+    """Write a BVH file atomically (``hoigen.io.atomic.atomic_write``).
 
     Joints are written depth-first (children in index order), which is the order ``read_bvh``
     returns; a ``Bvh`` whose joints are already depth-first reads back in the same order.
@@ -595,14 +595,6 @@ def write_bvh(path: str | os.PathLike, bvh: Bvh, precision: int = 4) -> Path:
         if not n or any(ch.isspace() for ch in n) or n in ("{", "}"):
             raise ValueError(f"joint name {n!r} cannot be written to BVH (empty, brace or whitespace)")
     text = _format_bvh(bvh, int(precision))
-    mode = path.stat().st_mode & 0o777 if path.exists() else 0o644  # mkstemp would leave 0o600
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path, "w") as f:
+        f.write(text)
     return path

@@ -23,10 +23,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from hoigen.data.features import FrameFeatures, goal_token, root_token
+from hoigen.data.stats import Stats
 from hoigen.diffusion.scheduler import DiffusionScheduler
 from hoigen.models.blocks import (
     ConditionEncoder,
@@ -50,6 +53,26 @@ CONDITION_KEYS = (
     "root_token",
     "goal_token",
 )
+
+
+def milestone_conditions(stats: Stats, start: FrameFeatures, goal: FrameFeatures) -> dict[str, np.ndarray]:
+    """The 8 condition arrays of start -> goal legs, z-scored, keyed by ``CONDITION_KEYS``.
+
+    ``start`` and ``goal`` (B, ...) need root, pose, action, grid and cyl. One builder for training
+    (``hoigen.train.datasets``, features from the cache) and sampling (``hoigen.pipeline.chain``,
+    features sensed around the generated roots); the single-stage baseline uses it too.
+    """
+    values = (
+        stats["pose"].z(start.pose),
+        stats["pose"].z(goal.pose),
+        stats["object_grid"].z(start.grid),
+        stats["object_grid"].z(goal.grid),
+        stats["cylinder"].z(start.cyl),
+        stats["cylinder"].z(goal.cyl),
+        stats["token"].z(root_token(start.root, goal.root, start.action)),
+        stats["token"].z(goal_token(start.root, goal.root, goal.action)),
+    )
+    return dict(zip(CONDITION_KEYS, values, strict=True))
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
+from hoigen.data.features import FrameFeatures
+from hoigen.data.stats import Stats
 from hoigen.diffusion.scheduler import DiffusionScheduler
 from hoigen.models.blocks import (
     ConditionEncoder,
@@ -27,6 +30,24 @@ from hoigen.models.blocks import (
 )
 
 CONDITION_KEYS = ("start_pose", "goal_pose", "grid", "state", "cyl")
+
+
+def milestone_pose_conditions(
+    stats: Stats, start_pose: np.ndarray, goal_pose: np.ndarray, milestones: FrameFeatures
+) -> dict[str, np.ndarray]:
+    """The condition arrays of the milestone poses, z-scored, keyed by ``CONDITION_KEYS``.
+
+    start_pose, goal_pose : (B, 264); ``milestones`` (B, N, ...) needs grid, state and cyl at every
+    milestone. One builder for training (``hoigen.train.datasets``) and sampling (``hoigen.pipeline.chain``).
+    """
+    values = (
+        stats["pose"].z(start_pose),
+        stats["pose"].z(goal_pose),
+        stats["object_grid"].z(milestones.grid),
+        stats["state"].z(milestones.state),
+        stats["cylinder"].z(milestones.cyl),
+    )
+    return dict(zip(CONDITION_KEYS, values, strict=True))
 
 
 @dataclass(frozen=True)

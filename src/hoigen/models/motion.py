@@ -10,9 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import nn
 
+from hoigen.data.features import FrameFeatures
+from hoigen.data.stats import Stats
 from hoigen.diffusion.scheduler import DiffusionScheduler
 from hoigen.models.blocks import (
     ConditionEncoder,
@@ -24,7 +27,38 @@ from hoigen.models.blocks import (
 
 NUM_FRAMES = 91
 KEYFRAMES = (15, 75)
-CONDITION_KEYS = ("grid", "cyl", "state", "keyframe_pose")
+CONDITION_KEYS = ("cyl", "state", "frames", "keyframe_pose", "keyframe_rows")  # + the grid (rows or factors)
+
+
+def motion_conditions(
+    stats: Stats,
+    rows: FrameFeatures,
+    frames: np.ndarray,
+    key_poses: np.ndarray,
+    key_rows: np.ndarray,
+    grid_factors: tuple[np.ndarray, np.ndarray] | None = None,
+) -> dict[str, np.ndarray]:
+    """Conditions of S motion windows as per-frame rows and indices into them (``encode_conditions``).
+
+    rows : features (F, ...) of the frames the windows read: cyl, state and grid, or instead of the
+        grid its factors ``grid_factors`` = (basis (F, 20), cells (20, 2048)), grid = basis @ cells
+        (``hoigen.geometry.sensors.object_grid_factors``; the 2048-d grids are then never formed).
+    frames : (S, 91) long, the row of each window frame.
+    key_poses : (R, 264) raw keyframe poses; key_rows : (S, 91) long, 1 + r at a frame whose keyframe
+        is ``key_poses[r]``, 0 elsewhere (row 0 of the keyframe rows is the zero pose of a frame
+        without one, as in training).
+    One builder for training (``hoigen.train.datasets``) and sampling (``hoigen.pipeline.chain``).
+    """
+    key_z = np.concatenate([np.zeros((1, key_poses.shape[-1])), stats["pose"].z(key_poses)])  # (1 + R, 264)
+    values = (stats["cylinder"].z(rows.cyl), stats["state"].z(rows.state), frames, key_z, key_rows)
+    cond = dict(zip(CONDITION_KEYS, values, strict=True))
+    g = stats["object_grid"]
+    if grid_factors is None:
+        cond["grid"] = g.z(rows.grid)
+    else:  # z(grid) = basis @ (cells / std) - mean / std
+        basis, cells = grid_factors
+        cond.update(grid_basis=basis, grid_matrix=cells / g.std, grid_offset=-g.mean / g.std)
+    return cond
 
 
 @dataclass(frozen=True)
@@ -55,15 +89,13 @@ class MotionDenoiser(DenoiserBase):
         self.build_backbone(c)
 
     def encode_conditions(self, cond: dict[str, torch.Tensor]) -> Memory:
-        """Per-frame fused condition tokens {"fused": (B, T, D)}.
+        """Per-frame fused condition tokens {"fused": (S, T, D)} from rows and indices (see the builder).
 
-        `cond` holds windows, (B, T, D_c) each, or rows and an index into them: with "frames" (B, T)
-        long, "grid" / "cyl" / "state" are rows (F, D_c) of distinct frames; with "keyframe_rows"
-        (B, T) long, "keyframe_pose" holds rows (R, 264) (e.g. one zero row and the keyframes). Each
-        row is then encoded once however many window frames share it; the encoders act on every
-        frame alone, so both forms give the same tokens. Instead of "grid" (F, 2048), the factors of
-        its z-scores may be given: "grid_basis" (F, 20), "grid_matrix" (20, 2048) and "grid_offset"
-        (2048,) (``hoigen.geometry.sensors.object_grid_factors``): the 2048-d grids are never formed.
+        "grid" / "cyl" / "state" are rows (F, D_c) of distinct frames and "frames" (S, T) long indexes
+        them; "keyframe_pose" holds rows (R, 264) indexed by "keyframe_rows" (S, T). Each row is
+        encoded once however many window frames share it (the encoders act on every frame alone).
+        Instead of "grid" (F, 2048), the factors of its z-scores may be given: "grid_basis" (F, 20),
+        "grid_matrix" (20, 2048) and "grid_offset" (2048,).
         """
         if "grid" in cond:
             grid = self.grid_enc(cond["grid"])
@@ -71,13 +103,10 @@ class MotionDenoiser(DenoiserBase):
             grid = self.grid_enc.forward_factored(
                 cond["grid_basis"], cond["grid_matrix"], cond["grid_offset"]
             )
-        scene = [grid, self.cyl_enc(cond["cyl"]), self.state_enc(cond["state"])]
-        if "frames" in cond:
-            scene = [e[cond["frames"]] for e in scene]  # (F, D) -> (B, T, D)
-        pose = self.pose_enc(cond["keyframe_pose"])
-        if "keyframe_rows" in cond:
-            pose = pose[cond["keyframe_rows"]]  # (R, D) -> (B, T, D)
-        return {"fused": self.fuse(torch.cat(scene + [pose], dim=-1))}  # (B, T, 4D) -> (B, T, D)
+        rows = (grid, self.cyl_enc(cond["cyl"]), self.state_enc(cond["state"]))  # (F, D) each
+        scene = [e[cond["frames"]] for e in rows]  # (S, T, D) each
+        pose = self.pose_enc(cond["keyframe_pose"])[cond["keyframe_rows"]]  # (R, D) -> (S, T, D)
+        return {"fused": self.fuse(torch.cat(scene + [pose], dim=-1))}  # (S, T, 4D) -> (S, T, D)
 
     def denoise(self, x_t, t, memory: Memory, self_cond=None, mask=None, lengths=None) -> torch.Tensor:
         """x_t (B, T, 264), t (B,) -> prediction (B, T, 264); `mask` / `lengths` are unused."""

@@ -19,14 +19,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
+from hoigen.data.features import FrameFeatures
+from hoigen.data.stats import Stats
+from hoigen.geometry import planar
 from hoigen.models.blocks import ConditionEncoder, Memory, masked_l1
-from hoigen.models.milestone import MilestoneConfig, MilestoneDenoiser
+from hoigen.models.milestone import MilestoneConfig, MilestoneDenoiser, milestone_conditions
 
 FRAME_DIM = 4 + 264 + 5 + 5  # root in the start frame, pose, action weights, contacts
 GUIDE_DIM = 5  # (time fraction, x, z, fx, fz) of the straight start -> goal guide
 FRAMES_PER_TOKEN = 4
+
+
+def single_stage_conditions(stats: Stats, start: FrameFeatures, goal: FrameFeatures) -> dict[str, np.ndarray]:
+    """The milestone stage's 8 conditions plus the raw goal in the start frame "goal_in_start" (B, 4)."""
+    cond = milestone_conditions(stats, start, goal)
+    cond["goal_in_start"] = planar.relative_root(start.root, goal.root)
+    return cond
 
 
 @dataclass(frozen=True)

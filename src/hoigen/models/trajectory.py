@@ -10,8 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
+from hoigen.data.features import FrameFeatures, goal_token, root_token
+from hoigen.data.stats import Stats
 from hoigen.diffusion.scheduler import DiffusionScheduler
 from hoigen.models.blocks import (
     ConditionEncoder,
@@ -33,6 +36,25 @@ CONDITION_KEYS = (
     "cyl_start",
     "cyl_end",
 )
+
+
+def trajectory_conditions(stats: Stats, start: FrameFeatures, end: FrameFeatures) -> dict[str, np.ndarray]:
+    """The 8 condition arrays of segments between two milestones, z-scored, keyed by ``CONDITION_KEYS``.
+
+    ``start`` and ``end`` (S, ...) need root, state, action, grid and cyl. One builder for training
+    (``hoigen.train.datasets``) and sampling (``hoigen.pipeline.chain``).
+    """
+    values = (
+        stats["state"].z(start.state),
+        stats["state"].z(end.state),
+        stats["object_grid"].z(start.grid),
+        stats["object_grid"].z(end.grid),
+        stats["token"].z(root_token(start.root, end.root, start.action)),
+        stats["token"].z(goal_token(start.root, end.root, end.action)),
+        stats["cylinder"].z(start.cyl),
+        stats["cylinder"].z(end.cyl),
+    )
+    return dict(zip(CONDITION_KEYS, values, strict=True))
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,6 @@
-"""Stand-ins for single stages of the chain: the paper's ablations (Table 2), same signatures.
+"""The methods the evaluation compares, as chains: ours, the paper's ablations (Table 2), the baselines.
+
+Each is ``hoigen.pipeline.chain.HGHOI`` with stages replaced by stand-ins of the same signature:
 
 - ``no-goalpose``: the goal pose is the standing pose (no goal-pose network);
 - ``no-trajectory-completion``: straight lines between milestones (linear positions, slerped
@@ -6,30 +8,52 @@
 - ``no-milestone-poses``: no milestone-pose network: every interior milestone takes the start pose
   before the first milestone labelled with the goal action and the goal pose from there on;
 - ``no-milestones`` and ``astar``: milestones placed along a straight line or an A* path
-  (``hoigen.pipeline.path_milestones``) instead of sampled.
+  (``hoigen.pipeline.path_milestones``) instead of sampled;
+- ``single-stage``: one DDPM for each whole leg (``hoigen.pipeline.single_stage``).
 Conventions: roots planar (x, z, fx, fz), +Y up, metres, 30 fps.
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from dataclasses import replace
 
 import numpy as np
 
 from hoigen.data import windows as W
 from hoigen.pipeline import traj_ops
-from hoigen.pipeline.chain import STYLE_PIVOT, Milestones, Trajectory, recompute_states
+from hoigen.pipeline.chain import (
+    HGHOI,
+    STYLE_PIVOT,
+    Chain,
+    Context,
+    Leg,
+    Milestones,
+    Trajectory,
+    recompute_states,
+    standing_pose,
+)
+from hoigen.pipeline.path_milestones import path_milestones
+from hoigen.pipeline.single_stage import single_stage_leg
 
-Ablation = Literal["no-goalpose", "no-trajectory-completion", "no-milestone-poses", "no-milestones", "astar"]
-ABLATIONS = ("no-goalpose", "no-trajectory-completion", "no-milestone-poses", "no-milestones", "astar")
 
-
-def standing_goal_pose(w, goals) -> np.ndarray:
+def standing_goal_pose(
+    ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray, action: int
+) -> np.ndarray:
     """(K, 264) the default standing pose for every goal."""
-    return np.repeat(w.standing_pose[None], len(goals), 0)
+    return standing_pose(ctx.weights, len(goal_root))
 
 
-def straight_trajectory(ms: Milestones) -> Trajectory:
+def straight_milestones(ctx: Context, leg: Leg) -> Milestones:
+    """Milestones along the straight line from start to goal."""
+    return path_milestones(None, leg.start_root, leg.goal_root, leg.start_action, leg.goal_action)
+
+
+def astar_milestones(ctx: Context, leg: Leg) -> Milestones:
+    """Milestones along an A* path around the object."""
+    return path_milestones(ctx.field, leg.start_root, leg.goal_root, leg.start_action, leg.goal_action)
+
+
+def straight_trajectory(ctx: Context, ms: Milestones) -> Trajectory:
     """Milestones joined by straight 61-frame segments (no trajectory network)."""
     roots, states = [], []
     t = np.linspace(0, 1, W.TRAJ_WINDOW)[:, None]
@@ -45,9 +69,7 @@ def straight_trajectory(ms: Milestones) -> Trajectory:
     return Trajectory(roots, states)
 
 
-def endpoint_milestone_poses(
-    tr: Trajectory, start_pose: np.ndarray, goal_pose: np.ndarray
-) -> list[np.ndarray]:
+def endpoint_milestone_poses(ctx: Context, tr: Trajectory, leg: Leg) -> list[np.ndarray]:
     """Milestone poses (N_k, 264) copied from the start or the goal pose (no milestone-pose network)."""
     out = []
     for i, (r, st) in enumerate(zip(tr.roots, tr.states, strict=True)):
@@ -55,7 +77,18 @@ def endpoint_milestone_poses(
         goal_action = int(np.argmax(st[-1, STYLE_PIVOT]))
         style = st[:: W.MILESTONE_SPACING, STYLE_PIVOT]  # (N, 5)
         reached = np.cumsum(style.argmax(1) == goal_action) > 0
-        poses = np.where(reached[:, None], goal_pose[i][None], start_pose[i][None])
-        poses[0], poses[-1] = start_pose[i], goal_pose[i]
+        poses = np.where(reached[:, None], leg.goal_pose[i][None], leg.start_pose[i][None])
+        poses[0], poses[-1] = leg.start_pose[i], leg.goal_pose[i]
         out.append(poses[:n])
     return out
+
+
+CHAINS: dict[str, Chain] = {
+    "hoigen": HGHOI,
+    "no-goalpose": replace(HGHOI, goal_pose=standing_goal_pose),
+    "no-trajectory-completion": replace(HGHOI, trajectory=straight_trajectory),
+    "no-milestone-poses": replace(HGHOI, milestone_poses=endpoint_milestone_poses),
+    "no-milestones": replace(HGHOI, milestones=straight_milestones),
+    "astar": replace(HGHOI, milestones=astar_milestones),
+    "single-stage": replace(HGHOI, whole_leg=single_stage_leg),
+}

@@ -14,11 +14,12 @@ import os
 import platform
 import resource
 import statistics
+from dataclasses import replace
 from pathlib import Path
 
 import torch
 
-from hoigen.diffusion import DEFAULT_STEPS
+from hoigen.diffusion import SamplingOptions
 
 FRAMES = 720
 APPROACH_N, LEAVE_N = 6, 6
@@ -39,7 +40,7 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, torch {torch.__version__} ({torch.get_num_threads()} threads)"
 
 
-def _request(samples: int, steps: int, seed: int, precision: str = "auto"):
+def _request(samples: int, options: SamplingOptions):
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
     from hoigen.pipeline.generate import Request
@@ -52,24 +53,23 @@ def _request(samples: int, steps: int, seed: int, precision: str = "auto"):
         start=(0.4, 3.0, 190.0),
         end=(2.5, 2.5, 60.0),
         samples=samples,
-        seed=seed,
-        steps=steps,
         hold_seconds=HOLD_FRAMES / 30.0,
         milestones=(APPROACH_N, LEAVE_N),
-        precision=precision,
+        sampling=options,
     )
 
 
-def _time(weights, samples: int, steps: int, runs: int, precision: str) -> dict:
+def _time(weights, samples: int, options: SamplingOptions, runs: int) -> dict:
+    """Medians over ``runs`` generations (seeds 1..runs) after a warm-up (seed 0)."""
     from hoigen.pipeline.generate import generate
 
-    generate(_request(samples, steps, 0, precision), weights)  # warm-up
-    results = [generate(_request(samples, steps, r + 1, precision), weights) for r in range(runs)]
+    generate(_request(samples, replace(options, seed=0)), weights)  # warm-up
+    results = [generate(_request(samples, replace(options, seed=r + 1)), weights) for r in range(runs)]
     frames = {s.num_frames for res in results for s in res.sequences}
     assert frames == {FRAMES}, frames
     stages = sorted({k for res in results for k in res.seconds if k != "total"})
     return {
-        "steps": steps,
+        "steps": options.steps,
         "samples": samples,
         "total_s": round(statistics.median(r.seconds["total"] for r in results), 4),
         "stages_s": {k: round(statistics.median(r.seconds.get(k, 0.0) for r in results), 4) for k in stages},
@@ -78,21 +78,22 @@ def _time(weights, samples: int, steps: int, runs: int, precision: str) -> dict:
 
 def run_bench(
     weights_dir: Path | None,
-    steps: int = DEFAULT_STEPS,
+    options: SamplingOptions | None = None,
     runs: int = 5,
     reference_steps: int = 250,
     device: str = "cpu",
-    precision: str = "auto",
 ) -> dict:
+    """Time the default sampling (``options``), a batch of 10 and ``reference_steps`` DDIM steps."""
     from hoigen.diffusion.sampling import use_bf16
     from hoigen.pipeline.weights import load_weights
 
+    options = options or SamplingOptions()
     w = load_weights(weights_dir, device=device)
-    bf16 = use_bf16(precision, w.device)
+    bf16 = use_bf16(options.precision, w.device)
     out = {"machine": machine(), "frames": FRAMES, "runs": runs, "precision": "bf16" if bf16 else "fp32"}
-    out["default"] = _time(w, 1, steps, runs, precision)
-    out["batch10"] = _time(w, 10, steps, runs, precision)
-    out["reference_250"] = _time(w, 1, reference_steps, runs, precision)
+    out["default"] = _time(w, 1, options, runs)
+    out["batch10"] = _time(w, 10, options, runs)
+    out["reference_250"] = _time(w, 1, replace(options, steps=reference_steps), runs)
     out["speedup_vs_250"] = round(out["reference_250"]["total_s"] / out["default"]["total_s"], 2)
     out["batch10_over_single"] = round(out["batch10"]["total_s"] / out["default"]["total_s"], 2)
     out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)

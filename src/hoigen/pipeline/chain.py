@@ -1,27 +1,35 @@
 """The hierarchical generation chain, one plain function per stage (method_spec.md 2.9).
 
 goal pose -> milestones -> trajectory completion -> milestone poses -> motion infilling. Every
-function takes and returns numpy arrays in world or root frames (right-handed, +Y up, metres,
-30 fps; roots are planar (x, z, fx, fz)), batches all K samples (and all their segments and
-windows) into one model call, and can be swapped for another implementation with the same
-signature (the evaluation's baselines and ablations do that).
+stage takes a ``Context`` (weights, the object field, the sampling state) and numpy arrays in world
+or root frames (right-handed, +Y up, metres, 30 fps; roots are planar (x, z, fx, fz)), batches all
+K samples (and all their segments and windows) into one model call, and builds its model's
+conditions with the builder next to the model, the one training uses. A ``Chain`` holds the stage
+callables; ``run_leg`` runs one leg (start -> goal) through them, so a baseline or an ablation is
+the same chain with a stage replaced (``hoigen.pipeline.ablations``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
 from hoigen.data import features as F
 from hoigen.data import windows as W
-from hoigen.data.stats import GroupStats
-from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS
-from hoigen.diffusion.sampling import eval_mode, sample
+from hoigen.diffusion import SamplingOptions
+from hoigen.diffusion.sampling import eval_mode, sample, use_bf16
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.sensors import cylinder_occupancy, object_grid, object_grid_factors
+from hoigen.models.milestone import milestone_conditions
+from hoigen.models.milestone_pose import milestone_pose_conditions
+from hoigen.models.motion import motion_conditions
+from hoigen.models.trajectory import trajectory_conditions
 from hoigen.pipeline import traj_ops
 from hoigen.pipeline.weights import ChainWeights
 
@@ -32,13 +40,63 @@ CONTACTS = slice(117, 122)
 
 @dataclass
 class Sampling:
-    steps: int = DEFAULT_STEPS  # DDIM steps per stage
-    eta: float = 1.0  # the reference samples the stochastic DDIM variant
-    generator: torch.Generator | None = None
-    bf16: bool = False  # denoisers in bfloat16 on large calls (hoigen.diffusion.sampling.sample)
-    # classifier-free guidance of the milestone stage (None or 1: off); below 1 it mixes in the
-    # unconditional prediction, for more varied paths (docs/eval/diversity.md)
-    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE
+    """The sampling state of one generation: its options, its random stream and the bf16 choice."""
+
+    options: SamplingOptions
+    generator: torch.Generator
+    bf16: bool  # denoisers in bfloat16 on large calls (hoigen.diffusion.sampling.sample)
+
+    @classmethod
+    def start(cls, options: SamplingOptions, device: torch.device) -> Sampling:
+        """A fresh stream seeded with ``options.seed`` (every random draw of the chain comes from it)."""
+        generator = torch.Generator(device=device).manual_seed(options.seed)
+        return cls(options, generator, use_bf16(options.precision, device))
+
+    def run(self, model, w: ChainWeights, cond: dict, shape, guidance: float | None = None, **kw):
+        """``sample`` with these options: DDIM steps, eta, the stream, bf16; guidance None or 1: off."""
+        o = self.options
+        scale = None if guidance in (None, 1.0) else guidance
+        return sample(
+            model, w.scheduler, cond, shape, o.steps, o.eta, generator=self.generator, bf16=self.bf16,
+            guidance_scale=scale, **kw,
+        )  # fmt: skip
+
+
+@dataclass
+class Context:
+    """What every stage reads besides its inputs: the weights, the object and the sampling state."""
+
+    weights: ChainWeights
+    field: ObjectField
+    sampling: Sampling
+
+
+@dataclass
+class Leg:
+    """K walks from a start to a goal, the input of one pass of the chain (batched over samples)."""
+
+    start_root: np.ndarray  # (K, 4) world
+    start_pose: np.ndarray  # (K, 264) in the start root frame
+    start_action: np.ndarray  # (K, 5) action weights
+    goal_root: np.ndarray  # (K, 4) world
+    goal_pose: np.ndarray  # (K, 264) in the goal root frame
+    goal_action: int  # the goal's action index
+    num_milestones: int | None = None  # force N (benchmarks); default: drawn from the length head
+
+    def __len__(self) -> int:
+        return len(self.start_root)
+
+    def ends(self, field: ObjectField) -> tuple[F.FrameFeatures, F.FrameFeatures]:
+        """The features at the start and the goal, the object sensed around them."""
+        goal_action = np.repeat(one_hot(self.goal_action)[None], len(self), 0)
+        out = []
+        for root, pose, action in (
+            (self.start_root, self.start_pose, self.start_action),
+            (self.goal_root, self.goal_pose, goal_action),
+        ):
+            grid, cyl = sense(field, root)
+            out.append(F.FrameFeatures(root=root, grid=grid, cyl=cyl, action=action, pose=pose))
+        return out[0], out[1]
 
 
 @dataclass
@@ -55,13 +113,6 @@ class Trajectory:
 
 def to_tensor(x, w: ChainWeights) -> torch.Tensor:
     return torch.as_tensor(np.ascontiguousarray(x), dtype=torch.float32, device=w.device)
-
-
-def z_tensor(stats: GroupStats, x: np.ndarray, w: ChainWeights) -> torch.Tensor:
-    """z-scores of raw features (..., D) as a float32 tensor, in one fused torch pass (the motion
-    stage's per-frame cylinders and states of every sample, (F, 315) and (F, 122))."""
-    scale = to_tensor(1.0 / stats.std, w)
-    return torch.addcmul(to_tensor(-stats.mean / stats.std, w), to_tensor(x, w), scale)
 
 
 def to_numpy(x: torch.Tensor) -> np.ndarray:
@@ -83,15 +134,8 @@ def one_hot(action: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- goal pose
-def goal_pose_stage(
-    w: ChainWeights,
-    field: ObjectField,
-    goal_root: np.ndarray,
-    goal_height: np.ndarray,
-    action: int,
-    s: Sampling,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Goal poses (K, 264) in their goal root frames and their contacts (K, 5) (2.9 step 2).
+def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray, action: int) -> np.ndarray:
+    """Goal poses (K, 264) in their goal root frames (2.9 step 2).
 
     goal_root : (K, 4) world; goal_height : (K,) pelvis heights of the goals, metres.
 
@@ -99,107 +143,59 @@ def goal_pose_stage(
     them; then the pelvis height is averaged with the goal's and the body lifted so that both feet
     are at least 2 cm above the floor; velocities are zeroed (a held pose).
     """
+    w = ctx.weights
     prior, vq = w["goalpose-prior"], w["goalpose-vqvae"]
     k = len(goal_root)
-    _, cyl = sense(field, goal_root)  # (K, 315)
+    _, cyl = sense(ctx.field, goal_root)  # (K, 315)
     cyl_z = prior.stats["cylinder"].z(cyl)
     act = np.repeat(one_hot(action)[None], k, 0)
     with torch.inference_mode():
-        codes = prior.model.sample(to_tensor(cyl_z, w), to_tensor(act, w), generator=s.generator)
-        pose_z, contact_z = vq.model.decode(codes)
+        codes = prior.model.sample(to_tensor(cyl_z, w), to_tensor(act, w), generator=ctx.sampling.generator)
+        pose_z, _ = vq.model.decode(codes)  # the decoded contacts are not used downstream
     pose = vq.stats["pose"].unz(to_numpy(pose_z)).reshape(k, 22, 12)
-    contact = np.clip(vq.stats["contact"].unz(to_numpy(contact_z)), 0.0, 1.0)
     # 1. pelvis height: the average of the predicted one and the goal's
     pose[:, :, 1] += (0.5 * (pose[:, 0, 1] + goal_height) - pose[:, 0, 1])[:, None]
     # 2. both feet at least 2 cm above the floor
     feet = pose[:, [4, 8], 1]  # left_foot, right_foot heights
     pose[:, :, 1] += np.maximum(0.02 - feet, 0.0).mean(1)[:, None]
     pose[:, :, 9:] = 0.0
-    return pose.reshape(k, 264), contact
+    return pose.reshape(k, 264)
+
+
+def standing_pose(w: ChainWeights, k: int) -> np.ndarray:
+    """The default standing pose (K, 264): where a generation starts and where a walk ending idle ends."""
+    return np.repeat(w.standing_pose[None], k, 0)
 
 
 # --------------------------------------------------------------------------- milestones
-def milestone_conditions(st, field, start_root, start_pose, start_action, goal_root, goal_pose, goal_action):
-    """The 8 condition tokens of the milestone stage (stats ``st``).
-
-    Roots (K, 4) world, poses (K, 264), actions (K, 5).
-    """
-    g_s, c_s = sense(field, start_root)
-    g_g, c_g = sense(field, goal_root)
-    return {
-        "start_pose": st["pose"].z(start_pose),
-        "goal_pose": st["pose"].z(goal_pose),
-        "grid_start": st["object_grid"].z(g_s),
-        "grid_goal": st["object_grid"].z(g_g),
-        "cyl_start": st["cylinder"].z(c_s),
-        "cyl_goal": st["cylinder"].z(c_g),
-        "root_token": st["token"].z(F.root_token(start_root, goal_root, start_action)),
-        "goal_token": st["token"].z(F.goal_token(start_root, goal_root, goal_action)),
-    }
-
-
-def draw_lengths(
-    model, cond_t: dict, k: int, num_milestones: int | None, s: Sampling, device
-) -> torch.Tensor:
-    """Milestone counts N (K,) long from the model's length head, or all ``num_milestones``.
+def draw_lengths(model, cond_t: dict, leg: Leg, s: Sampling, device) -> torch.Tensor:
+    """Milestone counts N (K,) long from the model's length head, or all ``leg.num_milestones``.
 
     Drawn before sampling, so that sampling runs on the longest N only.
     """
-    if num_milestones is not None:
-        return torch.full((k,), int(num_milestones), dtype=torch.long, device=device)
+    if leg.num_milestones is not None:
+        return torch.full((len(leg),), int(leg.num_milestones), dtype=torch.long, device=device)
     with torch.inference_mode(), eval_mode(model):
         return model.sample_lengths(model.encode_conditions(cond_t), s.generator)
 
 
-def milestone_stage(
-    w: ChainWeights,
-    field: ObjectField,
-    start_root: np.ndarray,
-    start_pose: np.ndarray,
-    start_action: np.ndarray,
-    goal_root: np.ndarray,
-    goal_pose: np.ndarray,
-    goal_action: int,
-    s: Sampling,
-    snap: bool = True,
-    num_milestones: int | None = None,
-) -> Milestones:
+def milestone_stage(ctx: Context, leg: Leg, snap: bool = True) -> Milestones:
     """Milestones of K samples from their starts to their goals (2.9 step 3).
 
-    start_root, goal_root : (K, 4) world; start_pose, goal_pose : (K, 264) in their own root frames;
-    start_action : (K, 5) weights; goal_action : the goal's action index; num_milestones : force N
-    (default: drawn from the length head, N >= 3).
+    N is drawn from the length head (N >= 3) unless the leg forces it.
     """
+    w, s = ctx.weights, ctx.sampling
     st = w["milestone"].stats
-    k = len(start_pose)
-    cond = milestone_conditions(
-        st,
-        field,
-        start_root,
-        start_pose,
-        start_action,
-        goal_root,
-        goal_pose,
-        np.repeat(one_hot(goal_action)[None], k, 0),
-    )
-    model, cond_t = w["milestone"].model, {n: to_tensor(v, w) for n, v in cond.items()}
-    n_t = draw_lengths(model, cond_t, k, num_milestones, s, w.device)
-    out = sample(
-        model,
-        w.scheduler,
-        cond_t,
-        (k, int(n_t.max()), F.TRAJ_DIM + F.STATE_DIM),
-        s.steps,
-        s.eta,
-        lengths=n_t,
-        generator=s.generator,
-        bf16=s.bf16,
-        guidance_scale=None if s.milestone_guidance in (None, 1.0) else s.milestone_guidance,
-    )
+    k, goal_action, start_action = len(leg), leg.goal_action, leg.start_action
+    model = w["milestone"].model
+    cond_t = {n: to_tensor(v, w) for n, v in milestone_conditions(st, *leg.ends(ctx.field)).items()}
+    n_t = draw_lengths(model, cond_t, leg, s, w.device)
+    shape = (k, int(n_t.max()), F.TRAJ_DIM + F.STATE_DIM)
+    out = s.run(model, w, cond_t, shape, guidance=s.options.milestone_guidance, lengths=n_t)
     x0, lengths = to_numpy(out.x0), out.lengths.cpu().numpy()
     traj = st["traj_milestone"].from_target(x0[..., :12])  # (K, 19, 12)
     states = st["state"].from_target(x0[..., 12:])  # (K, 19, 122)
-    goal_in_start_all = planar.relative_root(start_root, goal_root)  # (K, 4)
+    goal_in_start_all = planar.relative_root(leg.start_root, leg.goal_root)  # (K, 4)
     roots, state_list = [], []
     for i in range(k):
         n = int(lengths[i])
@@ -227,7 +223,7 @@ def milestone_stage(
                 elif a == goal_action and v > 0.7 and j > 2:
                     m[j, :2] = goal_in_start[:2]
         m[0], m[-1] = F.IDENTITY_ROOT, goal_in_start
-        roots.append(planar.compose_root(start_root[i], m))
+        roots.append(planar.compose_root(leg.start_root[i], m))
         state_list.append(stt)
     return Milestones(roots, state_list)
 
@@ -244,38 +240,22 @@ def recompute_states(roots: np.ndarray, states: np.ndarray) -> np.ndarray:
     return F.state_features(roots, actions, contacts, mode="repeat").astype(np.float64)
 
 
-def trajectory_stage(
-    w: ChainWeights, field: ObjectField, ms: Milestones, s: Sampling, straight_last: bool = False
-) -> Trajectory:
+def trajectory_stage(ctx: Context, ms: Milestones, straight_last: bool = False) -> Trajectory:
     """Complete every pair of consecutive milestones into 61 frames, all segments in one batch."""
+    w, field = ctx.weights, ctx.field
     st = w["trajectory"].stats
     pairs = [(i, j) for i, r in enumerate(ms.roots) for j in range(len(r) - 1)]
     a = np.stack([ms.roots[i][j] for i, j in pairs])  # (S, 4)
     b = np.stack([ms.roots[i][j + 1] for i, j in pairs])
     sa = np.stack([ms.states[i][j] for i, j in pairs])  # (S, 122)
     sb = np.stack([ms.states[i][j + 1] for i, j in pairs])
-    g_a, c_a = sense(field, a)
-    g_b, c_b = sense(field, b)
-    cond = {
-        "start_state": st["state"].z(sa),
-        "end_state": st["state"].z(sb),
-        "grid_start": st["object_grid"].z(g_a),
-        "grid_end": st["object_grid"].z(g_b),
-        "root_token": st["token"].z(F.root_token(a, b, sa[:, STYLE_PIVOT])),
-        "goal_token": st["token"].z(F.goal_token(a, b, sb[:, STYLE_PIVOT])),
-        "cyl_start": st["cylinder"].z(c_a),
-        "cyl_end": st["cylinder"].z(c_b),
-    }
-    out = sample(
-        w["trajectory"].model,
-        w.scheduler,
-        {n: to_tensor(v, w) for n, v in cond.items()},
-        (len(pairs), W.TRAJ_WINDOW, F.TRAJ_DIM + F.STATE_DIM),
-        s.steps,
-        s.eta,
-        generator=s.generator,
-        bf16=s.bf16,
-    )
+    ends = []
+    for root, state in ((a, sa), (b, sb)):
+        grid, cyl = sense(field, root)
+        ends.append(F.FrameFeatures(root=root, grid=grid, cyl=cyl, action=state[:, STYLE_PIVOT], state=state))
+    cond = trajectory_conditions(st, *ends)
+    shape = (len(pairs), W.TRAJ_WINDOW, F.TRAJ_DIM + F.STATE_DIM)
+    out = ctx.sampling.run(w["trajectory"].model, w, {n: to_tensor(v, w) for n, v in cond.items()}, shape)
     x0 = to_numpy(out.x0)
     traj = st["traj_window"].from_target(x0[..., :12])  # (S, 61, 12)
     seg_states = st["state"].from_target(x0[..., 12:])  # (S, 61, 122)
@@ -304,15 +284,9 @@ def trajectory_stage(
 
 
 # --------------------------------------------------------------------------- milestone poses
-def milestone_pose_stage(
-    w: ChainWeights,
-    field: ObjectField,
-    tr: Trajectory,
-    start_pose: np.ndarray,
-    goal_pose: np.ndarray,
-    s: Sampling,
-) -> list[np.ndarray]:
+def milestone_pose_stage(ctx: Context, tr: Trajectory, leg: Leg) -> list[np.ndarray]:
     """Poses (N_k, 264) at every milestone frame (0, 60, ...), first and last overwritten (2.9 step 5)."""
+    w = ctx.weights
     st = w["milestone-pose"].stats
     k = len(tr.roots)
     n = np.array([(len(r) - 1) // W.MILESTONE_SPACING + 1 for r in tr.roots])
@@ -321,87 +295,65 @@ def milestone_pose_stage(
     )
     roots = np.stack([tr.roots[i][frames[i]] for i in range(k)])  # (K, 19, 4)
     states = np.stack([tr.states[i][frames[i]] for i in range(k)])  # (K, 19, 122)
-    grid, cyl = sense(field, roots)
+    grid, cyl = sense(ctx.field, roots)
     mask = np.arange(W.MAX_MILESTONES)[None] < n[:, None]
-    cond = {
-        "start_pose": st["pose"].z(start_pose),
-        "goal_pose": st["pose"].z(goal_pose),
-        "grid": st["object_grid"].z(grid),
-        "state": st["state"].z(states),
-        "cyl": st["cylinder"].z(cyl),
-    }
-    out = sample(
+    at = F.FrameFeatures(root=roots, grid=grid, cyl=cyl, state=states)
+    cond = milestone_pose_conditions(st, leg.start_pose, leg.goal_pose, at)
+    out = ctx.sampling.run(
         w["milestone-pose"].model,
-        w.scheduler,
+        w,
         {c: to_tensor(v, w) for c, v in cond.items()},
         (k, W.MAX_MILESTONES, F.POSE_DIM),
-        s.steps,
-        s.eta,
         mask=torch.as_tensor(mask, device=w.device),
-        generator=s.generator,
-        bf16=s.bf16,
     )
     poses = st["pose"].from_target(to_numpy(out.x0))
     result = []
     for i in range(k):
         p = poses[i, : n[i]].copy()
-        p[0], p[-1] = start_pose[i], goal_pose[i]
+        p[0], p[-1] = leg.start_pose[i], leg.goal_pose[i]
         result.append(p)
     return result
 
 
 # --------------------------------------------------------------------------- motion
 def motion_stage(
-    w: ChainWeights,
-    field: ObjectField,
-    tr: Trajectory,
-    milestone_poses: list[np.ndarray],
-    start_pose: np.ndarray,
-    s: Sampling,
-    start_blend: int = 11,
+    ctx: Context, tr: Trajectory, milestone_poses: list[np.ndarray], leg: Leg, start_blend: int = 11
 ) -> list[np.ndarray]:
-    """Per-frame poses (T_k, 264): overlapping 91-frame windows in one batch, cross-faded (2.9 step 6)."""
+    """Per-frame poses (T_k, 264): overlapping 91-frame windows in one batch, cross-faded (2.9 step 6).
+
+    The first ``start_blend`` frames ramp from the leg's start pose into the generated motion.
+    """
+    w, field = ctx.weights, ctx.field
     st = w["motion"].stats
     offsets = np.arange(-W.MOTION_CONTEXT, W.TRAJ_WINDOW + W.MOTION_CONTEXT)  # (91,)
     roots = np.concatenate(tr.roots)  # (F, 4): every sample's frames, sensed and encoded once
-    grid_basis, grid_cells = object_grid_factors(field, roots)  # (F, 20), (20, 2048): grid = product
-    cyl = cylinder_occupancy(field, roots)  # (F, 315)
-    gst = st["object_grid"]
+    rows = F.FrameFeatures(root=roots, cyl=cylinder_occupancy(field, roots), state=np.concatenate(tr.states))
     starts = np.cumsum([0] + [len(r) for r in tr.roots])  # (K + 1,) row of each sample's first frame
     frames, key_rows, owners = [], [], []
-    key_poses = [np.zeros((1, F.POSE_DIM))]  # keyframe pose rows (z-scores); row 0 = the other frames' zeros
-    first = 1  # row of the current sample's first milestone pose
+    first = 1  # keyframe row of the current sample's first milestone pose (row 0: no keyframe)
     for i in range(len(tr.roots)):
         n_seg = len(milestone_poses[i]) - 1
         f = np.arange(n_seg)[:, None] * W.MILESTONE_SPACING + offsets[None]  # (n_seg, 91)
         frames.append(starts[i] + np.clip(f, 0, starts[i + 1] - starts[i] - 1))  # ends padded by repetition
-        key_poses.append(st["pose"].z(milestone_poses[i]))  # (n_seg + 1, 264)
-        rows = np.zeros((n_seg, len(offsets)), np.int64)  # window j: milestones j and j + 1 at 15 and 75
-        rows[:, W.KEYFRAMES[0]] = first + np.arange(n_seg)
-        rows[:, W.KEYFRAMES[1]] = first + 1 + np.arange(n_seg)
-        key_rows.append(rows)
+        rows_i = np.zeros((n_seg, len(offsets)), np.int64)  # window j: milestones j and j + 1 at 15 and 75
+        rows_i[:, W.KEYFRAMES[0]] = first + np.arange(n_seg)
+        rows_i[:, W.KEYFRAMES[1]] = first + 1 + np.arange(n_seg)
+        key_rows.append(rows_i)
         first += n_seg + 1
         owners += [(i, j) for j in range(n_seg)]
-    cond = {
-        "grid_basis": to_tensor(grid_basis, w),  # (F, 20); z(grid) = basis @ cells / std - mean / std
-        "grid_matrix": to_tensor(grid_cells / gst.std, w),  # (20, 2048)
-        "grid_offset": to_tensor(-gst.mean / gst.std, w),  # (2048,)
-        "cyl": z_tensor(st["cylinder"], cyl, w),  # (F, 315)
-        "state": z_tensor(st["state"], np.concatenate(tr.states), w),  # (F, 122)
-        "frames": torch.as_tensor(np.concatenate(frames), device=w.device),  # (S, 91) long
-        "keyframe_pose": to_tensor(np.concatenate(key_poses), w),  # (R, 264)
-        "keyframe_rows": torch.as_tensor(np.concatenate(key_rows), device=w.device),  # (S, 91) long
-    }
-    out = sample(
-        w["motion"].model,
-        w.scheduler,
-        cond,
-        (len(owners), len(offsets), F.POSE_DIM),
-        s.steps,
-        s.eta,
-        generator=s.generator,
-        bf16=s.bf16,
+    cond = motion_conditions(
+        st,
+        rows,
+        np.concatenate(frames),  # (S, 91)
+        np.concatenate(milestone_poses),  # (R, 264): every sample's milestone poses, each encoded once
+        np.concatenate(key_rows),  # (S, 91)
+        grid_factors=object_grid_factors(field, roots),  # (F, 20), (20, 2048): grid = product
     )
+    index = ("frames", "keyframe_rows")  # the row indices stay long
+    cond_t = {
+        k: torch.as_tensor(v, device=w.device) if k in index else to_tensor(v, w) for k, v in cond.items()
+    }
+    out = ctx.sampling.run(w["motion"].model, w, cond_t, (len(owners), len(offsets), F.POSE_DIM))
     windows_z = st["pose"].target_to_z(out.x0.cpu().numpy())  # (S, 91, 264) float32 z-space for blending
     fade = traj_ops.crossfade_weights(len(offsets), 2 * W.MOTION_CONTEXT + 1)  # (91,)
     acc, wsum = np.zeros((len(roots), F.POSE_DIM)), np.zeros((len(roots), 1))  # (F, 264), (F, 1)
@@ -417,11 +369,63 @@ def motion_stage(
         )
         n = min(start_blend, len(z))
         ramp = np.linspace(0, 1, n)[:, None]
-        z[:n] = (1 - ramp) * st["pose"].z(start_pose[i])[None] + ramp * z[:n]
+        z[:n] = (1 - ramp) * st["pose"].z(leg.start_pose[i])[None] + ramp * z[:n]
         result.append(st["pose"].unz(z))
     return result
 
 
-def standing_goal_pose(w: ChainWeights, k: int) -> np.ndarray:
-    """The default standing pose, (K, 264): the goal pose of a walk that ends idle."""
-    return np.repeat(w.standing_pose[None], k, 0)
+# --------------------------------------------------------------------------- the chain as a value
+@dataclass(frozen=True)
+class Chain:
+    """The stage callables of one method; a baseline or an ablation replaces some of them.
+
+    Signatures: ``goal_pose(ctx, goal_root, goal_height, action) -> (K, 264)``,
+    ``milestones(ctx, leg) -> Milestones``, ``trajectory(ctx, ms) -> Trajectory``,
+    ``milestone_poses(ctx, tr, leg) -> list of (N_k, 264)``, ``motion(ctx, tr, poses, leg) -> list of
+    (T_k, 264)``. ``whole_leg(ctx, leg) -> list of (roots, poses, states)``, where set, replaces the
+    four leg stages by one model (the single-stage baseline).
+    """
+
+    goal_pose: Callable = goal_pose_stage
+    milestones: Callable = milestone_stage
+    trajectory: Callable = trajectory_stage
+    milestone_poses: Callable = milestone_pose_stage
+    motion: Callable = motion_stage
+    whole_leg: Callable | None = None
+
+
+HGHOI = Chain()
+
+
+@dataclass
+class StageTimer:
+    """Seconds per stage name, summed over calls: ``with timer("motion"): ...``."""
+
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    @contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+
+
+def run_leg(chain: Chain, ctx: Context, leg: Leg, timer: StageTimer) -> list[tuple[np.ndarray, ...]]:
+    """One pass of milestones -> trajectory -> milestone poses -> motion for the K samples of ``leg``.
+
+    Returns per sample (roots (T, 4) world, poses (T, 264), states (T, 122)).
+    """
+    if chain.whole_leg is not None:
+        with timer("single_stage"):
+            return chain.whole_leg(ctx, leg)
+    with timer("milestones"):
+        ms = chain.milestones(ctx, leg)
+    with timer("trajectory"):
+        tr = chain.trajectory(ctx, ms)
+    with timer("milestone_poses"):
+        mp = chain.milestone_poses(ctx, tr, leg)
+    with timer("motion"):
+        poses = chain.motion(ctx, tr, mp, leg)
+    return [(tr.roots[i], poses[i], tr.states[i]) for i in range(len(poses))]

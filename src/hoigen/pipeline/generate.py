@@ -14,26 +14,28 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-import torch
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
-from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS
-from hoigen.diffusion.sampling import Precision, use_bf16
+from hoigen.data.windows import MAX_MILESTONES, MILESTONE_SPACING
+from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
-from hoigen.pipeline import ablations, chain
-from hoigen.pipeline.ablations import Ablation
+from hoigen.pipeline import chain
+from hoigen.pipeline.ablations import CHAINS
 from hoigen.pipeline.foot_cleanup import clean_feet
-from hoigen.pipeline.goal import ChosenGoal, GoalSource, choose_goals
-from hoigen.pipeline.path_milestones import path_milestones
-from hoigen.pipeline.single_stage import single_stage_pass
+from hoigen.pipeline.goal import GOAL_SOURCES, ChosenGoal, GoalSource, choose_goals
 from hoigen.pipeline.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 from hoigen.pipeline.weights import ChainWeights
 
 ACTION_INDEX = {"sit": SIT, "lie": LIEDOWN}
 FPS = 30.0
+MAX_SAMPLES = 1000
+# the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a
+# person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
+MAX_WALK_METRES = 30.0
+assert (MAX_MILESTONES - 1) * MILESTONE_SPACING / FPS == 36.0
 
 
 @dataclass
@@ -47,18 +49,14 @@ class Request:
     end: tuple[float, float, float] | None = None
     start_pose: np.ndarray | None = None  # (264,) pose features in the start root frame; default standing
     samples: int = 3
-    seed: int = 0
-    steps: int = DEFAULT_STEPS
     goal_source: GoalSource = "auto"
     goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
     hold_seconds: float = 3.0
-    mesh_path: str | None = None  # for error messages
-    # swap one stage for a stand-in (the evaluation's ablations), or "single-stage": the one-DDPM baseline
-    ablation: Ablation | Literal["single-stage"] | None = None
+    method: str = "hoigen"  # a chain of hoigen.pipeline.ablations.CHAINS (the evaluation's baselines)
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
-    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE  # < 1: more varied paths
-    precision: Precision = "auto"  # bf16 where it is fast (hoigen.diffusion.sampling.use_bf16)
+    sampling: SamplingOptions = field(default_factory=SamplingOptions)
+    mesh_path: str | None = None  # for error messages
 
 
 @dataclass
@@ -74,22 +72,50 @@ def root_from_xz_yaw_deg(xzy) -> np.ndarray:
     return planar.root_from_xz_yaw(x, z, np.radians(yaw))
 
 
-def _validate_request(req: Request, mesh_world) -> None:
-    """Checks that need no object field (run first: a huge object would not fit a field)."""
-    if req.action not in ACTION_INDEX:
-        raise HoigenError(f"unknown action {req.action!r}: choose sit or lie")
-    if req.samples < 1 or req.steps < 1:
-        raise HoigenError("samples and steps must be at least 1")
-    size = np.ptp(np.asarray(mesh_world.vertices), axis=0)
+def check_choices(action: str, goal_source: str) -> None:
+    if action not in ACTION_INDEX:
+        raise HoigenError(f"unknown action {action!r}: choose sit or lie")
+    if goal_source not in GOAL_SOURCES:
+        raise HoigenError(f"unknown goal source {goal_source!r}: choose {', '.join(GOAL_SOURCES)}")
+
+
+def check_request(req: Request) -> object:
+    """The checks that need neither weights nor the object's field; returns the placed mesh."""
+    check_choices(req.action, req.goal_source)
+    if not 1 <= req.samples <= MAX_SAMPLES:
+        raise HoigenError(f"samples must be between 1 and {MAX_SAMPLES}, got {req.samples}")
+    if req.method not in CHAINS:
+        raise HoigenError(f"unknown method {req.method!r}; choose from {', '.join(CHAINS)}")
+    if not 0.0 <= req.hold_seconds <= 60.0:
+        raise HoigenError(f"the hold must be 0-60 s, got {req.hold_seconds}")
+    mesh_world = req.mesh.copy()
+    mesh_world.apply_transform(req.placement)
+    bounds = np.asarray(mesh_world.bounds)  # (2, 3)
+    size = bounds[1] - bounds[0]
     if not 0.2 <= float(np.linalg.norm(size)) <= 12.0:
         raise HoigenError(
             f"object is {size.round(2).tolist()} m: absurdly {'small' if size.max() < 1 else 'large'}"
             " (wrong units or scale?)",
             req.mesh_path,
         )
+    centre = 0.5 * (bounds[0] + bounds[1])[[0, 2]]
+    for name, xzy in (("start", req.start), ("end", req.end)):
+        if xzy is not None and np.linalg.norm(np.asarray(xzy[:2], float) - centre) > MAX_WALK_METRES:
+            raise HoigenError(
+                f"the {name} point ({xzy[0]:.2f}, {xzy[1]:.2f}) is "
+                f"{np.linalg.norm(np.asarray(xzy[:2], float) - centre):.1f} m from the object; the longest "
+                f"walk the model makes is {MAX_WALK_METRES:.0f} m (36 s)"
+            )
+    return mesh_world
 
 
-def _validate_points(req: Request, field_: ObjectField) -> None:
+def prepare(req: Request) -> tuple[object, ObjectField]:
+    """Every check that needs no weights, cheapest first, so that they run before loading them.
+
+    Returns the placed mesh and its object field (the sensing), which ``generate`` then uses.
+    """
+    mesh_world = check_request(req)
+    field_ = ObjectField(mesh_world, req.placement)
     for name, xzy in (("start", req.start), ("end", req.end)):
         if xzy is None:
             continue
@@ -97,77 +123,7 @@ def _validate_points(req: Request, field_: ObjectField) -> None:
         column = np.stack([np.full(12, x), np.linspace(0.1, 1.7, 12), np.full(12, z)], axis=1)
         if field_.distance(column).min() < 0.15:
             raise HoigenError(f"the {name} point ({x:.2f}, {z:.2f}) is inside or against the object")
-
-
-class _Timer:
-    def __init__(self):
-        self.seconds: dict[str, float] = {}
-
-    def __call__(self, name, fn, *args, **kw):
-        t0 = time.perf_counter()
-        out = fn(*args, **kw)
-        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
-        return out
-
-
-def run_chain(
-    w: ChainWeights,
-    field_: ObjectField,
-    start_root,
-    start_pose,
-    start_action,
-    goal_root,
-    goal_pose,
-    goal_action: int,
-    s: chain.Sampling,
-    timer: _Timer,
-    ablation: Ablation | Literal["single-stage"] | None = None,
-    num_milestones: int | None = None,
-):
-    """One pass of milestones -> trajectory -> milestone poses -> motion for K samples.
-
-    ``ablation`` swaps a stage for its stand-in (``hoigen.pipeline.ablations``), or all four for the
-    ``single-stage`` baseline (``hoigen.pipeline.single_stage``).
-    Returns per sample (roots (T, 4), poses (T, 264), states (T, 122)).
-    """
-    if ablation == "single-stage":
-        args = (w, field_, start_root, start_pose, start_action, goal_root, goal_pose, goal_action, s)
-        return timer("single_stage", single_stage_pass, *args, num_milestones=num_milestones)
-    if ablation in ("astar", "no-milestones"):
-        ms = timer(
-            "milestones",
-            path_milestones,
-            field_ if ablation == "astar" else None,
-            start_root,
-            goal_root,
-            start_action,
-            goal_action,
-        )
-    else:
-        ms = timer(
-            "milestones",
-            chain.milestone_stage,
-            w,
-            field_,
-            start_root,
-            start_pose,
-            start_action,
-            goal_root,
-            goal_pose,
-            goal_action,
-            s,
-            num_milestones=num_milestones,
-        )
-    if ablation == "no-trajectory-completion":
-        tr = timer("trajectory", ablations.straight_trajectory, ms)
-    else:
-        tr = timer("trajectory", chain.trajectory_stage, w, field_, ms, s)
-    if ablation == "no-milestone-poses":
-        mp = timer("milestone_poses", ablations.endpoint_milestone_poses, tr, start_pose, goal_pose)
-    else:
-        mp = timer("milestone_poses", chain.milestone_pose_stage, w, field_, tr, start_pose, goal_pose, s)
-    poses = timer("motion", chain.motion_stage, w, field_, tr, mp, start_pose, s)
-    return [(tr.roots[i], poses[i], tr.states[i]) for i in range(len(poses))]
+    return mesh_world, field_
 
 
 def _labels(states: np.ndarray) -> np.ndarray:
@@ -200,76 +156,55 @@ def to_sequence(
     )
 
 
-def generate(req: Request, w: ChainWeights) -> Result:
-    """Run the whole job; nothing is written (see ``write_result``)."""
+def generate(req: Request, w: ChainWeights, prepared: tuple[object, ObjectField] | None = None) -> Result:
+    """Run the whole job; nothing is written (see ``write_result``).
+
+    ``prepared``: the result of ``prepare(req)`` where the caller ran it already.
+    """
     t_total = time.perf_counter()
-    timer = _Timer()
-    mesh_world = req.mesh.copy()
-    mesh_world.apply_transform(req.placement)
-    _validate_request(req, mesh_world)
-    field_ = timer("sensing", ObjectField, mesh_world, req.placement)
-    _validate_points(req, field_)
-    torch.manual_seed(req.seed)
-    gen = torch.Generator(device=w.device).manual_seed(req.seed)
-    rng = np.random.default_rng(req.seed)
-    s = chain.Sampling(
-        steps=req.steps,
-        generator=gen,
-        bf16=use_bf16(req.precision, w.device),
-        milestone_guidance=req.milestone_guidance,
-    )
+    timer = chain.StageTimer()
+    with timer("sensing"):
+        mesh_world, field_ = prepared or prepare(req)
+    ctx = chain.Context(w, field_, chain.Sampling.start(req.sampling, w.device))
+    rng = np.random.default_rng(req.sampling.seed)
+    method = CHAINS[req.method]
     k, action = req.samples, ACTION_INDEX[req.action]
+    n_approach, n_leave = req.milestones or (None, None)
     # 1. goals and goal poses
     if req.goal is not None:
         x, y, z, yaw = (float(v) for v in req.goal)
         fwd = np.array([np.sin(np.radians(yaw)), 0.0, np.cos(np.radians(yaw))])
         goals = [ChosenGoal(np.array([x, y, z]), fwd, "given")] * k
     else:
-        goals = timer(
-            "goal",
-            choose_goals,
-            w,
-            mesh_world,
-            field_,
-            req.action,
-            k,
-            req.goal_source,
-            rng,
-            gen,
-            req.mesh_path,
-        )
+        with timer("goal"):
+            goals = choose_goals(
+                w,
+                mesh_world,
+                field_,
+                req.action,
+                k,
+                req.goal_source,
+                rng,
+                ctx.sampling.generator,
+                req.mesh_path,
+            )
     goal_root = np.stack([g.root for g in goals])  # (K, 4)
-    if req.ablation == "no-goalpose":
-        goal_pose = ablations.standing_goal_pose(w, goals)
-    else:
-        goal_pose, _ = timer(
-            "goal_pose",
-            chain.goal_pose_stage,
-            w,
-            field_,
-            goal_root,
-            np.array([g.position[1] for g in goals]),
-            action,
-            s,
-        )
+    with timer("goal_pose"):
+        goal_pose = method.goal_pose(ctx, goal_root, np.array([g.position[1] for g in goals]), action)
     # 2. approach and interaction
-    start_root = np.repeat(root_from_xz_yaw_deg(req.start)[None], k, 0)
-    start_pose = np.repeat((w.standing_pose if req.start_pose is None else req.start_pose)[None], k, 0)
-    start_action = np.repeat(chain.one_hot(IDLE)[None], k, 0)
-    approach = run_chain(
-        w,
-        field_,
-        start_root,
-        start_pose,
-        start_action,
-        goal_root,
-        goal_pose,
-        action,
-        s,
-        timer,
-        req.ablation,
-        None if req.milestones is None else req.milestones[0],
+    start_pose = (
+        chain.standing_pose(w, k) if req.start_pose is None else np.repeat(req.start_pose[None], k, 0)
     )
+    approach_leg = chain.Leg(
+        start_root=np.repeat(root_from_xz_yaw_deg(req.start)[None], k, 0),
+        start_pose=start_pose,
+        start_action=np.repeat(chain.one_hot(IDLE)[None], k, 0),
+        goal_root=goal_root,
+        goal_pose=goal_pose,
+        goal_action=action,
+        num_milestones=n_approach,
+    )
+    approach = chain.run_leg(method, ctx, approach_leg, timer)
     hold = int(round(req.hold_seconds * FPS))
     parts = [[(r, p, st)] for r, p, st in approach]
     for i, (r, p, st) in enumerate(approach):  # hold the last pose
@@ -278,25 +213,16 @@ def generate(req: Request, w: ChainWeights) -> Result:
         )
     # 3. leave to the end point
     if req.end is not None:
-        end_root = np.repeat(root_from_xz_yaw_deg(req.end)[None], k, 0)
-        seated_root = np.stack([r[-1] for r, _, _ in approach])
-        seated_pose = np.stack([held_pose(p) for _, p, _ in approach])
-        seated_action = np.stack([np.clip(st[-1, chain.STYLE_PIVOT], 0, 1) for _, _, st in approach])
-        leave = run_chain(
-            w,
-            field_,
-            seated_root,
-            seated_pose,
-            seated_action,
-            end_root,
-            chain.standing_goal_pose(w, k),
-            IDLE,
-            s,
-            timer,
-            req.ablation,
-            None if req.milestones is None else req.milestones[1],
+        leave_leg = chain.Leg(
+            start_root=np.stack([r[-1] for r, _, _ in approach]),
+            start_pose=np.stack([held_pose(p) for _, p, _ in approach]),
+            start_action=np.stack([np.clip(st[-1, chain.STYLE_PIVOT], 0, 1) for _, _, st in approach]),
+            goal_root=np.repeat(root_from_xz_yaw_deg(req.end)[None], k, 0),
+            goal_pose=chain.standing_pose(w, k),
+            goal_action=IDLE,
+            num_milestones=n_leave,
         )
-        for i, (r, p, st) in enumerate(leave):
+        for i, (r, p, st) in enumerate(chain.run_leg(method, ctx, leave_leg, timer)):
             parts[i].append((r[1:], p[1:], st[1:]))
     # 4. assemble
     sequences = []
@@ -308,7 +234,8 @@ def generate(req: Request, w: ChainWeights) -> Result:
         phases = {"approach": (0, a - 1), "interaction": (a - 1, a - 1 + hold)}
         if req.end is not None:
             phases["leave"] = (a - 1 + hold, len(roots) - 1)
-        sequences.append(timer("skeleton", to_sequence, w, roots, poses, states, phases, req.foot_cleanup))
+        with timer("skeleton"):
+            sequences.append(to_sequence(w, roots, poses, states, phases, req.foot_cleanup))
     timer.seconds["total"] = time.perf_counter() - t_total
     return Result(sequences, goals, mesh_world, {k_: round(v, 4) for k_, v in timer.seconds.items()})
 

@@ -1,7 +1,7 @@
 """Step 1 of the chain: where the pelvis goes on the object (method_spec.md 1.11, 2.9 step 1).
 
 Two sources: the learned GoalNet (a cVAE over the object grid in the object-centre frame) and the
-geometric goal finder (``hoigen.pipeline.goal_finder``). ``"auto"`` uses the finder, which measured
+geometric goal finder (``hoigen.geometry.goal_finder``). ``"auto"`` uses the finder, which measured
 better on held-out furniture (top-1 9.5 vs 10.1 cm, heading 0 vs 7.9 degrees, recall@8 0.91 vs 0.72,
 ``scripts/eval_goalnet.py``), and falls back to plausible GoalNet samples (a pelvis 0.25-1.0 m above
 the floor, outside the object, with a surface within 0.3 m below) where the finder finds no surface
@@ -23,6 +23,7 @@ from hoigen.geometry.sensors import object_centre_to_world, object_grid_local
 from hoigen.pipeline.weights import ChainWeights
 
 GoalSource = Literal["auto", "goalnet", "geometric"]
+GOAL_SOURCES = ("auto", "goalnet", "geometric")
 
 
 @dataclass
@@ -69,7 +70,7 @@ def goalnet_goals(
 
 def geometric_goals(mesh_world, field: ObjectField, action: str, mesh_path=None) -> list[ChosenGoal]:
     """Goals of the geometric finder, best first (raises HoigenError when there is no surface)."""
-    from hoigen.pipeline.goal_finder import find_goals
+    from hoigen.geometry.goal_finder import find_goals
 
     goals = find_goals(mesh_world, action, field=field)
     if not goals:

@@ -5,11 +5,12 @@ One job per line, a JSON object::
     {"id": "chair_a", "object": "meshes/chair.obj", "placement": [1.0, -0.5, 30.0],
      "action": "sit", "start": [0, 3, 180], "end": [2.5, 2.5, 60], "samples": 10, "seed": 7}
 
-``object`` is a mesh path (relative paths are relative to the JSONL file); ``placement`` is
-(x, z, yaw[, scale]) in metres and degrees (default at the origin); ``start`` / ``end`` are
-(x, z, yaw), ``end`` null or absent for no leave phase; ``samples`` (default 1), ``seed``
-(default: the line number), ``steps`` (default: the sampling default) and ``id`` (default
-``job_<line>``) are optional. Each finished job is a folder ``DIR/<id>/`` (the files of
+The keys are the fields of ``hoigen.pipeline.request`` (the options of ``hoigen generate``, with
+the same names and defaults: ``object``, ``placement``, ``action``, ``start``, ``end``,
+``start_pose``, ``goal``, ``goal_source``, ``samples``, ``hold_seconds``, ``foot_cleanup``,
+``steps``, ``seed``, ``precision``, ``milestone_guidance``) plus ``id`` (default ``job_<line>``);
+relative paths are relative to the JSONL file; ``samples`` defaults to 1 and ``seed`` to the
+line number. Each finished job is a folder ``DIR/<id>/`` (the files of
 ``hoigen generate``, without the viewer) that appears whole: it is written beside and renamed, so a
 killed run resumes by skipping the jobs whose folder exists.
 
@@ -26,48 +27,26 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from hoigen.diffusion import DEFAULT_STEPS
 from hoigen.errors import HoigenError
+from hoigen.pipeline.request import FIELDS, request_options
 
-KEYS = {"id", "object", "placement", "action", "start", "end", "samples", "seed", "steps"}
+KEYS = {"id", *FIELDS}
 
 
 @dataclass(frozen=True)
 class Job:
     id: str
     object: Path
-    placement: tuple[float, ...]  # (x, z, yaw) or (x, z, yaw, scale)
-    action: str
-    start: tuple[float, float, float]
-    end: tuple[float, float, float] | None
-    samples: int
-    seed: int
-    steps: int
-
-
-def _numbers(value, n: tuple[int, ...], what: str, where: str) -> tuple[float, ...]:
-    if not isinstance(value, list | tuple) or len(value) not in n:
-        sizes = " or ".join(map(str, n))
-        raise HoigenError(f"{what} must be a list of {sizes} numbers, got {value!r}", where)
-    try:
-        out = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise HoigenError(f"{what} must be numbers, got {value!r}", where) from None
-    if not all(np.isfinite(out)):
-        raise HoigenError(f"{what} must be finite, got {value!r}", where)
-    return out
-
-
-def _count(value, what: str, where: str, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise HoigenError(f"{what} must be an integer >= {lo}, got {value!r}", where)
-    return value
+    options: dict  # the Request's arguments but the mesh (hoigen.pipeline.request.request_options)
+    where: str  # FILE:LINE, for error messages
 
 
 def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
-    """One JSONL line (``number`` counts from 1) -> Job; ``where`` names the file and line in errors."""
+    """One JSONL line (``number`` counts from 1) -> Job; ``where`` names the file and line in errors.
+
+    Every field is parsed and checked here (``request_options``), so a bad line fails before any
+    model loads; the mesh is read when the job runs.
+    """
     try:
         d = json.loads(line)
     except json.JSONDecodeError as e:
@@ -79,24 +58,12 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
         raise HoigenError(f"unknown keys {', '.join(unknown)} (known: {', '.join(sorted(KEYS))})", where)
     if "object" not in d or not isinstance(d["object"], str):
         raise HoigenError("a job needs an object mesh path", where)
-    job_id = str(d.get("id", f"job_{number:05d}"))
+    job_id = str(d.pop("id", f"job_{number:05d}"))
     if not job_id or "/" in job_id or "\\" in job_id or job_id.startswith("."):
         raise HoigenError(f"id {job_id!r} is not a plain folder name", where)
-    action = d.get("action", "sit")
-    if action not in ("sit", "lie"):
-        raise HoigenError(f"unknown action {action!r}: choose sit or lie", where)
-    end = d.get("end")
-    return Job(
-        id=job_id,
-        object=(folder / d["object"]).resolve() if not Path(d["object"]).is_absolute() else Path(d["object"]),
-        placement=_numbers(d.get("placement", [0, 0, 0]), (3, 4), "placement", where),
-        action=action,
-        start=_numbers(d.get("start", [0, 3, 180]), (3,), "start", where),
-        end=None if end is None else _numbers(end, (3,), "end", where),
-        samples=_count(d.get("samples", 1), "samples", where, 1),
-        seed=_count(d.get("seed", number), "seed", where, 0),
-        steps=_count(d.get("steps", DEFAULT_STEPS), "steps", where, 1),
-    )
+    obj = Path(d.pop("object"))
+    options = request_options({"samples": 1, "seed": number, **d}, where, folder)
+    return Job(job_id, obj if obj.is_absolute() else (folder / obj).resolve(), options, where)
 
 
 def read_jobs(path: str | Path) -> list[Job]:
@@ -139,8 +106,8 @@ def run_jobs(
     """Run this rank's share of the jobs that have no output folder yet; returns counts and seconds."""
     from tqdm import tqdm
 
-    from hoigen.io.mesh import load_mesh, placement_matrix
-    from hoigen.pipeline.generate import Request, generate
+    from hoigen.io.mesh import load_mesh
+    from hoigen.pipeline.generate import Request, check_request, generate
     from hoigen.pipeline.outputs import write_result
     from hoigen.pipeline.weights import load_weights, resolve_device
 
@@ -150,23 +117,22 @@ def run_jobs(
     out.mkdir(parents=True, exist_ok=True)
     mine = jobs[rank::world]
     todo = [j for j in mine if not (out / j.id / "summary.json").exists()]
-    weights = load_weights(weights_dir, device=resolve_device(device))
     meshes: dict[Path, object] = {}
+    requests = []
+    for j in todo:  # every request checked before the weights load (those needing a field: in generate)
+        if j.object not in meshes:
+            meshes[j.object] = load_mesh(j.object)
+        requests.append(Request(mesh=meshes[j.object], mesh_path=str(j.object), **j.options))
+        try:
+            check_request(requests[-1])
+        except HoigenError as e:
+            raise HoigenError(str(e), j.where) from None
+    weights = load_weights(weights_dir, device=resolve_device(device))
     t0 = time.perf_counter()
-    for job in tqdm(todo, desc=f"jobs (rank {rank}/{world})", disable=not progress):
-        if job.object not in meshes:
-            meshes[job.object] = load_mesh(job.object)
-        req = Request(
-            mesh=meshes[job.object],
-            placement=placement_matrix(*job.placement),
-            action=job.action,
-            start=job.start,
-            end=job.end,
-            samples=job.samples,
-            seed=job.seed,
-            steps=job.steps,
-            mesh_path=str(job.object),
-        )
+    bar = tqdm(
+        list(zip(todo, requests, strict=True)), desc=f"jobs (rank {rank}/{world})", disable=not progress
+    )
+    for job, req in bar:
         res = generate(req, weights)
         partial = out / f".{job.id}.partial-{rank}"
         shutil.rmtree(partial, ignore_errors=True)

@@ -9,12 +9,23 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from dataclasses import asdict, fields
 from pathlib import Path
 
 import numpy as np
 
 from hoigen.data.clips import ACTIONS
 from hoigen.pipeline.generate import Request, Result
+
+
+def request_record(req: Request) -> dict:
+    """Every option of ``req`` (``dataclasses.asdict``) as JSON values; the mesh by its path."""
+    record = {f.name: getattr(req, f.name) for f in fields(req) if f.name != "mesh"}
+    record["sampling"] = asdict(req.sampling)
+    for k, v in record.items():
+        if isinstance(v, np.ndarray):
+            record[k] = np.round(v, 6).tolist()  # the placement matrix, a start pose
+    return record
 
 
 def summary_dict(req: Request, res: Result) -> dict:
@@ -34,17 +45,18 @@ def summary_dict(req: Request, res: Result) -> dict:
         "action": req.action,
         "start": list(req.start),
         "end": None if req.end is None else list(req.end),
-        "seed": req.seed,
-        "steps": req.steps,
+        "seed": req.sampling.seed,
+        "steps": req.sampling.steps,
         "labels": list(ACTIONS),
         "seconds": res.seconds,
+        "request": request_record(req),
     }
 
 
 def write_result(req: Request, res: Result, out: str | Path, viewer: bool = True) -> Path:
     """Write all outputs of ``res`` into ``out`` (created if needed); returns ``out``."""
-    from hoigen.io.export import write_bvh_sequence, write_npz
-    from hoigen.io.gltf import write_glb
+    from hoigen.export.files import write_bvh_sequence, write_npz
+    from hoigen.export.gltf import write_glb
     from hoigen.viz.viewer import write_viewer
 
     out = Path(out)

@@ -19,7 +19,7 @@ import torch
 from hoigen.data.stats import Stats
 from hoigen.diffusion.scheduler import DiffusionScheduler, SchedulerConfig
 from hoigen.errors import HoigenError
-from hoigen.train.checkpoint import load_checkpoint
+from hoigen.models.checkpoint import load_checkpoint
 
 REQUIRED_STAGES = ("goalpose-vqvae", "goalpose-prior", "milestone", "milestone-pose", "trajectory", "motion")
 OPTIONAL_STAGES = ("goalnet", "single-stage")  # the geometric finder / the evaluation's baseline

@@ -20,8 +20,8 @@ import torch
 
 from hoigen.diffusion.scheduler import DiffusionScheduler, SchedulerConfig
 from hoigen.errors import HoigenError
+from hoigen.models.checkpoint import MODEL_CLASSES, load_train_state, save_checkpoint
 from hoigen.train import CHAIN_STAGES
-from hoigen.train.checkpoint import MODEL_CLASSES, load_train_state, save_checkpoint
 from hoigen.train.presets import STAGES, TrainConfig, preset
 from hoigen.train.stages import stage_data, stage_loss, to_torch
 

@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hoigen.data import datasets as D
-from hoigen.data.stats import Stats
+from hoigen.data.stats import GroupStats, Stats
+from hoigen.data.store import FeatureStore, fit_root_in_start
 from hoigen.errors import HoigenError
+from hoigen.train import datasets as D
 
 
 @dataclass
@@ -36,12 +37,12 @@ def to_torch(batch, device) -> dict:
     return torch.from_numpy(np.ascontiguousarray(batch)).to(device)
 
 
-def _open_cache(cache: Path) -> tuple[D.FeatureStore, dict, Stats]:
+def _open_cache(cache: Path) -> tuple[FeatureStore, dict, Stats]:
     summary_path = cache / "summary.json"
     if not summary_path.exists():
         raise HoigenError("not a feature cache (no summary.json): run `hoigen data build` first", cache)
     summary = json.loads(summary_path.read_text())
-    store = D.FeatureStore.load(cache, summary["split"]["train"])
+    store = FeatureStore.load(cache, summary["split"]["train"])
     with np.load(cache / "datasets.npz") as f:
         windows = {k: f[k] for k in f.files}
     return store, windows, Stats.load(cache / "stats.npz")
@@ -50,9 +51,7 @@ def _open_cache(cache: Path) -> tuple[D.FeatureStore, dict, Stats]:
 def stage_data(stage: str, data: Path, run_dir: Path, device: str = "cpu") -> StageData:
     """The training samples of ``stage`` from a feature cache (or furniture folders for goalnet)."""
     if stage == "goalnet":
-        from hoigen.data.goals import goalnet_dataset
-
-        return goalnet_dataset(data, run_dir)
+        return goalnet_data(data, run_dir)
     store, win, stats = _open_cache(data)
     info = {"cache": str(data)}
     if stage == "milestone":
@@ -91,7 +90,7 @@ def stage_data(stage: str, data: Path, run_dir: Path, device: str = "cpu") -> St
         from hoigen.models.single_stage import FRAMES_PER_TOKEN
 
         w = win["milestone"][:, :2]
-        stats.groups["root_in_start"] = D.fit_root_in_start(store, w)
+        stats.groups["root_in_start"] = fit_root_in_start(store, w)
         return StageData(
             len(w),
             lambda i: D.single_stage_batch(store, stats, w[i], FRAMES_PER_TOKEN),
@@ -113,9 +112,27 @@ def stage_data(stage: str, data: Path, run_dir: Path, device: str = "cpu") -> St
     raise ValueError(f"unknown stage {stage!r}")
 
 
+def goalnet_data(objects_dir: Path, run_dir: Path | None = None) -> StageData:
+    """GoalNet's training pairs (object grid, goal), z-scored; the held-out objects left out."""
+    from hoigen.data.goals import build_goal_samples
+
+    cache = (Path(run_dir) if run_dir else Path(objects_dir)) / "goalnet" / "samples.npz"
+    a = build_goal_samples(objects_dir, cache)
+    train = ~a["heldout"]
+    grid, goal = a["grid"][train], a["goal"][train]
+    stats = Stats({"goal_grid": GroupStats.fit(grid), "goal": GroupStats.fit(goal)})
+    gz, yz = stats["goal_grid"].z(grid).astype(np.float32), stats["goal"].z(goal).astype(np.float32)
+    info = {
+        "objects": str(objects_dir),
+        "train_pairs": int(train.sum()),
+        "heldout_pairs": int((~train).sum()),
+    }
+    return StageData(len(gz), lambda i: {"grid": gz[i], "goal": yz[i]}, stats, info)
+
+
 def _goal_codes(store, stats, frames, vqvae_dir: Path, device) -> np.ndarray:
     """Part codes (S, 6) of every goal-pose sample, from the run's trained VQ-VAE."""
-    from hoigen.train.checkpoint import load_checkpoint
+    from hoigen.models.checkpoint import load_checkpoint
 
     if not (vqvae_dir / "model.safetensors").exists():
         raise HoigenError(

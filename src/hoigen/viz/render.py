@@ -17,7 +17,8 @@ import numpy as np
 
 from hoigen.data.sequence import MotionSequence
 from hoigen.data.skeleton import BODY_PARENTS, PELVIS
-from hoigen.io.export import atomic_write, check_sequence
+from hoigen.export.files import check_sequence
+from hoigen.io.atomic import atomic_write
 
 SAMPLE_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf")
 OBJECT_COLOUR = "#c9a46c"

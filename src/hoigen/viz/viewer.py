@@ -29,7 +29,8 @@ from hoigen.data.clips import ACTIONS
 from hoigen.data.sequence import MotionSequence
 from hoigen.data.skeleton import BODY_JOINTS, BODY_PARENTS, PELVIS
 from hoigen.errors import HoigenError
-from hoigen.io.export import atomic_write, check_sequence, read_npz
+from hoigen.export.files import check_sequence, read_npz
+from hoigen.io.atomic import atomic_write
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 THREE_JS = ASSETS / "three.module.min.js"

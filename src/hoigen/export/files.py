@@ -1,4 +1,4 @@
-"""Exports of a ``MotionSequence``: 22-joint BVH and a self-describing ``.npz``; atomic writes.
+"""Files of a ``MotionSequence``: 22-joint BVH and a self-describing ``.npz`` (written atomically).
 
 Conventions (docs/contracts.md): right-handed, +Y up, metres, seconds; rotation matrices act on
 column vectors and map a joint's local frame to the world; quaternions are xyzw with w >= 0.
@@ -28,11 +28,7 @@ Extra arrays passed to ``write_npz`` are stored under their own names (``read_np
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
-import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +37,7 @@ from hoigen.data.sequence import MotionSequence
 from hoigen.data.skeleton import BODY_JOINTS, BODY_PARENTS, PELVIS, body_motion_to_bvh
 from hoigen.errors import HoigenError
 from hoigen.geometry.rotations import mat_to_quat
+from hoigen.io.atomic import atomic_write
 from hoigen.io.bvh import write_bvh
 
 NPZ_FORMAT = 1
@@ -48,27 +45,6 @@ RESERVED_KEYS = (
     "positions", "rotations", "quaternions", "root", "labels", "contacts", "offsets", "fps",
     "phase_names", "phase_ranges", "joint_names", "parents", "format",
 )  # fmt: skip
-
-
-@contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[io.IOBase]:
-    """Open a temporary file beside ``path``; on success it replaces ``path`` (``os.replace``).
-
-    On an exception the temporary file is removed and ``path`` is left as it was. The file gets
-    the mode of the file it replaces, or 0o644.
-    """
-    path = Path(path)
-    keep = path.stat().st_mode & 0o777 if path.exists() else 0o644  # mkstemp would leave 0o600
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        kw = {} if "b" in mode else {"encoding": "utf-8", "newline": "\n"}
-        with os.fdopen(fd, mode, **kw) as f:
-            yield f
-        os.chmod(tmp, keep)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def check_sequence(seq: MotionSequence) -> None:

@@ -24,9 +24,10 @@ import numpy as np
 
 from hoigen.data.sequence import MotionSequence
 from hoigen.data.skeleton import BODY_JOINTS, BODY_PARENTS, HEAD, PELVIS
+from hoigen.export.files import check_sequence
 from hoigen.geometry.kinematics import local_from_world_rotations
 from hoigen.geometry.rotations import mat_to_quat
-from hoigen.io.export import atomic_write, check_sequence
+from hoigen.io.atomic import atomic_write
 
 FLOAT, UNSIGNED_SHORT, UNSIGNED_INT = 5126, 5123, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963

@@ -9,7 +9,7 @@ import pytest
 
 from hoigen.errors import HoigenError
 from hoigen.geometry.goal_finder import find_goals
-from hoigen.io.mesh import placement_matrix
+from hoigen.io.mesh import load_mesh, placement_matrix
 
 trimesh = pytest.importorskip("trimesh")
 
@@ -83,7 +83,7 @@ def test_pole_raises(tmp_path):
     path = tmp_path / "pole.obj"
     pole.export(path)
     with pytest.raises(HoigenError, match="pole.obj: no surface to sit on"):
-        find_goals(path, "sit")
+        find_goals(load_mesh(path), "sit", mesh_path=path)
 
 
 def test_placed_object_gives_transformed_goal():

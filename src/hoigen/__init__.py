@@ -1,7 +1,19 @@
 """hoigen: hierarchical generation of human-object interactions (HGHOI) in pure Python.
 
-Data flows top to bottom through the sub-packages: geometry -> io -> data -> models ->
-diffusion -> train -> pipeline -> eval -> viz.
+The sub-packages in layers; a package imports only from the layers below it (no import runs back
+up, no circles; ``farm-studio look`` draws it):
+
+1. ``errors``                  the one user-facing error type
+2. ``geometry``, ``diffusion`` rotations, roots, object fields, sensors, the goal finder; the noise
+                               scheduler, the sampling loop and ``SamplingOptions``
+3. ``io``                      file formats: BVH, meshes, atomic writes
+4. ``data``                    clips, skeleton mapping, features, windows, statistics, the cache
+5. ``models``, ``export``      the networks with their condition builders and checkpoints; the
+                               npz / BVH / GLB files of a generated motion
+6. ``train``, ``viz``          stage batches, the loop, presets; pictures, the viewer, renders
+7. ``pipeline``                the chain of stages, requests, generation, jobs, outputs, the bench
+8. ``eval``                    the benchmark protocol and its metrics
+9. ``cli``                     the command line
 """
 
 __version__ = "0.1.0"

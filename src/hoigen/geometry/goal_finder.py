@@ -424,28 +424,20 @@ def _nms(p: np.ndarray, d: np.ndarray, score: np.ndarray, max_goals: int) -> lis
     return kept
 
 
-def _as_mesh(mesh):
-    if isinstance(mesh, (str, Path)):
-        from hoigen.io.mesh import load_mesh
-
-        return load_mesh(mesh), Path(mesh)
-    return mesh, None
-
-
 def find_goals(
     mesh,
     action: Literal["sit", "lie"],
     object_to_world: np.ndarray | None = None,
     field: ObjectField | None = None,
     max_goals: int = 8,
+    mesh_path: str | Path | None = None,
 ) -> list[Goal]:
     """Pelvis goals for sitting or lying on a piece of furniture, from its geometry alone.
 
     Parameters
     ----------
-    mesh : trimesh.Trimesh, str or Path
-        The object in the world frame (as for ``ObjectField``), or a mesh file; may be None when
-        ``field`` is given.
+    mesh : trimesh.Trimesh
+        The object in the world frame (as for ``ObjectField``); may be None when ``field`` is given.
     action : "sit" or "lie"
     object_to_world : np.ndarray or None
         (4, 4); its rigid part defines the object's local frame (whose axes give the candidate
@@ -454,6 +446,8 @@ def find_goals(
         A field of this object: its grid is reused instead of voxelising the mesh.
     max_goals : int
         At most this many goals are returned.
+    mesh_path : str, Path or None
+        The mesh's file, named in the error.
 
     Returns
     -------
@@ -463,15 +457,13 @@ def find_goals(
     Raises
     ------
     HoigenError
-        When no usable surface exists (naming the mesh file when given a path), or the mesh file
-        cannot be read.
+        When no usable surface exists (naming ``mesh_path``).
     """
     if action not in SPECS:
         raise ValueError(f"action must be 'sit' or 'lie', got {action!r}")
     if max_goals < 1:
         raise ValueError(f"max_goals must be >= 1, got {max_goals}")
     spec = SPECS[action]
-    mesh, path = _as_mesh(mesh)
     # 1. occupancy in the local frame
     if field is not None:
         local_to_world = field.local_to_world
@@ -493,7 +485,7 @@ def find_goals(
             f"no surface to {what} (needs a flat patch of at least {size} between "
             f"{spec.min_height:g} and {spec.max_height:g} m above the floor with "
             f"{spec.clearance:g} m free above it)",
-            path,
+            mesh_path,
         )
     # 6. pelvis height, suppression, world frame
     kept = _nms(p, d, score, max_goals)

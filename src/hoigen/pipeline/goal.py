@@ -72,7 +72,7 @@ def geometric_goals(mesh_world, field: ObjectField, action: str, mesh_path=None)
     """Goals of the geometric finder, best first (raises HoigenError when there is no surface)."""
     from hoigen.geometry.goal_finder import find_goals
 
-    goals = find_goals(mesh_world, action, field=field)
+    goals = find_goals(mesh_world, action, field=field, mesh_path=mesh_path)
     if not goals:
         raise HoigenError(f"the object has no surface to {action} on", mesh_path)
     return [

@@ -6,8 +6,8 @@ Conventions: roots are planar (x, z, fx, fz) 4-vectors, +Y up, metres, 30 fps.
 from __future__ import annotations
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import gaussian_filter1d
-from scipy.signal import savgol_filter
 
 from hoigen.geometry import planar
 
@@ -45,6 +45,21 @@ def straight_segment(a: np.ndarray, b: np.ndarray, frames: int) -> np.ndarray:
     return blend_roots(np.broadcast_to(a, (frames, 4)), np.broadcast_to(b, (frames, 4)), w)
 
 
+def savgol(y: np.ndarray, window: int, order: int) -> np.ndarray:
+    """Savitzky-Golay filter along axis 0 of (T, D), T >= window (odd), with the edge handling of
+    ``scipy.signal.savgol_filter(mode="interp")``: the polynomial fitted to the first and the last
+    ``window`` samples gives the first and last window // 2 outputs. (numpy only: importing
+    scipy.signal costs a cold ``hoigen generate`` about a second.)"""
+    half = window // 2
+    vander = np.vander(np.arange(-half, half + 1.0), order + 1, increasing=True)  # (W, order + 1)
+    fit = np.linalg.pinv(vander)  # (order + 1, W): least-squares polynomial coefficients
+    out = np.empty_like(y, dtype=np.float64)
+    out[half:-half] = sliding_window_view(y, window, axis=0) @ fit[0]  # (T - W + 1, D): value at 0
+    out[:half] = vander[:half] @ (fit @ y[:window])  # the first fit evaluated at -half .. -1
+    out[-half:] = vander[half + 1 :] @ (fit @ y[-window:])  # the last fit at 1 .. half
+    return out
+
+
 def smooth_trajectory(
     roots: np.ndarray, sigma: float = 2.6, savgol_window: int = 15, savgol_order: int = 5
 ) -> np.ndarray:
@@ -54,7 +69,7 @@ def smooth_trajectory(
         return out
     out = gaussian_filter1d(out, sigma, axis=0, mode="nearest")
     if len(out) >= savgol_window:
-        out[:, :2] = savgol_filter(out[:, :2], savgol_window, savgol_order, axis=0, mode="interp")
+        out[:, :2] = savgol(out[:, :2], savgol_window, savgol_order)
     out[0], out[-1] = roots[0], roots[-1]
     return planar.normalize_root(out)
 

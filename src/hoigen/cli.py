@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -229,10 +230,26 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--out", default="demo_out" if demo else None, required=not demo, help="output folder")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with negative coordinates as values and one-line errors.
+
+    ``--start -3,2,90`` is a value, not an unknown option: Python 3.14's argparse takes any
+    argument that starts with ``-`` and a digit (or ``-.`` and a digit) for a number, where 3.11
+    takes only a lone number such as ``-3``; no option of ours looks like a number. Subparsers are
+    of this class too (argparse makes them with ``type(self)``).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"-\.?\d")
+
+    def error(self, message: str):
+        # one line like every other hoigen error (argparse prints the whole usage first); --help has it
+        raise HoigenError(f"{message}; see {self.prog} --help")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="hoigen", description="Hierarchical generation of human-object interactions."
-    )
+    p = _Parser(prog="hoigen", description="Hierarchical generation of human-object interactions.")
     sub = p.add_subparsers(dest="command", required=True)
 
     data = sub.add_parser("data", help="feature cache and data inspection").add_subparsers(
@@ -339,8 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         args.func(args)
     except HoigenError as e:
         print(f"hoigen: error: {e}", file=sys.stderr)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import trimesh
@@ -95,6 +97,42 @@ def test_bad_inputs_raise_one_line_error_naming_the_file(tmp_path, name):
     message = str(info.value)
     assert name in message and "\n" not in message
     assert info.value.path == path
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".stl", ".glb"])
+@pytest.mark.parametrize("value", [1e300, 1e30, 2e6, np.inf, -np.inf, np.nan])
+def test_absurd_vertices_give_one_clear_line_and_no_warnings(tmp_path, suffix, value):
+    box = trimesh.creation.box()
+    box.vertices[3, 0] = value
+    path = tmp_path / f"bad{suffix}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # trimesh's export of such numbers is not under test
+        box.export(path)
+    with warnings.catch_warnings(record=True) as caught, pytest.raises(HoigenError) as info:
+        warnings.simplefilter("always")
+        load_mesh(path)
+    expected = "vertex coordinates are not finite or absurdly large (beyond 1,000,000 m)"
+    assert str(info.value) == f"{path}: {expected}"
+    assert [str(w.message) for w in caught] == []
+
+
+@pytest.mark.parametrize("value", [1e300, np.nan])
+def test_absurd_scene_transform_is_caught_without_warnings(tmp_path, value):
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.creation.box(), transform=np.diag([value, value, 1.0, 1.0]))
+    path = tmp_path / "scene.glb"
+    scene.export(path)
+    with warnings.catch_warnings(record=True) as caught, pytest.raises(HoigenError, match="absurdly large"):
+        warnings.simplefilter("always")
+        load_mesh(path)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_far_but_plausible_mesh_loads(tmp_path):
+    box = trimesh.creation.box()
+    box.apply_translation([9e5, 0.5, -9e5])  # a big site in metres is still a mesh
+    box.export(tmp_path / "far.obj")
+    np.testing.assert_allclose(load_mesh(tmp_path / "far.obj").bounds, box.bounds)
 
 
 def test_missing_file(tmp_path):

@@ -16,6 +16,9 @@ from hoigen.errors import HoigenError
 from hoigen.geometry.rotations import yaw_to_mat
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf")
+# metres: furniture is a few metres across; beyond this a file has garbage numbers or wrong units, and
+# squared extents and cross products would overflow float64 (1e300 -> inf)
+MAX_COORDINATE = 1e6
 
 
 def _read_any(path: Path):
@@ -53,8 +56,10 @@ def _validate(mesh, path: Path) -> None:
         raise HoigenError("the mesh has no faces", path)
     if faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
         raise HoigenError("the mesh has face indices outside its vertex list", path)
-    if not np.all(np.isfinite(vertices)):
-        raise HoigenError("the mesh has NaN or infinite vertex coordinates", path)
+    if not np.all(np.abs(vertices) < MAX_COORDINATE):  # NaN compares False too
+        raise HoigenError(
+            f"vertex coordinates are not finite or absurdly large (beyond {MAX_COORDINATE:,.0f} m)", path
+        )
     used = vertices[np.unique(faces)]
     extent = used.max(axis=0) - used.min(axis=0)
     if np.any(extent <= 1e-9):
@@ -86,7 +91,8 @@ def load_mesh(path: str | Path):
     ------
     HoigenError
         One line naming the file: missing, unsupported suffix, unreadable or corrupt, no faces,
-        NaN/infinite vertices, or degenerate (zero-volume bounding box or every face of zero area).
+        vertex coordinates NaN, infinite or beyond ``MAX_COORDINATE`` metres, or degenerate (zero-volume
+        bounding box or every face of zero area).
     """
     path = Path(path)
     if not path.exists():
@@ -97,7 +103,10 @@ def load_mesh(path: str | Path):
         raise HoigenError(
             f"unsupported mesh format {path.suffix!r} (use one of {', '.join(MESH_SUFFIXES)})", path
         )
-    mesh = _as_single_mesh(_read_any(path), path)
+    # trimesh computes normals and applies node transforms on whatever numbers the file holds (NaN,
+    # 1e300): numpy's warnings on those would bury the one-line error that _validate gives for them
+    with np.errstate(all="ignore"):
+        mesh = _as_single_mesh(_read_any(path), path)
     try:
         _validate(mesh, path)
     except HoigenError:

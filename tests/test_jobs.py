@@ -75,6 +75,16 @@ def test_resumes_and_leaves_no_partial_folders(tiny_weights, jobs_file, tmp_path
     assert (out / "a" / "sample_0.npz").stat().st_mtime_ns == before
 
 
+def test_a_job_folder_with_the_users_files_is_refused_not_emptied(tiny_weights, jobs_file, tmp_path):
+    out = tmp_path / "out"
+    (out / "a").mkdir(parents=True)
+    (out / "a" / "notes.txt").write_text("mine")  # no summary.json: the job is not done
+    with pytest.raises(HoigenError, match="notes.txt") as e:
+        run_jobs(jobs_file, out, tiny_weights, "cpu", progress=False)
+    assert str(out / "a") in str(e.value) and (out / "a" / "notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in out.iterdir()) == ["a"]  # and no temporary folders left
+
+
 @pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
 def test_two_processes_share_the_jobs_and_match_one(tiny_weights, jobs_file, tmp_path):
     one = tmp_path / "one"

@@ -2,8 +2,10 @@
 exports and bad input. (Quality is the evaluation's business, not this file's.)"""
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -122,6 +124,75 @@ def test_outputs_round_trip(tiny_weights, tmp_path):
         read_npz(out / "sample_0.npz").positions, res.sequences[0].positions, atol=1e-5
     )
     assert (out / "sample_0.glb").read_bytes()[:4] == b"glTF"
+
+
+RUN_OF_ONE = ["object.obj", "sample_0.bvh", "sample_0.glb", "sample_0.npz", "summary.json", "viewer.html"]
+
+
+def _listing(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_a_reused_out_holds_exactly_one_run(tiny_weights, tmp_path, monkeypatch):
+    from hoigen.viz.viewer import view_dir
+
+    w = load_weights(tiny_weights)
+    out = tmp_path / "runs" / "out"
+    write_result(chair_request(samples=3), generate(chair_request(samples=3), w), out)
+    req = chair_request(samples=1)
+    res = generate(req, w)
+    write_result(req, res, out)  # 3 samples, then 1: samples 1 and 2 must go
+    assert sorted(p.name for p in out.iterdir()) == RUN_OF_ONE
+    view_dir(out)
+    assert sorted(p.name for p in out.iterdir()) == RUN_OF_ONE
+    assert sorted(p.name for p in out.parent.iterdir()) == ["out"]  # no temporary folders left
+    # a failure while writing, or while swapping the folders, leaves the earlier run as it was
+    before = _listing(out)
+    import hoigen.io.gltf
+
+    def broken_glb(*a, **k):
+        raise OSError("disk full")
+
+    with monkeypatch.context() as m:
+        m.setattr(hoigen.io.gltf, "write_glb", broken_glb)
+        with pytest.raises(OSError, match="disk full"):
+            write_result(chair_request(samples=2), generate(chair_request(samples=2), w), out)
+    assert _listing(out) == before
+    real_replace = os.replace
+
+    def failing_swap(src, dst):
+        if Path(src).name.startswith(".out.tmp-"):
+            raise OSError("rename failed")
+        return real_replace(src, dst)
+
+    with monkeypatch.context() as m:
+        m.setattr(os, "replace", failing_swap)
+        with pytest.raises(OSError, match="rename failed"):
+            write_result(chair_request(samples=2), generate(chair_request(samples=2), w), out)
+    assert _listing(out) == before and sorted(p.name for p in out.parent.iterdir()) == ["out"]
+    # the user's own files are never deleted: the folder is refused, untouched
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(HoigenError, match=r"out: holds files that are not from a hoigen run \(notes.txt\)"):
+        write_result(req, res, out)
+    assert _listing(out) == {**before, "notes.txt": b"mine"}
+    (out / "notes.txt").unlink()
+    (out / "renders").mkdir()
+    with pytest.raises(HoigenError, match="renders"):
+        write_result(req, res, out)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(HoigenError, match="not a folder"):
+        write_result(req, res, tmp_path / "file")
+
+
+def test_a_symlinked_out_keeps_its_link(tiny_weights, tmp_path):
+    w = load_weights(tiny_weights)
+    (tmp_path / "disk").mkdir()
+    link = tmp_path / "out"
+    link.symlink_to(tmp_path / "disk")
+    for n in (2, 1):
+        write_result(chair_request(samples=n), generate(chair_request(samples=n), w), link)
+    assert link.is_symlink() and sorted(p.name for p in link.iterdir()) == RUN_OF_ONE
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["disk", "out"]
 
 
 @pytest.mark.parametrize(

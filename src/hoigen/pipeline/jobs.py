@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -168,11 +167,8 @@ def run_jobs(
             mesh_path=str(job.object),
         )
         res = generate(req, weights)
-        partial = out / f".{job.id}.partial-{rank}"
-        shutil.rmtree(partial, ignore_errors=True)
-        write_result(req, res, partial, viewer=False)
-        shutil.rmtree(out / job.id, ignore_errors=True)  # an incomplete folder of someone else's
-        os.replace(partial, out / job.id)  # the job's folder appears whole
+        # appears whole, replacing an incomplete folder of a killed run but never the user's own files
+        write_result(req, res, out / job.id, viewer=False)
     return {
         "rank": rank,
         "world_size": world,

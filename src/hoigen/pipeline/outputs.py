@@ -1,19 +1,23 @@
 """Writing a generation result: per sample BVH, NPZ and GLB, plus the object, summary.json and viewer.html.
 
-Everything is written into a temporary folder beside ``out`` and moved into place only when all
-files exist, so a failed run leaves ``out`` as it was.
+An output folder holds exactly one run. Everything is written into a temporary folder beside ``out``
+and takes the place of ``out`` only when all files exist, so a failed run leaves ``out`` as it was,
+and an earlier run in ``out`` is replaced as a whole (no stale ``sample_*`` of a run with more
+samples). A folder holding anything else (the user's own files) is refused, never emptied.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 from hoigen.data.clips import ACTIONS
+from hoigen.errors import HoigenError
 from hoigen.pipeline.generate import Request, Result
 
 
@@ -41,15 +45,44 @@ def summary_dict(req: Request, res: Result) -> dict:
     }
 
 
+# every name write_result writes (and `hoigen view`'s viewer.html), plus the files that file browsers
+# drop into a folder they show: a folder of nothing else is an earlier run, replaced as a whole
+RUN_FILE = re.compile(
+    r"sample_\d+\.(bvh|npz|glb)|object\.obj|summary\.json|viewer\.html|\.DS_Store|Thumbs\.db"
+)
+
+
+def _check_replaceable(out: Path) -> None:
+    """Refuse an ``out`` that is not a folder or holds anything but the files of a hoigen run."""
+    if not out.is_dir():
+        raise HoigenError("exists and is not a folder: choose another output folder", out)
+    foreign = sorted(p.name for p in out.iterdir() if not (p.is_file() and RUN_FILE.fullmatch(p.name)))
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+        raise HoigenError(
+            f"holds files that are not from a hoigen run ({shown}), which replacing the folder with "
+            "this run would delete: choose another output folder or move them away",
+            out,
+        )
+
+
 def write_result(req: Request, res: Result, out: str | Path, viewer: bool = True) -> Path:
-    """Write all outputs of ``res`` into ``out`` (created if needed); returns ``out``."""
+    """Write all outputs of ``res`` as the folder ``out``; returns ``out``.
+
+    A missing ``out`` is created; an existing one must hold nothing but the files of an earlier run
+    (``RUN_FILE``), which it replaces as a whole, else HoigenError and nothing is written.
+    """
     from hoigen.io.export import write_bvh_sequence, write_npz
     from hoigen.io.gltf import write_glb
     from hoigen.viz.viewer import write_viewer
 
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.parent / f".{out.name}.tmp-{os.getpid()}"
+    real = out.resolve()  # a symlinked output folder keeps its link; the run goes where it points
+    if real.exists():
+        _check_replaceable(real)
+    real.parent.mkdir(parents=True, exist_ok=True)
+    tmp = real.parent / f".{real.name}.tmp-{os.getpid()}"
+    old = real.parent / f".{real.name}.old-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     try:
@@ -61,9 +94,17 @@ def write_result(req: Request, res: Result, out: str | Path, viewer: bool = True
         (tmp / "summary.json").write_text(json.dumps(summary_dict(req, res), indent=1))
         if viewer:
             write_viewer(tmp / "viewer.html", res.sequences, res.mesh_world, title=f"hoigen: {req.action}")
-        out.mkdir(exist_ok=True)
-        for f in sorted(tmp.iterdir()):
-            os.replace(f, out / f.name)
+        # 1. The earlier run steps aside (a rename cannot replace a non-empty folder) ...
+        if real.exists():
+            os.replace(real, old)
+        # 2. ... the new one takes its place, or the earlier one comes back.
+        try:
+            os.replace(tmp, real)
+        except OSError:
+            if old.exists():
+                os.replace(old, real)
+            raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(old, ignore_errors=True)
     return out

@@ -82,6 +82,49 @@ def test_resume_after_kill_continues_the_same_curve(tiny_cache, tmp_path):
         torch.testing.assert_close(va, vb, rtol=1e-5, atol=1e-6, msg=ka)
 
 
+def test_resume_says_from_which_step(tiny_cache, tmp_path, capsys):
+    from hoigen.cli import main
+
+    run = tmp_path / "run"
+    train_stage("trajectory", tiny_cache, run, "tiny", steps=3, resume=True, progress=False)
+    said = f"hoigen: trajectory: nothing to resume, starting at step 0 of 3 ({run / 'trajectory'})\n"
+    assert capsys.readouterr().err == said
+    argv = ["train", "trajectory", "--data", str(tiny_cache), "--preset", "tiny", "--out", str(run)]
+    assert main([*argv, "--steps", "5", "--resume", "--quiet"]) == 0
+    assert capsys.readouterr().err == f"hoigen: trajectory: resumed from step 3 of 5 ({run / 'trajectory'})\n"
+    assert json.loads((run / "trajectory" / "config.json").read_text())["step"] == 5
+
+
+@pytest.fixture(scope="module")
+def sofa_clips(samp_dir, tmp_path_factory):
+    """A folder of clip folders (the SAMP format) holding the one real clip of the tiny cache."""
+    d = tmp_path_factory.mktemp("clips")
+    (d / "sofa").symlink_to(samp_dir / "sofa")
+    return d
+
+
+def test_a_clip_folder_is_trained_from_its_cache_in_the_run(sofa_clips, tmp_path, capsys):
+    run = tmp_path / "run"
+    train_stage("trajectory", sofa_clips, run, "tiny", steps=2, progress=False)
+    assert capsys.readouterr().err == f"hoigen: feature cache of {sofa_clips} built in {run / 'cache'}\n"
+    summary = json.loads((run / "cache" / "summary.json").read_text())
+    assert summary["options"]["mirror"] and summary["split"]["train"] == ["sofa", "sofa_mirror"]
+    assert json.loads((run / "trajectory" / "config.json").read_text())["data"]["cache"] == str(run / "cache")
+    built = (run / "cache" / "summary.json").stat().st_mtime_ns
+    train_stage("motion", sofa_clips, run, "tiny", steps=2, progress=False)  # up to date: reused
+    assert capsys.readouterr().err == "" and (run / "cache" / "summary.json").stat().st_mtime_ns == built
+    assert load_checkpoint(run / "motion", expect_stage="motion")[2]["step"] == 2
+
+
+def test_data_that_is_neither_a_cache_nor_clips(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(HoigenError, match="empty: neither a feature cache .* nor a folder of clip folders"):
+        train_stage("motion", tmp_path / "empty", tmp_path / "run", "tiny", steps=2, progress=False)
+    with pytest.raises(HoigenError, match="none: data folder not found"):
+        train_stage("motion", tmp_path / "none", tmp_path / "run", "tiny", steps=2, progress=False)
+    assert not (tmp_path / "run").exists()
+
+
 def test_fresh_run_refuses_to_overwrite(tiny_run, tiny_cache):
     with pytest.raises(HoigenError, match="--resume"):
         train_stage("motion", tiny_cache, tiny_run, "tiny", steps=2, progress=False)
@@ -142,3 +185,17 @@ def test_two_process_data_parallel_training(tiny_cache, tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     cfg = json.loads((tmp_path / "trajectory" / "config.json").read_text())
     assert cfg["world_size"] == 2 and cfg["step"] == 6
+
+
+@pytest.mark.slow  # more than 2 s: CI runs it (.ci/run), the default run does not
+def test_two_processes_build_the_cache_of_a_clip_folder_once(sofa_clips, tmp_path):
+    """Under torchrun rank 0 builds RUN_DIR/cache while rank 1 waits; both train from it."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29534"]
+    cmd += ["-m", "hoigen.cli", "train", "trajectory", "--data", str(sofa_clips), "--preset", "tiny"]
+    cmd += ["--out", str(tmp_path), "--steps", "4", "--quiet", "--resume"]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stderr.count("hoigen: feature cache of") == 1 and r.stderr.count("nothing to resume") == 1
+    cfg = json.loads((tmp_path / "trajectory" / "config.json").read_text())
+    assert cfg["world_size"] == 2 and cfg["step"] == 4 and cfg["data"]["cache"] == str(tmp_path / "cache")

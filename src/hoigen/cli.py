@@ -281,11 +281,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("train", help="train one stage (or all, in dependency order)")
     t.add_argument("stage", choices=[*STAGES, "all"])
-    t.add_argument("--data", required=True, help="feature cache (furniture folder for goalnet)")
+    t.add_argument(
+        "--data",
+        required=True,
+        help="feature cache, or a folder of clip folders (SAMP format) whose cache is built in "
+        "RUN_DIR/cache (as `hoigen data build --mirror`; about 1.3 GB for SAMP) or reused when up to "
+        "date; for goalnet a furniture folder",
+    )
     t.add_argument("--preset", default="cpu", choices=list(PRESET_NAMES))
-    t.add_argument("--out", required=True, help="run folder; each stage goes to RUN_DIR/<stage>/")
+    t.add_argument(
+        "--out", required=True, metavar="RUN_DIR", help="run folder; each stage goes to RUN_DIR/<stage>/"
+    )
     t.add_argument("--steps", type=int, default=None, help="override the preset's step count")
-    t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    t.add_argument(
+        "--resume", action="store_true", help="continue from the last checkpoint (says from which step)"
+    )
     t.add_argument("--device", default="cpu")
     t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")
     t.add_argument("--quiet", action="store_true")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -79,6 +80,43 @@ def _trim_metrics(path: Path, step: int) -> None:
     path.write_text("".join(ln + "\n" for ln in keep))
 
 
+def _feature_cache(data: Path, run_dir: Path, rank: int, world: int, progress: bool) -> Path:
+    """``data`` when it is a feature cache; for a folder of clip folders, its cache ``RUN_DIR/cache``,
+    built (as ``hoigen data build --mirror`` does: the recipe of the shipped weights) or reused when
+    it is up to date with the clips."""
+    from hoigen.data.build import BuildOptions, build_cache
+    from hoigen.data.clips import find_clips
+
+    if (data / "summary.json").exists():
+        return data
+    if not data.is_dir():
+        raise HoigenError("data folder not found", data)
+    try:
+        find_clips(data)
+    except HoigenError:
+        raise HoigenError(
+            "neither a feature cache (summary.json) nor a folder of clip folders (motion.bvh + meta.json)",
+            data,
+        ) from None
+    cache = run_dir / "cache"
+    error = None
+    if rank == 0:
+        try:
+            summary = build_cache([data], cache, BuildOptions(mirror=True), progress=progress)
+        except HoigenError as e:
+            error = str(e)
+        else:
+            if not summary["cache_hit"]:
+                print(f"hoigen: feature cache of {data} built in {cache}", file=sys.stderr)
+    if world > 1:  # the other ranks wait for rank 0's build, and fail with it
+        box = [error]
+        torch.distributed.broadcast_object_list(box, 0)
+        error = box[0]
+    if error is not None:
+        raise HoigenError(error)
+    return cache
+
+
 def train_stage(
     stage: str,
     data: Path,
@@ -92,8 +130,10 @@ def train_stage(
 ) -> dict:
     """Train one stage into ``run_dir/<stage>/``; returns the last logged metrics.
 
-    ``tensorboard`` also writes the logged scalars to ``run_dir/<stage>/tb`` (needs the optional
-    ``tensorboard`` package: ``pip install hoigen[tensorboard]``).
+    ``data`` is a feature cache, or a folder of clip folders whose cache is built in (or reused from)
+    ``run_dir/cache``; for goalnet, a furniture folder. ``tensorboard`` also writes the logged
+    scalars to ``run_dir/<stage>/tb`` (needs the optional ``tensorboard`` package:
+    ``pip install hoigen[tensorboard]``).
     """
     from tqdm import tqdm
 
@@ -107,6 +147,8 @@ def train_stage(
         raise HoigenError(
             "already holds a checkpoint: pass --resume to continue or choose another --out", out
         )
+    if stage != "goalnet":
+        data = _feature_cache(Path(data), Path(run_dir), rank, world, progress)
     # 1. Seeds, data, model, optimiser, scheduler (every rank builds the same initial weights).
     torch.manual_seed(tc.seed)
     data_ = stage_data(stage, Path(data), Path(run_dir), device)
@@ -127,6 +169,9 @@ def train_stage(
         torch.set_rng_state(state["torch_rng"])
         generator.set_state(state["generator"])
         start = int(state["step"])
+    if resume and rank == 0:
+        said = f"resumed from step {start}" if state else "nothing to resume, starting at step 0"
+        print(f"hoigen: {stage}: {said} of {tc.steps} ({out})", file=sys.stderr)
     if world > 1:  # the same start on every rank, whatever happened before
         for v in model.state_dict().values():
             torch.distributed.broadcast(v, 0)

@@ -148,6 +148,8 @@ def test_a_reused_out_holds_exactly_one_run(tiny_weights, tmp_path, monkeypatch)
     assert sorted(p.name for p in out.parent.iterdir()) == ["out"]  # no temporary folders left
     # a failure while writing, or while swapping the folders, leaves the earlier run as it was
     before = _listing(out)
+    req2 = chair_request(samples=2, seed=6)  # other files: any written in place would show
+    res2 = generate(req2, w)
     import hoigen.io.gltf
 
     def broken_glb(*a, **k):
@@ -156,7 +158,7 @@ def test_a_reused_out_holds_exactly_one_run(tiny_weights, tmp_path, monkeypatch)
     with monkeypatch.context() as m:
         m.setattr(hoigen.io.gltf, "write_glb", broken_glb)
         with pytest.raises(OSError, match="disk full"):
-            write_result(chair_request(samples=2), generate(chair_request(samples=2), w), out)
+            write_result(req2, res2, out)
     assert _listing(out) == before
     real_replace = os.replace
 
@@ -168,7 +170,7 @@ def test_a_reused_out_holds_exactly_one_run(tiny_weights, tmp_path, monkeypatch)
     with monkeypatch.context() as m:
         m.setattr(os, "replace", failing_swap)
         with pytest.raises(OSError, match="rename failed"):
-            write_result(chair_request(samples=2), generate(chair_request(samples=2), w), out)
+            write_result(req2, res2, out)
     assert _listing(out) == before and sorted(p.name for p in out.parent.iterdir()) == ["out"]
     # the user's own files are never deleted: the folder is refused, untouched
     (out / "notes.txt").write_text("mine")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -77,11 +78,12 @@ def _request_fields(args) -> dict:
 def _run_generation(args, mesh=None) -> None:
     """Build and check the request, then load the weights, generate and write ``--out``."""
     from hoigen.pipeline.generate import generate, prepare
-    from hoigen.pipeline.outputs import summary_dict, write_result
+    from hoigen.pipeline.outputs import check_out, summary_dict, write_result
     from hoigen.pipeline.request import build_request
     from hoigen.pipeline.weights import load_weights, resolve_device
 
     req = build_request(_request_fields(args), mesh=mesh)
+    check_out(args.out)
     prepared = prepare(req)  # every check that needs no weights runs before they load
     weights = load_weights(args.weights, device=resolve_device(args.device))
     res = generate(req, weights, prepared)
@@ -210,10 +212,26 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--out", default="demo_out" if demo else None, required=not demo, help="output folder")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with negative coordinates as values and one-line errors.
+
+    ``--start -3,2,90`` is a value, not an unknown option: Python 3.14's argparse takes any
+    argument that starts with ``-`` and a digit (or ``-.`` and a digit) for a number, where 3.11
+    takes only a lone number such as ``-3``; no option of ours looks like a number. Subparsers are
+    of this class too (argparse makes them with ``type(self)``).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"-\.?\d")
+
+    def error(self, message: str):
+        # one line like every other hoigen error (argparse prints the whole usage first); --help has it
+        raise HoigenError(f"{message}; see {self.prog} --help")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="hoigen", description="Hierarchical generation of human-object interactions."
-    )
+    p = _Parser(prog="hoigen", description="Hierarchical generation of human-object interactions.")
     sub = p.add_subparsers(dest="command", required=True)
 
     data = sub.add_parser("data", help="feature cache and data inspection").add_subparsers(
@@ -245,11 +263,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("train", help="train one stage (or all, in dependency order)")
     t.add_argument("stage", choices=[*STAGES, "all"])
-    t.add_argument("--data", required=True, help="feature cache (furniture folder for goalnet)")
+    t.add_argument(
+        "--data",
+        required=True,
+        help="feature cache, or a folder of clip folders (SAMP format) whose cache is built in "
+        "RUN_DIR/cache (as `hoigen data build --mirror`; about 1.3 GB for SAMP) or reused when up to "
+        "date; for goalnet a furniture folder",
+    )
     t.add_argument("--preset", default="cpu", choices=list(PRESET_NAMES))
-    t.add_argument("--out", required=True, help="run folder; each stage goes to RUN_DIR/<stage>/")
+    t.add_argument(
+        "--out", required=True, metavar="RUN_DIR", help="run folder; each stage goes to RUN_DIR/<stage>/"
+    )
     t.add_argument("--steps", type=int, default=None, help="override the preset's step count")
-    t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    t.add_argument(
+        "--resume", action="store_true", help="continue from the last checkpoint (says from which step)"
+    )
     t.add_argument("--device", default="cpu")
     t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")
     t.add_argument("--quiet", action="store_true")
@@ -320,8 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         args.func(args)
     except HoigenError as e:
         print(f"hoigen: error: {e}", file=sys.stderr)

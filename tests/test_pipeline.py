@@ -33,7 +33,7 @@ def chair_request(**kw):
         hold_seconds=1.0,
     )
     sampling = dict(steps=3, seed=5)
-    for k in ("steps", "seed", "precision", "milestone_guidance"):
+    for k in ("steps", "seed", "precision", "milestone_guidance", "walk_speeds"):
         if k in kw:
             sampling[k] = kw.pop(k)
     base.update(kw)
@@ -252,3 +252,42 @@ def test_missing_weights_and_nothing_written(tmp_path):
         text=True,
     )
     assert r.returncode == 2 and "none.obj" in r.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("distance", [2.0, 8.0, 20.0])
+def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance):
+    """With walk_speeds the approach lasts what walking its distance takes at 0.8-1.6 m/s (plus the
+    sit-down's two segments); the tiny model's length head alone knows nothing of the distance."""
+    w = load_weights(tiny_weights)
+    req = chair_request(end=None, samples=4, walk_speeds=(0.8, 1.6), start=(0.0, distance, 180.0))
+    start = np.array(req.start[:2])
+    for s in generate(req, w).sequences:
+        a0, a1 = s.phases["approach"]
+        seconds = (a1 - a0) / 30.0
+        d = np.linalg.norm(s.root[a1, :2] - start)
+        assert d / 1.6 <= seconds <= d / 0.8 + 6.0, (d, seconds)  # 2 s segments, rounded up, + 4 s
+
+
+def test_length_band_and_restricted_draws():
+    import torch
+
+    from hoigen.models.milestone import sample_lengths
+    from hoigen.pipeline import chain
+
+    k = 3
+    leg = chain.Leg(
+        np.array([[0.0, 0.0, 0.0, 1.0]] * k),
+        None,
+        None,
+        np.array([[0, 3.2, 0, 1], [0, 16, 0, 1], [0, 0, 0, 1.0]]),
+        None,
+        3,
+    )
+    band = chain.length_band(leg, (0.8, 1.6), 20)  # 3.2 m: N 2..5; 16 m: 6..13; 0 m: 1..3
+    assert [np.flatnonzero(b).tolist() for b in band] == [[2, 3, 4, 5], list(range(6, 14)), [1, 2, 3]]
+    logits = torch.zeros(3, 20)
+    logits[:, 19] = 30.0  # the head wants 19 everywhere
+    n = sample_lengths(logits, torch.Generator().manual_seed(0), 3, torch.as_tensor(band))
+    assert 3 <= n[0] <= 5 and 6 <= n[1] <= 13 and n[2] == 3  # min_length 3 still holds
+    none = torch.zeros(1, 20, dtype=torch.bool)
+    assert sample_lengths(logits[:1], torch.Generator().manual_seed(0), 3, none).item() == 19

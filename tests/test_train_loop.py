@@ -82,6 +82,31 @@ def test_resume_after_kill_continues_the_same_curve(tiny_cache, tmp_path):
         torch.testing.assert_close(va, vb, rtol=1e-5, atol=1e-6, msg=ka)
 
 
+def test_time_budget_stops_with_a_checkpoint_and_resumes_the_same_curve(tiny_cache, tmp_path, capsys):
+    """max_minutes=0 stops at the first log step (5 in the tiny preset); --resume then continues the
+    curve of an uninterrupted run."""
+    torch.set_num_threads(1)
+    full, part = tmp_path / "full", tmp_path / "part"
+    train_stage("motion", tiny_cache, full, "tiny", steps=15, progress=False)
+    train_stage("motion", tiny_cache, part, "tiny", steps=15, progress=False, max_minutes=0.0)
+    assert "motion: stopped at step 5 of 15" in capsys.readouterr().err
+    assert json.loads((part / "motion" / "config.json").read_text())["step"] == 5
+    train_stage("motion", tiny_cache, part, "tiny", steps=15, resume=True, progress=False)
+    a = [json.loads(ln)["loss"] for ln in (full / "motion" / "metrics.jsonl").read_text().splitlines()]
+    b = [json.loads(ln)["loss"] for ln in (part / "motion" / "metrics.jsonl").read_text().splitlines()]
+    np.testing.assert_allclose(a, b, rtol=1e-5)
+
+
+def test_batch_workers_train_the_same_curve(tiny_cache, tmp_path):
+    torch.set_num_threads(1)
+    a, b = tmp_path / "a", tmp_path / "b"
+    train_stage("milestone", tiny_cache, a, "tiny", steps=10, progress=False)
+    train_stage("milestone", tiny_cache, b, "tiny", steps=10, progress=False, workers=2)
+    la = [json.loads(ln)["loss"] for ln in (a / "milestone" / "metrics.jsonl").read_text().splitlines()]
+    lb = [json.loads(ln)["loss"] for ln in (b / "milestone" / "metrics.jsonl").read_text().splitlines()]
+    assert len(la) == 2 and la == lb
+
+
 def test_resume_says_from_which_step(tiny_cache, tmp_path, capsys):
     from hoigen.cli import main
 

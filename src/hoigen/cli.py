@@ -59,10 +59,13 @@ def _cmd_train(args) -> None:
         tensorboard=args.tensorboard,
     )
     if args.stage == "all":
+        if args.max_minutes is not None:
+            raise HoigenError("--max-minutes is for one stage (train the stages of `all` one by one)")
         objects = Path(args.objects) if args.objects else None
         result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
     else:
-        result = train_stage(args.stage, Path(args.data), Path(args.out), **kw)
+        extra = dict(max_minutes=args.max_minutes, workers=args.workers)
+        result = train_stage(args.stage, Path(args.data), Path(args.out), **extra, **kw)
     print(json.dumps(result, indent=1))
 
 
@@ -174,6 +177,16 @@ def _add_steps(p) -> None:
     )
 
 
+def _add_walk_speeds(p) -> None:
+    p.add_argument(
+        "--walk-speeds",
+        default=None,
+        metavar="SLOW,FAST",
+        help="keep the number of milestones to what walking the distance takes at these speeds (m/s), "
+        "or none: the length head alone (default none)",
+    )
+
+
 def _add_milestone_guidance(p) -> None:
     p.add_argument(
         "--milestone-guidance",
@@ -202,6 +215,7 @@ def _add_generation_args(g, demo: bool) -> None:
     _add_steps(g)
     _add_precision(g)
     _add_milestone_guidance(g)
+    _add_walk_speeds(g)
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
     g.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (a GPU if there is one)")
     g.add_argument(
@@ -275,6 +289,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", required=True, metavar="RUN_DIR", help="run folder; each stage goes to RUN_DIR/<stage>/"
     )
     t.add_argument("--steps", type=int, default=None, help="override the preset's step count")
+    t.add_argument(
+        "--max-minutes",
+        type=float,
+        default=None,
+        help="stop (with a checkpoint) after this many minutes of training; --resume continues",
+    )
+    t.add_argument(
+        "--workers", type=int, default=0, help="processes building batches ahead of the step (for a GPU)"
+    )
     t.add_argument(
         "--resume", action="store_true", help="continue from the last checkpoint (says from which step)"
     )

@@ -40,6 +40,10 @@ class SamplingOptions:
     # unconditional prediction, for more varied paths (docs/eval/diversity.md)
     milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE
     eta: float = 1.0  # DDIM eta; the reference samples the stochastic variant
+    # the length head's choice of N restricted to what a walk of the leg's distance takes at these
+    # speeds (m/s), plus the time to sit down or get up (hoigen.pipeline.chain.length_band); None: the
+    # head alone, which ignores the distance (docs/eval/motion_quality.md)
+    walk_speeds: tuple[float, float] | None = None
 
     def __post_init__(self):
         if not isinstance(self.steps, int) or self.steps < 1:
@@ -48,5 +52,9 @@ class SamplingOptions:
             raise HoigenError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.milestone_guidance is not None and not 0.0 <= self.milestone_guidance <= 10.0:
             raise HoigenError(f"milestone guidance must be in [0, 10], got {self.milestone_guidance}")
+        if self.walk_speeds is not None and not 0.1 <= self.walk_speeds[0] < self.walk_speeds[1] <= 10.0:
+            raise HoigenError(
+                f"walk speeds must be 0.1 <= slowest < fastest <= 10 m/s, got {self.walk_speeds}"
+            )
         if not 0.0 <= self.eta <= 1.0:
             raise HoigenError(f"eta must be in [0, 1], got {self.eta}")

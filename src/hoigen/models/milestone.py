@@ -91,11 +91,22 @@ class MilestoneConfig(DenoiserConfig):
 
 
 def sample_lengths(
-    logits: torch.Tensor, generator: torch.Generator | None = None, min_length: int = 3
+    logits: torch.Tensor,
+    generator: torch.Generator | None = None,
+    min_length: int = 3,
+    allowed: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Draw N from softmax(logits) with the classes < `min_length` masked: (B, C) -> (B,) long."""
+    """Draw N from softmax(logits) with the classes < `min_length` masked: (B, C) -> (B,) long.
+
+    ``allowed`` (B, C) bool restricts each row further (the head's probabilities renormalised over
+    the allowed classes); a row allowing none keeps the unrestricted choice.
+    """
     logits = logits.clone()
     logits[:, :min_length] = float("-inf")
+    if allowed is not None:
+        allowed = allowed & torch.isfinite(logits)
+        keep = allowed.any(1, keepdim=True)  # (B, 1)
+        logits = torch.where(allowed | ~keep, logits, torch.full_like(logits, float("-inf")))
     probs = torch.softmax(logits.float(), dim=-1)  # (B, C)
     return torch.multinomial(probs, 1, generator=generator)[:, 0]
 
@@ -149,9 +160,11 @@ class MilestoneDenoiser(DenoiserBase):
         h = self.transformer(self.pos(seq), temb)  # (B, 9, D)
         return self.length_out(h[:, 0])  # (B, 20)
 
-    def sample_lengths(self, memory: Memory, generator: torch.Generator | None = None) -> torch.Tensor:
-        """N ~ softmax(length logits) with classes < min_length masked: (B,) long."""
-        return sample_lengths(self.length_logits(memory), generator, self.config.min_length)
+    def sample_lengths(
+        self, memory: Memory, generator: torch.Generator | None = None, allowed: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """N ~ softmax(length logits), classes < min_length (and outside ``allowed``) masked: (B,) long."""
+        return sample_lengths(self.length_logits(memory), generator, self.config.min_length, allowed)
 
     def denoise(self, x_t, t, memory: Memory, self_cond=None, mask=None, lengths=None) -> torch.Tensor:
         """x_t (B, N, 134), t (B,), mask (B, N) bool, lengths (B,) -> prediction (B, N, 134)."""

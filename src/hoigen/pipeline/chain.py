@@ -168,15 +168,34 @@ def standing_pose(w: ChainWeights, k: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- milestones
+SEGMENT_SECONDS = W.MILESTONE_SPACING / 30.0  # 2 s between milestones
+TRANSITION_SEGMENTS = 2  # beyond the walk: sitting or lying down, getting up, starting and stopping
+
+
+def length_band(leg: Leg, speeds: tuple[float, float], num_classes: int) -> np.ndarray:
+    """(K, C) bool: the milestone counts N whose 2 s segments let the leg's straight distance be
+    walked at ``speeds`` (slowest, fastest m/s), with ``TRANSITION_SEGMENTS`` more at the slow end."""
+    d = np.linalg.norm(leg.goal_root[:, :2] - leg.start_root[:, :2], axis=1)  # (K,)
+    lo = 1 + np.ceil(d / (speeds[1] * SEGMENT_SECONDS))
+    hi = 1 + np.ceil(d / (speeds[0] * SEGMENT_SECONDS)) + TRANSITION_SEGMENTS
+    n = np.arange(num_classes)[None]  # (1, C)
+    return (n >= lo[:, None]) & (n <= hi[:, None])
+
+
 def draw_lengths(model, cond_t: dict, leg: Leg, s: Sampling, device) -> torch.Tensor:
     """Milestone counts N (K,) long from the model's length head, or all ``leg.num_milestones``.
 
-    Drawn before sampling, so that sampling runs on the longest N only.
+    Drawn before sampling, so that sampling runs on the longest N only; with ``walk_speeds`` set,
+    only counts in the leg's ``length_band``.
     """
     if leg.num_milestones is not None:
         return torch.full((len(leg),), int(leg.num_milestones), dtype=torch.long, device=device)
+    speeds = s.options.walk_speeds
+    allowed = None
+    if speeds is not None:
+        allowed = torch.as_tensor(length_band(leg, speeds, model.config.num_length_classes), device=device)
     with torch.inference_mode(), eval_mode(model):
-        return model.sample_lengths(model.encode_conditions(cond_t), s.generator)
+        return model.sample_lengths(model.encode_conditions(cond_t), s.generator, allowed)
 
 
 def milestone_stage(ctx: Context, leg: Leg, snap: bool = True) -> Milestones:

@@ -18,7 +18,8 @@ hold_seconds       0 ... 60                             3
 foot_cleanup       true / false                         false
 steps, seed,       the ``SamplingOptions``              ``SamplingOptions()``
 precision,
-milestone_guidance
+milestone_guidance,
+walk_speeds
 ================== ==================================== ==================================
 
 Numbers come as ``"x,z,yaw"`` text (command line) or lists (JSON); relative paths are relative to
@@ -36,7 +37,9 @@ from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.pipeline.generate import Request, check_choices
 
-SAMPLING_FIELDS = tuple(f.name for f in dataclass_fields(SamplingOptions) if f.name != "eta")
+SAMPLING_FIELDS = tuple(
+    f.name for f in dataclass_fields(SamplingOptions) if f.name != "eta"
+)  # steps, seed, ...
 FIELDS = (
     "object", "placement", "action", "start", "end", "start_pose", "goal", "goal_source", "samples",
     "hold_seconds", "foot_cleanup", *SAMPLING_FIELDS,
@@ -91,6 +94,9 @@ def sampling_options(fields: dict, where: str | None = None) -> SamplingOptions:
     for k in ("steps", "seed"):
         if k in given:
             given[k] = _whole(given[k], k, where, 1 if k == "steps" else 0)
+    if "walk_speeds" in given:
+        speeds = given["walk_speeds"]
+        given["walk_speeds"] = None if speeds == "none" else numbers(speeds, (2,), "walk speeds", where)
     try:
         return SamplingOptions(**given)
     except HoigenError as e:

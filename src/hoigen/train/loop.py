@@ -24,7 +24,7 @@ from hoigen.errors import HoigenError
 from hoigen.models.checkpoint import MODEL_CLASSES, load_train_state, save_checkpoint
 from hoigen.train import CHAIN_STAGES
 from hoigen.train.presets import STAGES, TrainConfig, preset
-from hoigen.train.stages import stage_data, stage_loss, to_torch
+from hoigen.train.stages import StageData, stage_data, stage_loss, to_torch
 
 MODEL_FOR_STAGE = {
     "milestone": "MilestoneDenoiser",
@@ -70,6 +70,37 @@ def _tensorboard_writer(folder: Path):
             "TensorBoard logging needs the tensorboard package: pip install 'hoigen[tensorboard]'"
         ) from None
     return SummaryWriter(str(folder))
+
+
+class StepBatches(torch.utils.data.Dataset):
+    """Item k = (sample indices, numpy batch) of global step ``start + k`` of this rank."""
+
+    def __init__(self, data: StageData, tc: TrainConfig, rank: int, world: int, start: int):
+        self.data, self.tc, self.rank, self.world, self.start = data, tc, rank, world, start
+
+    def __len__(self) -> int:
+        return max(self.tc.steps - self.start, 0)
+
+    def __getitem__(self, k: int):
+        tc = self.tc
+        idx = batch_indices(tc.seed, self.start + k, self.data.num_samples, tc.batch_size)[
+            self.rank :: self.world
+        ]
+        return idx, self.data.batch(idx)
+
+
+def _as_is(item):
+    return item  # keep the numpy batch: to_torch moves it to the device in the training process
+
+
+def _out_of_time(t_start: float, max_minutes: float | None, world: int, device) -> bool:
+    """Whether the time budget is spent; under DDP rank 0's clock decides for every rank."""
+    if max_minutes is None:
+        return False
+    late = torch.tensor([float(time.perf_counter() - t_start > 60.0 * max_minutes)], device=device)
+    if world > 1:
+        torch.distributed.broadcast(late, 0)
+    return bool(late.item())
 
 
 def _trim_metrics(path: Path, step: int) -> None:
@@ -127,8 +158,15 @@ def train_stage(
     device: str = "cpu",
     progress: bool = True,
     tensorboard: bool = False,
+    max_minutes: float | None = None,
+    workers: int = 0,
 ) -> dict:
     """Train one stage into ``run_dir/<stage>/``; returns the last logged metrics.
+
+    ``max_minutes`` stops early, with a checkpoint, once that much wall time has passed (checked
+    at every log step; all ranks stop at the same step): ``--resume`` continues from there.
+    ``workers`` > 0 builds the batches in that many worker processes ahead of the training step
+    (the same batches: batch k is a function of (seed, step)), for a GPU the CPU cannot feed alone.
 
     ``data`` is a feature cache, or a folder of clip folders whose cache is built in (or reused from)
     ``run_dir/cache``; for goalnet, a furniture folder. ``tensorboard`` also writes the logged
@@ -204,10 +242,19 @@ def train_stage(
     last: dict = {}
     bar = tqdm(total=tc.steps, initial=start, desc=stage, unit="step", disable=not progress or rank != 0)
     t_log, n_log = time.perf_counter(), 0
+    t_start = t_log
     model.train()
-    for step in range(start, tc.steps):
-        idx = batch_indices(tc.seed, step, data_.num_samples, tc.batch_size)[rank::world]
-        batch = to_torch(data_.batch(idx), device)
+    batches = StepBatches(data_, tc, rank, world, start)
+    loader = torch.utils.data.DataLoader(  # its own generator: the global torch stream stays the run's
+        batches,
+        batch_size=None,
+        num_workers=workers,
+        collate_fn=_as_is,
+        prefetch_factor=4 if workers else None,
+        generator=torch.Generator(),
+    )
+    for step, (idx, batch_np) in zip(range(start, tc.steps), loader, strict=False):
+        batch = to_torch(batch_np, device)
         losses = stage_loss(stage, model, batch, scheduler, generator, step)
         losses["loss"].backward()
         if world > 1:
@@ -254,8 +301,16 @@ def train_stage(
                             writer.add_scalar(f"{stage}/{k}", v, done)
                 bar.set_postfix(loss=f"{last['loss']:.4f}", sps=last["samples_per_s"])
         bar.update()
-        if done % tc.ckpt_every == 0 or done == tc.steps:
+        out_of_time = done % tc.log_every == 0 and _out_of_time(t_start, max_minutes, world, device)
+        if done % tc.ckpt_every == 0 or done == tc.steps or out_of_time:
             checkpoint(done)
+        if out_of_time:
+            if rank == 0:
+                print(
+                    f"hoigen: {stage}: stopped at step {done} of {tc.steps} after {max_minutes} min",
+                    file=sys.stderr,
+                )
+            break
     bar.close()
     if start >= tc.steps and rank == 0 and not (out / "model.safetensors").exists():
         checkpoint(start)

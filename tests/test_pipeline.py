@@ -266,6 +266,11 @@ def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance)
         seconds = (a1 - a0) / 30.0
         d = np.linalg.norm(s.root[a1, :2] - start)
         assert d / 1.6 <= seconds <= d / 0.8 + 6.0, (d, seconds)  # 2 s segments, rounded up, + 4 s
+        if d > 3.5:  # the far part is walked along the path at 1.2 m/s (the trajectory stage smooths it)
+            left = np.linalg.norm(s.root[a0 : a1 + 1, :2] - s.root[a1, :2], axis=1)
+            far = np.flatnonzero(left > 4.5)
+            speed = np.linalg.norm(np.diff(s.root[far, :2], axis=0), axis=1) * 30.0
+            assert len(far) > 30 and np.median(speed) < 1.3, np.median(speed)
 
 
 def test_length_band_and_restricted_draws():

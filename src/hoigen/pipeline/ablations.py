@@ -1,6 +1,8 @@
 """The methods the evaluation compares, as chains: ours, the paper's ablations (Table 2), the baselines.
 
-Each is ``hoigen.pipeline.chain.HGHOI`` with stages replaced by stand-ins of the same signature:
+``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.chain.Chain``) with the milestones of long legs
+walked in their far part (``far_walk_milestones``). The others replace a stage by a stand-in of the
+same signature:
 
 - ``no-goalpose``: the goal pose is the standing pose (no goal-pose network);
 - ``no-trajectory-completion``: straight lines between milestones (linear positions, slerped
@@ -22,7 +24,6 @@ import numpy as np
 from hoigen.data import windows as W
 from hoigen.pipeline import traj_ops
 from hoigen.pipeline.chain import (
-    HGHOI,
     STYLE_PIVOT,
     Chain,
     Context,
@@ -32,7 +33,7 @@ from hoigen.pipeline.chain import (
     recompute_states,
     standing_pose,
 )
-from hoigen.pipeline.path_milestones import path_milestones
+from hoigen.pipeline.path_milestones import far_walk_milestones, path_milestones
 from hoigen.pipeline.single_stage import single_stage_leg
 
 
@@ -83,6 +84,7 @@ def endpoint_milestone_poses(ctx: Context, tr: Trajectory, leg: Leg) -> list[np.
     return out
 
 
+HGHOI = Chain(milestones=far_walk_milestones)  # ours
 CHAINS: dict[str, Chain] = {
     "hoigen": HGHOI,
     "no-goalpose": replace(HGHOI, goal_pose=standing_goal_pose),

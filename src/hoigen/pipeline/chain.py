@@ -5,8 +5,8 @@ stage takes a ``Context`` (weights, the object field, the sampling state) and nu
 or root frames (right-handed, +Y up, metres, 30 fps; roots are planar (x, z, fx, fz)), batches all
 K samples (and all their segments and windows) into one model call, and builds its model's
 conditions with the builder next to the model, the one training uses. A ``Chain`` holds the stage
-callables; ``run_leg`` runs one leg (start -> goal) through them, so a baseline or an ablation is
-the same chain with a stage replaced (``hoigen.pipeline.ablations``).
+callables; ``run_leg`` runs one leg (start -> goal) through them, so our method, a baseline or an
+ablation is a chain with some stages replaced (``hoigen.pipeline.ablations``).
 """
 
 from __future__ import annotations
@@ -82,6 +82,7 @@ class Leg:
     goal_pose: np.ndarray  # (K, 264) in the goal root frame
     goal_action: int  # the goal's action index
     num_milestones: int | None = None  # force N (benchmarks); default: drawn from the length head
+    max_milestones: np.ndarray | None = None  # (K,) at most this N (a leg that joins another's end)
 
     def __len__(self) -> int:
         return len(self.start_root)
@@ -190,10 +191,13 @@ def draw_lengths(model, cond_t: dict, leg: Leg, s: Sampling, device) -> torch.Te
     """
     if leg.num_milestones is not None:
         return torch.full((len(leg),), int(leg.num_milestones), dtype=torch.long, device=device)
-    speeds = s.options.walk_speeds
-    allowed = None
-    if speeds is not None:
-        allowed = torch.as_tensor(length_band(leg, speeds, model.config.num_length_classes), device=device)
+    speeds, c = s.options.walk_speeds, model.config.num_length_classes
+    allowed = None if speeds is None else length_band(leg, speeds, c)
+    if leg.max_milestones is not None:
+        cap = np.arange(c)[None] <= leg.max_milestones[:, None]  # (K, C)
+        allowed = cap if allowed is None else allowed & cap
+    if allowed is not None:
+        allowed = torch.as_tensor(allowed, device=device)
     with torch.inference_mode(), eval_mode(model):
         return model.sample_lengths(model.encode_conditions(cond_t), s.generator, allowed)
 
@@ -411,9 +415,6 @@ class Chain:
     milestone_poses: Callable = milestone_pose_stage
     motion: Callable = motion_stage
     whole_leg: Callable | None = None
-
-
-HGHOI = Chain()
 
 
 @dataclass

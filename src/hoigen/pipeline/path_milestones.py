@@ -7,7 +7,13 @@ between 5 cm and 1.6 m above the floor, grown by a 0.3 m body radius), 8-connect
 heuristic; the straight line ignores the object. Milestones are spaced by the distance walked in 60
 frames at ``speed`` (1.2 m/s, SAMP's typical walk); headings follow the path, the last milestone is
 the goal. Their states carry Walk weights (the goal action at the last) and no contacts, with
-windows recomputed from the milestone track. Conventions: roots planar (x, z, fx, fz), +Y up, metres.
+windows recomputed from the milestone track.
+
+``far_walk_milestones`` is our chain's milestone stage: the training windows hold approaches of up to
+about 4 m, and beyond that the milestone DDPM crams the walk into a few segments (2 m/s and more in
+1-s stretches, benchmarks/walking_speed.py). So with ``walk_speeds`` set, a leg longer than
+``NEAR_METRES`` walks its far part along the planned path at ``SPEED`` and only its last
+``NEAR_METRES`` are sampled. Conventions: roots planar (x, z, fx, fz), +Y up, metres.
 """
 
 from __future__ import annotations
@@ -20,12 +26,21 @@ from hoigen.data import windows as W
 from hoigen.data.clips import WALK
 from hoigen.geometry.object_field import ObjectField
 from hoigen.pipeline import traj_ops
-from hoigen.pipeline.chain import STYLE_PIVOT, Milestones, one_hot, recompute_states
+from hoigen.pipeline.chain import (
+    STYLE_PIVOT,
+    Context,
+    Leg,
+    Milestones,
+    milestone_stage,
+    one_hot,
+    recompute_states,
+)
 
 CELL = 0.05
 BODY_RADIUS = 0.3
 APPROACH = 0.6
 SPEED = 1.2  # m/s
+NEAR_METRES = 3.5  # the last part of a leg that the milestone DDPM samples (its data: <= ~4 m)
 
 
 def occupancy_map(field: ObjectField, lo: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -107,6 +122,37 @@ def _resample(poly: np.ndarray, spacing: float) -> np.ndarray:
     return np.stack([np.interp(q, s, poly[:, 0]), np.interp(q, s, poly[:, 1])], axis=1)
 
 
+def milestones_along(
+    poly: np.ndarray, start: np.ndarray, end: np.ndarray, start_action: np.ndarray, end_action: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Milestones (N, 4) and their states (N, 122) every 60 frames at ``SPEED`` along a polyline (P, 2)
+    from the root ``start`` (4,) to the root ``end`` (4,)."""
+    pts = _resample(poly, SPEED * W.MILESTONE_SPACING / 30.0)
+    heading = np.diff(pts, axis=0)
+    heading = np.concatenate([heading, heading[-1:]])
+    heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-9)
+    r = np.concatenate([pts, heading], axis=1)
+    r[0], r[-1] = start, end
+    actions = np.repeat(one_hot(WALK)[None], len(r), 0)
+    actions[0], actions[-1] = start_action, one_hot(end_action)
+    # states from a dense 30 fps track (straight segments) so that their +-1 s windows are right
+    dense = np.concatenate(
+        [
+            traj_ops.straight_segment(r[j], r[j + 1], W.TRAJ_WINDOW)[(1 if j else 0) :]
+            for j in range(len(r) - 1)
+        ]
+    )
+    st = np.zeros((len(dense), 122))
+    idx = np.arange(len(dense)) // W.MILESTONE_SPACING
+    st[:, STYLE_PIVOT] = np.where(
+        (np.arange(len(dense)) % W.MILESTONE_SPACING == 0)[:, None],
+        actions[np.minimum(idx, len(r) - 1)],
+        one_hot(WALK)[None],
+    )
+    st[-1, STYLE_PIVOT] = actions[-1]
+    return r, recompute_states(dense, st)[:: W.MILESTONE_SPACING]
+
+
 def path_milestones(
     field: ObjectField | None,
     start_root: np.ndarray,
@@ -117,29 +163,53 @@ def path_milestones(
     """Milestones of K samples along planned paths (``field`` None: straight lines)."""
     roots, states = [], []
     for s, g, a in zip(start_root, goal_root, start_action, strict=True):
-        pts = _resample(plan_path(field, s, g), SPEED * W.MILESTONE_SPACING / 30.0)
-        heading = np.diff(pts, axis=0)
-        heading = np.concatenate([heading, heading[-1:]])
-        heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-9)
-        r = np.concatenate([pts, heading], axis=1)
-        r[0], r[-1] = s, g
-        actions = np.repeat(one_hot(WALK)[None], len(r), 0)
-        actions[0], actions[-1] = a, one_hot(goal_action)
-        # states from a dense 30 fps track (straight segments) so that their +-1 s windows are right
-        dense = np.concatenate(
-            [
-                traj_ops.straight_segment(r[j], r[j + 1], W.TRAJ_WINDOW)[(1 if j else 0) :]
-                for j in range(len(r) - 1)
-            ]
-        )
-        st = np.zeros((len(dense), 122))
-        idx = np.arange(len(dense)) // W.MILESTONE_SPACING
-        st[:, STYLE_PIVOT] = np.where(
-            (np.arange(len(dense)) % W.MILESTONE_SPACING == 0)[:, None],
-            actions[np.minimum(idx, len(r) - 1)],
-            one_hot(WALK)[None],
-        )
-        st[-1, STYLE_PIVOT] = actions[-1]
+        r, st = milestones_along(plan_path(field, s, g), s, g, a, goal_action)
         roots.append(r)
-        states.append(recompute_states(dense, st)[:: W.MILESTONE_SPACING])
+        states.append(st)
+    return Milestones(roots, states)
+
+
+def cut_before_end(poly: np.ndarray, metres: float) -> tuple[np.ndarray, np.ndarray]:
+    """The part (P', 2) of a polyline (P, 2) up to ``metres`` of path before its end, and the root (4,)
+    there, facing along the path."""
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    at = max(s[-1] - metres, 0.0)
+    j = min(int(np.searchsorted(s, at, side="right")) - 1, len(seg) - 1)
+    u = (at - s[j]) / max(seg[j], 1e-9)
+    point = poly[j] + u * (poly[j + 1] - poly[j])
+    heading = (poly[j + 1] - poly[j]) / max(seg[j], 1e-9)
+    return np.concatenate([poly[: j + 1], point[None]]), np.concatenate([point, heading])
+
+
+def far_walk_milestones(ctx: Context, leg: Leg) -> Milestones:
+    """Milestones of a leg: its far part walked along the planned path, its last ``NEAR_METRES``
+    sampled by the milestone DDPM (see the module docstring); legs no longer than that, or with no
+    ``walk_speeds``, sampled whole."""
+    d = np.linalg.norm(leg.goal_root[:, :2] - leg.start_root[:, :2], axis=1)  # (K,)
+    far = d > NEAR_METRES
+    if ctx.sampling.options.walk_speeds is None or not far.any():
+        return milestone_stage(ctx, leg)
+    k = len(leg)
+    waypoint, start_action = leg.start_root.copy(), leg.start_action.copy()
+    walked: list[tuple[np.ndarray, np.ndarray] | None] = [None] * k  # far milestones, states
+    for i in np.flatnonzero(far):
+        path = plan_path(ctx.field, leg.start_root[i], leg.goal_root[i])
+        poly, waypoint[i] = cut_before_end(path, NEAR_METRES)
+        start_action[i] = one_hot(WALK)
+        walked[i] = milestones_along(poly, leg.start_root[i], waypoint[i], leg.start_action[i], WALK)
+    used = np.array([0 if m is None else len(m[0]) - 1 for m in walked])  # far segments
+    near = milestone_stage(
+        ctx,
+        Leg(waypoint, leg.start_pose, start_action, leg.goal_root, leg.goal_pose, leg.goal_action,
+            max_milestones=W.MAX_MILESTONES - used),
+    )  # fmt: skip
+    roots, states = [], []
+    for i in range(k):
+        if walked[i] is None:
+            roots.append(near.roots[i])
+            states.append(near.states[i])
+        else:  # the walked part's last milestone is the near part's first
+            roots.append(np.concatenate([walked[i][0][:-1], near.roots[i]]))
+            states.append(np.concatenate([walked[i][1][:-1], near.states[i]]))
     return Milestones(roots, states)

@@ -1,0 +1,73 @@
+"""Walking speed of generated approaches against the start's distance (issue: duration ignores distance).
+
+For each start distance (metres in front of the bundled chair, facing it) and each setting of
+``walk_speeds``, K samples sit down on the chair; per sample the approach's root path length, its
+duration, the mean speed over the frames labelled Walk and the fastest 1-s stretch. Prints a table
+(medians over the samples) and the machine.
+
+    python benchmarks/walking_speed.py [--samples 10] [--distances 2,5,10,20,30] [--weights DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+
+import numpy as np
+
+from hoigen.data.clips import WALK
+from hoigen.diffusion import SamplingOptions
+from hoigen.geometry.furniture import chair
+from hoigen.io.mesh import placement_matrix
+from hoigen.pipeline.generate import Request, generate
+from hoigen.pipeline.weights import load_weights
+
+FPS = 30.0
+
+
+def approach_figures(seq) -> dict:
+    a0, a1 = seq.phases["approach"]
+    xz = seq.root[a0 : a1 + 1, :2]
+    step = np.linalg.norm(np.diff(xz, axis=0), axis=1)  # (T - 1,) metres per frame
+    walk = seq.labels[a0:a1] == WALK
+    second = np.convolve(step, np.ones(int(FPS)), mode="valid")  # metres in each 1-s stretch
+    return {
+        "seconds": (a1 - a0) / FPS,
+        "path_m": float(step.sum()),
+        "walk_speed": float(step[walk].mean() * FPS) if walk.any() else float("nan"),
+        "peak_1s": float(second.max()) if len(second) else float("nan"),
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--samples", type=int, default=10)
+    p.add_argument("--distances", default="2,5,10,20,30")
+    p.add_argument("--weights", default=None)
+    a = p.parse_args()
+    w = load_weights(a.weights)
+    mesh, _ = chair()
+    print(f"machine: {platform.processor() or platform.machine()}; {a.samples} samples per row, medians")
+    head = (("start m", 8), ("walk_speeds", 12), ("approach s", 10))
+    head += (("path m", 7), ("walk m/s", 8), ("peak 1s", 8))
+    print(" ".join(f"{name:>{width}s}" for name, width in head))
+    for d in (float(x) for x in a.distances.split(",")):
+        for speeds in (None, (0.8, 1.6)):
+            req = Request(
+                mesh=mesh,
+                placement=placement_matrix(0.0, 0.0, 0.0),
+                start=(0.0, d, 180.0),
+                samples=a.samples,
+                sampling=SamplingOptions(seed=1, walk_speeds=speeds),
+            )
+            rows = [approach_figures(s) for s in generate(req, w).sequences]
+            med = {k: float(np.nanmedian([r[k] for r in rows])) for k in rows[0]}
+            label = "none" if speeds is None else f"{speeds[0]}-{speeds[1]}"
+            print(
+                f"{d:8.1f} {label:>12s} {med['seconds']:10.1f} {med['path_m']:7.2f} "
+                f"{med['walk_speed']:8.2f} {med['peak_1s']:8.2f}"
+            )
+
+
+if __name__ == "__main__":
+    main()

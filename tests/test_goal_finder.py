@@ -136,3 +136,18 @@ def test_real_chair_top_goal_near_annotation(objects_dir):
     near = np.linalg.norm(true_pos - g.position, axis=1) < 0.3
     assert near.any()
     assert np.max(true_fwd[near] @ g.forward) > np.cos(np.deg2rad(45))
+
+
+def test_samples_sit_facing_away_from_the_backrest():
+    """A chair's sideways seats (no backrest behind) are not offered; a sofa keeps its seats."""
+    from hoigen.geometry import furniture
+    from hoigen.geometry.object_field import ObjectField
+    from hoigen.pipeline.goal import geometric_goals
+
+    chair, _ = furniture.chair()
+    goals = geometric_goals(chair, ObjectField(chair, np.eye(4)), "sit")
+    assert len(goals) >= 1 and all(np.allclose(g.forward, [0, 0, 1], atol=1e-6) for g in goals)
+    sofa, _ = furniture.sofa()
+    seats = geometric_goals(sofa, ObjectField(sofa, np.eye(4)), "sit")
+    assert len({round(float(g.position[0]), 1) for g in seats}) >= 2  # several seats along the sofa
+    assert all(g.forward[2] > 0.9 for g in seats)

@@ -26,11 +26,17 @@ GoalSource = Literal["auto", "goalnet", "geometric"]
 GOAL_SOURCES = ("auto", "goalnet", "geometric")
 
 
+# the finder's alternatives scoring below this fraction of its best are not offered: a chair's
+# sideways seats (no backrest behind, score ~1.0 against ~2.0 facing forward) went to 2 of 3 samples
+SCORE_RATIO = 0.75
+
+
 @dataclass
 class ChosenGoal:
     position: np.ndarray  # (3,) world pelvis position
     forward: np.ndarray  # (3,) unit horizontal facing direction
-    source: str  # "goalnet" or "geometric"
+    source: str  # "goalnet", "geometric" or "given"
+    score: float = 1.0  # the geometric finder's score (higher is better)
 
     @property
     def root(self) -> np.ndarray:
@@ -75,8 +81,11 @@ def geometric_goals(mesh_world, field: ObjectField, action: str, mesh_path=None)
     goals = find_goals(mesh_world, action, field=field, mesh_path=mesh_path)
     if not goals:
         raise HoigenError(f"the object has no surface to {action} on", mesh_path)
+    best = goals[0].score  # best first
+    offered = [g for g in goals if g.score >= SCORE_RATIO * best] if best > 0 else goals[:1]
     return [
-        ChosenGoal(np.asarray(g.position, float), np.asarray(g.forward, float), "geometric") for g in goals
+        ChosenGoal(np.asarray(g.position, float), np.asarray(g.forward, float), "geometric", float(g.score))
+        for g in offered
     ]
 
 
@@ -124,6 +133,6 @@ def _goalnet_choice(w, field, k, generator, strict: bool) -> list[ChosenGoal]:
 
 
 def _weights(goals: list[ChosenGoal]) -> np.ndarray:
-    """Prefer the finder's better goals: weights falling off with rank."""
-    p = 1.0 / (1.0 + np.arange(len(goals)))
+    """The finder's goals in proportion to their scores (all within ``SCORE_RATIO`` of the best)."""
+    p = np.maximum(np.array([g.score for g in goals]), 1e-6)
     return p / p.sum()

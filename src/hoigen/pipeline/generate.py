@@ -109,11 +109,19 @@ def check_request(req: Request) -> object:
     return mesh_world
 
 
-def prepare(req: Request) -> tuple[object, ObjectField]:
-    """Every check that needs no weights, cheapest first, so that they run before loading them.
+@dataclass
+class Prepared:
+    """What ``prepare`` leaves for ``generate``: the placed mesh, its object field, the seconds taken."""
 
-    Returns the placed mesh and its object field (the sensing), which ``generate`` then uses.
-    """
+    mesh_world: object
+    field: ObjectField
+    seconds: float
+
+
+def prepare(req: Request) -> Prepared:
+    """Every check that needs no weights, cheapest first, so that they run before loading them;
+    builds the object's field (the sensing), which ``generate`` then uses."""
+    t0 = time.perf_counter()
     mesh_world = check_request(req)
     field_ = ObjectField(mesh_world, req.placement)
     for name, xzy in (("start", req.start), ("end", req.end)):
@@ -123,7 +131,7 @@ def prepare(req: Request) -> tuple[object, ObjectField]:
         column = np.stack([np.full(12, x), np.linspace(0.1, 1.7, 12), np.full(12, z)], axis=1)
         if field_.distance(column).min() < 0.15:
             raise HoigenError(f"the {name} point ({x:.2f}, {z:.2f}) is inside or against the object")
-    return mesh_world, field_
+    return Prepared(mesh_world, field_, time.perf_counter() - t0)
 
 
 def _labels(states: np.ndarray) -> np.ndarray:
@@ -156,15 +164,17 @@ def to_sequence(
     )
 
 
-def generate(req: Request, w: ChainWeights, prepared: tuple[object, ObjectField] | None = None) -> Result:
+def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) -> Result:
     """Run the whole job; nothing is written (see ``write_result``).
 
     ``prepared``: the result of ``prepare(req)`` where the caller ran it already.
     """
     t_total = time.perf_counter()
     timer = chain.StageTimer()
-    with timer("sensing"):
-        mesh_world, field_ = prepared or prepare(req)
+    given = prepared is not None  # then its seconds were spent before this call
+    prepared = prepared or prepare(req)
+    mesh_world, field_ = prepared.mesh_world, prepared.field
+    timer.seconds["sensing"] = prepared.seconds
     ctx = chain.Context(w, field_, chain.Sampling.start(req.sampling, w.device))
     rng = np.random.default_rng(req.sampling.seed)
     method = CHAINS[req.method]
@@ -236,7 +246,7 @@ def generate(req: Request, w: ChainWeights, prepared: tuple[object, ObjectField]
             phases["leave"] = (a - 1 + hold, len(roots) - 1)
         with timer("skeleton"):
             sequences.append(to_sequence(w, roots, poses, states, phases, req.foot_cleanup))
-    timer.seconds["total"] = time.perf_counter() - t_total
+    timer.seconds["total"] = time.perf_counter() - t_total + (prepared.seconds if given else 0.0)
     return Result(sequences, goals, mesh_world, {k_: round(v, 4) for k_, v in timer.seconds.items()})
 
 

@@ -296,3 +296,16 @@ def test_length_band_and_restricted_draws():
     assert 3 <= n[0] <= 5 and 6 <= n[1] <= 13 and n[2] == 3  # min_length 3 still holds
     none = torch.zeros(1, 20, dtype=torch.bool)
     assert sample_lengths(logits[:1], torch.Generator().manual_seed(0), 3, none).item() == 19
+
+
+def test_the_hold_is_generated_and_joins_without_a_jump(tiny_weights):
+    """The hold moves (not a statue), its root stays put, and both of its joins are continuous."""
+    w = load_weights(tiny_weights)
+    s = generate(chair_request(hold_seconds=2.0), w).sequences[0]
+    i0, i1 = s.phases["interaction"]
+    assert i1 - i0 == 60
+    hold = s.positions[i0 + 1 : i1 + 1]
+    assert np.abs(np.diff(hold, axis=0)).max() > 1e-4  # it moves
+    np.testing.assert_allclose(s.root[i0 : i1 + 1], np.repeat(s.root[i0 : i0 + 1], i1 - i0 + 1, 0), atol=1e-9)
+    still = generate(chair_request(hold_seconds=2.0, method="still-hold"), w).sequences[0]
+    assert np.abs(np.diff(still.positions[i0 + 1 : i1 + 1], axis=0)).max() < 1e-9  # the reference's statue

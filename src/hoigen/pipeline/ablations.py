@@ -11,7 +11,8 @@ same signature:
   before the first milestone labelled with the goal action and the goal pose from there on;
 - ``no-milestones`` and ``astar``: milestones placed along a straight line or an A* path
   (``hoigen.pipeline.path_milestones``) instead of sampled;
-- ``single-stage``: one DDPM for each whole leg (``hoigen.pipeline.single_stage``).
+- ``single-stage``: one DDPM for each whole leg (``hoigen.pipeline.single_stage``);
+- ``still-hold``: the pose at the end of the approach held still, the reference's hold.
 Conventions: roots planar (x, z, fx, fz), +Y up, metres, 30 fps.
 """
 
@@ -32,6 +33,7 @@ from hoigen.pipeline.chain import (
     Trajectory,
     recompute_states,
     standing_pose,
+    still_hold,
 )
 from hoigen.pipeline.path_milestones import far_walk_milestones, path_milestones
 from hoigen.pipeline.single_stage import single_stage_leg
@@ -93,4 +95,5 @@ CHAINS: dict[str, Chain] = {
     "no-milestones": replace(HGHOI, milestones=straight_milestones),
     "astar": replace(HGHOI, milestones=astar_milestones),
     "single-stage": replace(HGHOI, whole_leg=single_stage_leg),
+    "still-hold": replace(HGHOI, hold=still_hold),
 }

@@ -397,6 +397,50 @@ def motion_stage(
     return result
 
 
+# --------------------------------------------------------------------------- the hold
+def held_pose(pose: np.ndarray) -> np.ndarray:
+    """A pose (264,) with its velocities zeroed: the pose of someone holding still."""
+    p = pose.copy().reshape(22, 12)
+    p[:, 9:] = 0.0
+    return p.reshape(264)
+
+
+def hold_stage(ctx: Context, ends: list[tuple[np.ndarray, ...]], frames: int) -> list[tuple[np.ndarray, ...]]:
+    """The ``frames`` frames after each leg end (roots (T, 4), poses (T, 264), states (T, 122)),
+    generated: the motion stage infills a still root with the seated (or lying) end pose as the
+    keyframe at every milestone, so the body keeps the small motion of a person sitting, not a statue.
+    Returns per sample (roots (frames, 4), poses (frames, 264), states (frames, 122)).
+    """
+    if frames == 0:
+        return [(r[:0], p[:0], st[:0]) for r, p, st in ends]
+    n_seg = -(-frames // W.MILESTONE_SPACING)  # ceil: whole 60-frame segments, then cut
+    t = n_seg * W.MILESTONE_SPACING + 1
+    roots = [np.repeat(r[-1:], t, 0) for r, _, _ in ends]
+    states = [
+        recompute_states(r, np.repeat(st[-1:], t, 0)) for r, (_, _, st) in zip(roots, ends, strict=True)
+    ]
+    seated = np.stack([held_pose(p[-1]) for _, p, _ in ends])  # (K, 264)
+    keys = [np.repeat(s[None], n_seg + 1, 0) for s in seated]
+    leg = Leg(np.stack([r[0] for r in roots]), seated, None, None, None, 0)  # read: the start pose
+    poses = motion_stage(ctx, Trajectory(roots, states), keys, leg)
+    return [
+        (roots[i][1 : frames + 1], poses[i][1 : frames + 1], states[i][1 : frames + 1])
+        for i in range(len(ends))
+    ]
+
+
+def still_hold(ctx: Context, ends: list[tuple[np.ndarray, ...]], frames: int) -> list[tuple[np.ndarray, ...]]:
+    """The last frame of each leg held ``frames`` frames (a statue; the reference's hold)."""
+    return [
+        (
+            np.repeat(r[-1:], frames, 0),
+            np.repeat(held_pose(p[-1])[None], frames, 0),
+            np.repeat(st[-1:], frames, 0),
+        )
+        for r, p, st in ends
+    ]
+
+
 # --------------------------------------------------------------------------- the chain as a value
 @dataclass(frozen=True)
 class Chain:
@@ -405,8 +449,9 @@ class Chain:
     Signatures: ``goal_pose(ctx, goal_root, goal_height, action) -> (K, 264)``,
     ``milestones(ctx, leg) -> Milestones``, ``trajectory(ctx, ms) -> Trajectory``,
     ``milestone_poses(ctx, tr, leg) -> list of (N_k, 264)``, ``motion(ctx, tr, poses, leg) -> list of
-    (T_k, 264)``. ``whole_leg(ctx, leg) -> list of (roots, poses, states)``, where set, replaces the
-    four leg stages by one model (the single-stage baseline).
+    (T_k, 264)``, ``hold(ctx, leg ends, frames) -> list of (roots, poses, states)``.
+    ``whole_leg(ctx, leg) -> list of (roots, poses, states)``, where set, replaces the four leg stages
+    by one model (the single-stage baseline).
     """
 
     goal_pose: Callable = goal_pose_stage
@@ -414,6 +459,7 @@ class Chain:
     trajectory: Callable = trajectory_stage
     milestone_poses: Callable = milestone_pose_stage
     motion: Callable = motion_stage
+    hold: Callable = hold_stage
     whole_leg: Callable | None = None
 
 

@@ -3,7 +3,8 @@
 A weights folder holds one checkpoint folder per stage (``<stage>/config.json`` +
 ``<stage>/model.safetensors``, as ``hoigen train`` writes them into RUN_DIR) and optionally
 ``skeleton.npz`` (bone offsets and the default standing pose; the package's copy otherwise).
-GoalNet is optional: without it the geometric goal finder is used.
+GoalNet is optional: without it the geometric goal finder is used. The optional stages (GoalNet, the
+single-stage baseline) load when first used, so a plain generation does not pay for them.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import torch
 from hoigen.data.stats import Stats
 from hoigen.diffusion.scheduler import DiffusionScheduler, SchedulerConfig
 from hoigen.errors import HoigenError
-from hoigen.models.checkpoint import load_checkpoint
+from hoigen.models.checkpoint import load_checkpoint, read_config
 
 REQUIRED_STAGES = ("goalpose-vqvae", "goalpose-prior", "milestone", "milestone-pose", "trajectory", "motion")
 OPTIONAL_STAGES = ("goalnet", "single-stage")  # the geometric finder / the evaluation's baseline
@@ -34,18 +35,21 @@ class Stage:
 
 @dataclass
 class ChainWeights:
-    stages: dict[str, Stage]
+    stages: dict[str, Stage]  # the loaded stages
     scheduler: DiffusionScheduler
     offsets: np.ndarray  # (22, 3)
     standing_pose: np.ndarray  # (264,) pose features of a still standing person in its root frame
     folder: Path
     device: torch.device
+    optional: tuple[str, ...] = ()  # optional stages in the folder, loaded when first used
 
     def __getitem__(self, stage: str) -> Stage:
+        if stage not in self.stages and stage in self.optional:
+            self.stages[stage] = load_stage(self.folder, stage, self.device)
         return self.stages[stage]
 
     def has(self, stage: str) -> bool:
-        return stage in self.stages
+        return stage in self.stages or stage in self.optional
 
 
 def resolve_device(name: str = "auto") -> str:
@@ -69,7 +73,7 @@ def load_skeleton(folder: Path | None = None) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load_weights(folder: str | Path | None = None, device: str = "cpu") -> ChainWeights:
-    """Load every stage of a weights folder (default: the shipped weights)."""
+    """Load the stages of a weights folder (default: the shipped weights); optional ones on first use."""
     folder = Path(folder) if folder is not None else default_weights_dir()
     if not folder.is_dir():
         raise HoigenError("weights folder does not exist", folder)
@@ -79,15 +83,10 @@ def load_weights(folder: str | Path | None = None, device: str = "cpu") -> Chain
             f"weights folder lacks the stages {', '.join(missing)} (train them with `hoigen train all`)",
             folder,
         )
-    stages = {}
+    present = [s for s in REQUIRED_STAGES + OPTIONAL_STAGES if (folder / s / "config.json").exists()]
     scheduler_config = None
-    for s in REQUIRED_STAGES + OPTIONAL_STAGES:
-        if not (folder / s / "config.json").exists():
-            continue
-        model, stats, config = load_checkpoint(folder / s, device, expect_stage=s)
-        if stats is None:
-            raise HoigenError("checkpoint has no normalisation statistics", folder / s / "model.safetensors")
-        stages[s] = Stage(model, stats, config)
+    for s in present:  # one noise schedule for all: checked from the configs, before any weights load
+        config = read_config(folder / s)
         if config.get("scheduler_config"):
             sc = SchedulerConfig(**config["scheduler_config"])
             if scheduler_config is not None and sc != scheduler_config:
@@ -95,6 +94,7 @@ def load_weights(folder: str | Path | None = None, device: str = "cpu") -> Chain
                     "stages were trained with different noise schedules", folder / s / "config.json"
                 )
             scheduler_config = sc
+    stages = {s: load_stage(folder, s, device) for s in REQUIRED_STAGES}
     offsets, standing = load_skeleton(folder)
     return ChainWeights(
         stages,
@@ -103,4 +103,13 @@ def load_weights(folder: str | Path | None = None, device: str = "cpu") -> Chain
         standing,
         folder,
         torch.device(device),
+        tuple(s for s in present if s in OPTIONAL_STAGES),
     )
+
+
+def load_stage(folder: Path, stage: str, device) -> Stage:
+    """One stage's model, statistics and config from ``folder/<stage>``."""
+    model, stats, config = load_checkpoint(folder / stage, device, expect_stage=stage)
+    if stats is None:
+        raise HoigenError("checkpoint has no normalisation statistics", folder / stage / "model.safetensors")
+    return Stage(model, stats, config)

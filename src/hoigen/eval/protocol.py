@@ -37,6 +37,7 @@ METHODS = (
     "no-milestones",
     "no-milestone-poses",
     "no-trajectory-completion",
+    "still-hold",
 )
 # report.md's columns: the paper's Table 1, then the curve distances (method_spec 3.4b)
 TABLE_COLUMNS = (

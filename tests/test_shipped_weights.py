@@ -12,7 +12,7 @@ pytestmark = pytest.mark.skipif(
 
 
 def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
-    from hoigen.eval import metrics as M
+    from hoigen.eval.body import pe_re
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
     from hoigen.pipeline.generate import Request, generate
@@ -37,5 +37,5 @@ def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
         assert np.linalg.norm(seq.positions[t, 0, [0, 2]] - goal.position[[0, 2]]) < 0.25
         assert abs(seq.positions[t, 0, 1] - goal.position[1]) < 0.2
         assert seq.positions[..., 1].min() > -0.05  # never below the floor (5 cm of foot-joint slack)
-        pe, re = M.pe_re(seq, goal.position, goal.forward, frame=t)
+        pe, re = pe_re(seq, goal.position, goal.forward, frame=t)
         assert pe < 25.0 and re < 45.0

@@ -23,7 +23,12 @@ from hoigen.data.sequence import MotionSequence
 from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS
 from hoigen.diffusion.sampling import use_bf16
 from hoigen.errors import HoigenError
-from hoigen.eval import metrics as M
+from hoigen.eval.body import foot_sliding, foot_sliding_contact, locomotion_frames, pe_re, penetration
+from hoigen.eval.bootstrap import bootstrap_ci, paired_bootstrap_diff
+from hoigen.eval.curves import curve_distances
+from hoigen.eval.diversity import apd_motion, apd_pose, apd_trajectory
+from hoigen.eval.fd import fd_report, phase_feature_stats
+from hoigen.eval.phases import mid_interaction_frame, success
 from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
 
@@ -104,10 +109,10 @@ def load_case(folder: Path) -> Case:
         g = clip.goal_pelvis_to_world
         goal_pos, goal_fwd = g[:3, 3].copy(), -g[:3, 2] / np.linalg.norm(g[:3, 2])
     else:  # the mid-interaction frame of the clip itself
-        t = M.mid_interaction_frame(clip.labels, SIT if action == "sit" else LIEDOWN)
+        t = mid_interaction_frame(clip.labels, SIT if action == "sit" else LIEDOWN)
         goal_pos, goal_fwd = m.positions[t, 0], np.array([roots[t, 2], 0.0, roots[t, 3]])
     if action == "lie":  # lie goals face along the body: use the root heading at the goal
-        t = clip.goal_frame if clip.goal_frame is not None else M.mid_interaction_frame(clip.labels, LIEDOWN)
+        t = clip.goal_frame if clip.goal_frame is not None else mid_interaction_frame(clip.labels, LIEDOWN)
         goal_fwd = np.array([roots[t, 2], 0.0, roots[t, 3]])
     goal_fwd[1] = 0.0
     goal_fwd /= np.linalg.norm(goal_fwd)
@@ -199,7 +204,7 @@ def reference_stats(train_folders: list[Path], cache: Path) -> dict:
         with np.load(cache) as f:
             return {k: (f[f"{k}.mu"], f[f"{k}.sigma"]) for k in {n.rsplit(".", 1)[0] for n in f.files}}
     seqs = [load_case(f).gt for f in train_folders]
-    stats, _ = M.phase_feature_stats(seqs, cap=120, drop=0, boundary="mirror")
+    stats, _ = phase_feature_stats(seqs, cap=120, drop=0, boundary="mirror")
     cache.parent.mkdir(parents=True, exist_ok=True)
     tmp = cache.with_name(f".{cache.name}.tmp.npz")
     np.savez(
@@ -214,16 +219,16 @@ def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> 
     act = SIT if case.action == "sit" else LIEDOWN
     pe, re, pen, pen_depth, slide, slide_c, ok, curve_pos, curve_traj = ([] for _ in range(9))
     for s in seqs:
-        p, r = M.pe_re(s, case.goal_position, case.goal_forward)
+        p, r = pe_re(s, case.goal_position, case.goal_forward)
         pe.append(p)
         re.append(r)
-        pr = M.penetration(s, field)
+        pr = penetration(s, field)
         pen.append(pr.ratio)
         pen_depth.append(pr.depth_mean)
-        slide.append(M.foot_sliding(s, M.locomotion_frames(s)))
-        slide_c.append(M.foot_sliding_contact(s, frames=M.locomotion_frames(s)))
-        ok.append(M.success(s.labels, act))
-        c = M.curve_distances(s, case.gt, step=CURVE_STEP)
+        slide.append(foot_sliding(s, locomotion_frames(s)))
+        slide_c.append(foot_sliding_contact(s, frames=locomotion_frames(s)))
+        ok.append(success(s.labels, act))
+        c = curve_distances(s, case.gt, step=CURVE_STEP)
         curve_pos.append(np.nanmean([c["approach/position"], c["leave/position"]]))
         curve_traj.append(np.nanmean([c["approach/traj_pos"], c["leave/traj_pos"]]))
     out = {
@@ -238,9 +243,9 @@ def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> 
         "success": [float(x) for x in ok],
     }
     if len(seqs) > 1:
-        out["APD_P"] = [M.apd_pose(seqs, interaction_action=act)["rot"]]
-        out["APD_T"] = [M.apd_trajectory(seqs, interaction_action=act)["pos"]]
-        out["APD_M"] = [M.apd_motion(seqs, interaction_action=act)]
+        out["APD_P"] = [apd_pose(seqs, interaction_action=act)["rot"]]
+        out["APD_T"] = [apd_trajectory(seqs, interaction_action=act)["pos"]]
+        out["APD_M"] = [apd_motion(seqs, interaction_action=act)]
     return out
 
 
@@ -324,16 +329,16 @@ def evaluate(
             vals = np.asarray(vals, float)
             vals = vals[np.isfinite(vals)]
             if len(vals):
-                lo, hi = M.bootstrap_ci(vals, seed=seed)
+                lo, hi = bootstrap_ci(vals, seed=seed)
                 row[key] = round(float(vals.mean()), 4)
                 row[f"{key}_ci95"] = [round(float(lo), 4), round(float(hi), 4)]
         if ref is not None:
-            fd = M.fd_report(all_seqs[m], ref, method="eigh")
+            fd = fd_report(all_seqs[m], ref, method="eigh")
             row["FD"] = round(float(fd.get("all/average", np.nan)), 4)
             row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
             # the same with one sequence per clip, the sample size of the gt row: FD is biased upward
             # by small samples (a Gaussian fitted to 1807-d features), so only this one compares to gt
-            fd1 = M.fd_report(first_seqs[m], ref, method="eigh")
+            fd1 = fd_report(first_seqs[m], ref, method="eigh")
             row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
         if "success" in row:
             row["success"] = round(row["success"] * 100.0, 2)  # percent
@@ -410,7 +415,7 @@ def paired_differences(per: dict, methods: list[str], seed: int) -> dict:
                     a.extend(other)
                     b.extend(mine)
             if len(a) >= 2:
-                d = M.paired_bootstrap_diff(np.asarray(a, float), np.asarray(b, float), seed=seed)
+                d = paired_bootstrap_diff(np.asarray(a, float), np.asarray(b, float), seed=seed)
                 out[m][key] = {k: round(float(v), 4) for k, v in d.items()}
     return out
 

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from hoigen.errors import HoigenError
-from hoigen.eval.protocol import evaluate, select_clips
+from hoigen.eval.protocol import EvalOptions, evaluate, select_clips
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +16,7 @@ def one_clip(samp_dir, tmp_path_factory):
 
 
 def test_gt_row_and_report_files(one_clip, tmp_path):
-    rep = evaluate([one_clip], None, ["gt"], tmp_path, samples=1, progress=False)
+    rep = evaluate([one_clip], None, ["gt"], tmp_path, EvalOptions(samples=1, progress=False))
     row = rep["methods"]["gt"]
     assert row["success"] == 100.0  # the real clip reaches the sofa and leaves
     assert row["PE"] < 10.0 and row["sliding"] < 1.0  # cm, cm/frame: the data is its own yardstick
@@ -26,7 +26,7 @@ def test_gt_row_and_report_files(one_clip, tmp_path):
     on_disk = json.loads((tmp_path / "report.json").read_text())
     assert on_disk["protocol"]["clips"] == ["sofa020"] and "units" in on_disk["protocol"]
     assert (tmp_path / "samples" / "gt" / "sofa020" / "done.json").exists()
-    again = evaluate([one_clip], None, ["gt"], tmp_path, samples=1, progress=False)  # resumed from disk
+    again = evaluate([one_clip], None, ["gt"], tmp_path, EvalOptions(samples=1, progress=False))  # resumed
     assert again["methods"]["gt"]["PE"] == row["PE"]
 
 

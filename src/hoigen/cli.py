@@ -155,22 +155,25 @@ def _cmd_render(args) -> None:
 
 
 def _cmd_evaluate(args) -> None:
-    from hoigen.eval.protocol import evaluate, markdown_table
+    from hoigen.eval.protocol import EvalOptions, evaluate, markdown_table
 
+    options = EvalOptions(
+        samples=args.samples,
+        seed=args.seed,
+        steps=args.steps,
+        precision=args.precision,
+        milestone_guidance=args.milestone_guidance,
+        goal_from_clip=args.goal_from_clip,
+        clips=tuple(c for c in args.clips.split(",") if c) if args.clips else None,
+        train_data=tuple(Path(d) for d in args.train_data) if args.train_data else None,
+        progress=not args.quiet,
+    )
     report = evaluate(
         [Path(d) for d in args.data],
         Path(args.weights) if args.weights else None,
         [m for m in args.method.split(",") if m],
         Path(args.out),
-        samples=args.samples,
-        seed=args.seed,
-        steps=args.steps,
-        precision=args.precision,
-        goal_from_clip=args.goal_from_clip,
-        milestone_guidance=args.milestone_guidance,
-        train_data=[Path(d) for d in args.train_data] if args.train_data else None,
-        progress=not args.quiet,
-        clips=[c for c in args.clips.split(",") if c] if args.clips else None,
+        options,
     )
     print(markdown_table(report))
 

@@ -264,28 +264,68 @@ def select_clips(folders: list[Path], clips: list[str] | None) -> list[Path]:
     return keep
 
 
-def evaluate(
-    data: list[Path],
-    weights_dir: Path | None,
-    methods: list[str],
-    report_dir: Path,
-    samples: int = 10,
-    seed: int = 0,
-    steps: int = DEFAULT_STEPS,
-    precision: str = "auto",
-    goal_from_clip: bool = False,
-    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE,
-    train_data: list[Path] | None = None,
-    progress: bool = True,
-    clips: list[str] | None = None,
-) -> dict:
-    """Run the protocol; writes report.json, report.md and plots into ``report_dir``; returns the report."""
+UNITS = {
+    "PE": "cm",
+    "RE": "degrees",
+    "penetration": "% of frames with a body point >2 cm inside",
+    "penetration_depth_cm": "cm",
+    "sliding": "cm/frame (lower foot, approach+leave)",
+    "sliding_contact": "cm/frame when the lower foot is below 5 cm",
+    "success": "%",
+    "APD_T": "cm",
+    "APD_P": "6D axes distance",
+    "APD_M": "mixed (m, axes)",
+    "FD": "all-features Gaussian Frechet distance, reference 'Average'",
+    "FD_1": "the same on the first sample of each clip only (the gt row's sample size)",
+    "curve_pose": "cm, discrete Frechet distance of root-relative joint positions to the clip's own "
+    "motion (method_spec 3.4b), mean of approach and leave, 10 fps",
+    "curve_traj": "cm, the same for the root xz track relative to the clip's first root",
+}
+
+
+@dataclass(frozen=True)
+class EvalOptions:
+    """Settings of one protocol run; every method gets the same ones (a paired comparison).
+
+    ``clips``: the clip names to keep (``("holdout",)``: ``hoigen.data.build.DEFAULT_HOLDOUT``), None
+    keeps every clip of the data folders. ``train_data``: clip folders whose clips, less the evaluated
+    ones, give the FD reference statistics.
+    """
+
+    samples: int = 10
+    seed: int = 0
+    steps: int = DEFAULT_STEPS
+    precision: str = "auto"
+    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE
+    goal_from_clip: bool = False
+    clips: tuple[str, ...] | None = None
+    train_data: tuple[Path, ...] | None = None
+    progress: bool = True
+
+
+@dataclass
+class Runs:
+    """The methods' results on the clips, as ``run_methods`` returns them."""
+
+    cases: list[Case]
+    metrics: dict[str, dict[str, dict]]  # method -> clip -> metric -> per-sample values (case_metrics)
+    sequences: dict[str, dict[str, list[MotionSequence]]]  # method -> clip -> its K sequences
+    weights: object | None  # the loaded weights; None when every method is "gt"
+
+
+def run_methods(
+    data: list[Path], weights_dir: Path | None, methods: list[str], report_dir: Path, options: EvalOptions
+) -> Runs:
+    """Every method on every selected clip, measured per clip (finished runs reused from REPORT_DIR/samples).
+
+    Raises HoigenError for an unknown method or clip name.
+    """
     from tqdm import tqdm
 
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise HoigenError(f"unknown methods {', '.join(unknown)}; choose from {', '.join(METHODS)}")
-    folders = select_clips(find_clips(data), clips)
+    folders = select_clips(find_clips(data), list(options.clips) if options.clips else None)
     weights = None
     if any(m != "gt" for m in methods):
         from hoigen.pipeline.weights import load_weights
@@ -293,93 +333,117 @@ def evaluate(
         weights = load_weights(weights_dir)
     report_dir.mkdir(parents=True, exist_ok=True)
     run = dict(
-        samples=samples,
-        seed=seed,
-        steps=steps,
-        precision=precision,
-        goal_from_clip=goal_from_clip,
-        milestone_guidance=milestone_guidance,
+        samples=options.samples,
+        seed=options.seed,
+        steps=options.steps,
+        precision=options.precision,
+        goal_from_clip=options.goal_from_clip,
+        milestone_guidance=options.milestone_guidance,
     )
-    t0 = time.perf_counter()
-    per: dict[str, dict[str, dict]] = {m: {} for m in methods}
-    all_seqs: dict[str, list[MotionSequence]] = {m: [] for m in methods}
-    first_seqs: dict[str, list[MotionSequence]] = {m: [] for m in methods}  # one per clip, like gt
-    cases = []
-    for folder in tqdm(folders, desc="clips", disable=not progress):
+    runs = Runs([], {m: {} for m in methods}, {m: {} for m in methods}, weights)
+    for folder in tqdm(folders, desc="clips", disable=not options.progress):
         case = load_case(folder)
-        cases.append(case)
+        runs.cases.append(case)
         field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
         for m in methods:
             seqs = _cached_run(report_dir, m, case, weights, run)
-            per[m][case.name] = case_metrics(case, seqs, field_world)
-            all_seqs[m].extend(seqs)
-            first_seqs[m].append(seqs[0])
-    report = {"methods": {}, "per_clip": per}
-    ref = None
-    if train_data:
-        evaluated = {f.name for f in folders}  # never a reference for itself
-        train = [f for f in find_clips(train_data) if f.name not in evaluated]
-        ref = reference_stats(train, report_dir / "fd_reference.npz")
-    for m in methods:
-        row = {}
-        for key in PER_CLIP_METRICS:
-            vals = (
-                np.concatenate([np.asarray(per[m][c].get(key, []), float) for c in per[m]]) if per[m] else []
-            )
-            vals = np.asarray(vals, float)
-            vals = vals[np.isfinite(vals)]
-            if len(vals):
-                lo, hi = bootstrap_ci(vals, seed=seed)
-                row[key] = round(float(vals.mean()), 4)
-                row[f"{key}_ci95"] = [round(float(lo), 4), round(float(hi), 4)]
-        if ref is not None:
-            fd = fd_report(all_seqs[m], ref, method="eigh")
-            row["FD"] = round(float(fd.get("all/average", np.nan)), 4)
-            row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
-            # the same with one sequence per clip, the sample size of the gt row: FD is biased upward
-            # by small samples (a Gaussian fitted to 1807-d features), so only this one compares to gt
-            fd1 = fd_report(first_seqs[m], ref, method="eigh")
-            row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
-        if "success" in row:
-            row["success"] = round(row["success"] * 100.0, 2)  # percent
-        report["methods"][m] = row
-    report["paired_vs_hoigen"] = paired_differences(per, methods, seed)
-    report["protocol"] = {
-        "clips": [c.name for c in cases],
-        "samples_per_clip": samples,
-        "seed": seed,
-        "steps": steps,
-        "precision": precision if weights is None else ("fp32", "bf16")[use_bf16(precision, weights.device)],
-        "goal_from_clip": goal_from_clip,
-        "milestone_guidance": milestone_guidance,
-        "weights": None if weights is None else str(weights.folder),
-        "units": {
-            "PE": "cm",
-            "RE": "degrees",
-            "penetration": "% of frames with a body point >2 cm inside",
-            "penetration_depth_cm": "cm",
-            "sliding": "cm/frame (lower foot, approach+leave)",
-            "sliding_contact": "cm/frame when the lower foot is below 5 cm",
-            "success": "%",
-            "APD_T": "cm",
-            "APD_P": "6D axes distance",
-            "APD_M": "mixed (m, axes)",
-            "FD": "all-features Gaussian Frechet distance, reference 'Average'",
-            "FD_1": "the same on the first sample of each clip only (the gt row's sample size)",
-            "curve_pose": "cm, discrete Frechet distance of root-relative joint positions to the clip's own "
-            "motion (method_spec 3.4b), mean of approach and leave, 10 fps",
-            "curve_traj": "cm, the same for the root xz track relative to the clip's first root",
+            runs.metrics[m][case.name] = case_metrics(case, seqs, field_world)
+            runs.sequences[m][case.name] = seqs
+    return runs
+
+
+def fd_reference(runs: Runs, report_dir: Path, options: EvalOptions) -> dict | None:
+    """The FD reference statistics: of ``options.train_data`` less the evaluated clips; None without it."""
+    if not options.train_data:
+        return None
+    evaluated = {c.name for c in runs.cases}  # never a reference for itself
+    train = [f for f in find_clips(list(options.train_data)) if f.name not in evaluated]
+    return reference_stats(train, report_dir / "fd_reference.npz")
+
+
+def _method_row(runs: Runs, method: str, seed: int, reference: dict | None) -> dict:
+    """One row of the report: mean and bootstrap 95% CI of each per-clip metric, then FD and FD_1."""
+    per = runs.metrics[method]
+    row = {}
+    for key in PER_CLIP_METRICS:
+        vals = np.concatenate([np.asarray(per[c].get(key, []), float) for c in per]) if per else []
+        vals = np.asarray(vals, float)
+        vals = vals[np.isfinite(vals)]
+        if len(vals):
+            lo, hi = bootstrap_ci(vals, seed=seed)
+            row[key] = round(float(vals.mean()), 4)
+            row[f"{key}_ci95"] = [round(float(lo), 4), round(float(hi), 4)]
+    if reference is not None:
+        by_clip = runs.sequences[method].values()
+        fd = fd_report([s for seqs in by_clip for s in seqs], reference, method="eigh")
+        row["FD"] = round(float(fd.get("all/average", np.nan)), 4)
+        row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
+        # the same with one sequence per clip, the sample size of the gt row: FD is biased upward
+        # by small samples (a Gaussian fitted to 1807-d features), so only this one compares to gt
+        fd1 = fd_report([seqs[0] for seqs in by_clip], reference, method="eigh")
+        row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
+    if "success" in row:
+        row["success"] = round(row["success"] * 100.0, 2)  # percent
+    return row
+
+
+def aggregate(runs: Runs, options: EvalOptions, reference: dict | None) -> dict:
+    """The report: per-method rows (``_method_row``; FD only with a ``reference``), the per-clip values,
+    paired differences to hoigen and the protocol's settings and units."""
+    weights, methods = runs.weights, list(runs.metrics)
+    precision = options.precision
+    if weights is not None:  # what "auto" resolved to on this device
+        precision = ("fp32", "bf16")[use_bf16(options.precision, weights.device)]
+    return {
+        "methods": {m: _method_row(runs, m, options.seed, reference) for m in methods},
+        "per_clip": runs.metrics,
+        "paired_vs_hoigen": paired_differences(runs.metrics, methods, options.seed),
+        "protocol": {
+            "clips": [c.name for c in runs.cases],
+            "samples_per_clip": options.samples,
+            "seed": options.seed,
+            "steps": options.steps,
+            "precision": precision,
+            "goal_from_clip": options.goal_from_clip,
+            "milestone_guidance": options.milestone_guidance,
+            "weights": None if weights is None else str(weights.folder),
+            "units": dict(UNITS),
         },
-        "seconds": round(time.perf_counter() - t0, 1),
     }
-    (report_dir / "report.json").write_text(json.dumps(report, indent=1))
-    (report_dir / "report.md").write_text(markdown_table(report))
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_report(report: dict, report_dir: Path, runs: Runs) -> None:
+    """report.json, report.md and (where matplotlib is installed) the plots into ``report_dir``."""
+    _write_text(report_dir / "report.json", json.dumps(report, indent=1))
+    _write_text(report_dir / "report.md", markdown_table(report))
+    seqs = {m: [s for v in by_clip.values() for s in v] for m, by_clip in runs.sequences.items()}
     try:
         from hoigen.eval.plots import plot_report
 
-        plot_report(report, report_dir, cases, all_seqs)
+        plot_report(report, report_dir, runs.cases, seqs)
     except ImportError:
         pass
+
+
+def evaluate(
+    data: list[Path],
+    weights_dir: Path | None,
+    methods: list[str],
+    report_dir: Path,
+    options: EvalOptions = EvalOptions(),
+) -> dict:
+    """Run the protocol: run the methods, aggregate, write REPORT_DIR/report.{json,md} and plots."""
+    t0 = time.perf_counter()
+    runs = run_methods(data, weights_dir, methods, report_dir, options)
+    report = aggregate(runs, options, fd_reference(runs, report_dir, options))
+    report["protocol"]["seconds"] = round(time.perf_counter() - t0, 1)
+    write_report(report, report_dir, runs)
     return report
 
 

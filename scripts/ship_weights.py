@@ -1,9 +1,12 @@
 """Copy a trained run into the package as the shipped weights, in fp16, with a model card.
 
-Usage: python scripts/ship_weights.py RUN_DIR [--out src/hoigen/weights] [--eval REPORT_DIR]
+Usage: python scripts/ship_weights.py RUN_DIR [--out src/hoigen/weights] [--eval REPORT_DIR] [--samp DIR]
+       python scripts/ship_weights.py --only-fd-reference [--out ...] [--samp DIR]
 Each stage folder gets config.json and model.safetensors (weights fp16, statistics fp32); the
-training state is left behind. MODEL_CARD.md records data, licence, steps, final losses and date,
-and the evaluation table when --eval names a report folder.
+training state is left behind. fd_reference.npz holds the FD reference statistics of the SAMP
+training split (every clip of --samp but hoigen.data.build.DEFAULT_HOLDOUT, the held-out clips),
+which `hoigen evaluate` uses without --train-data. MODEL_CARD.md records data, licence, steps, final
+losses and date, and the evaluation table when --eval names a report folder.
 """
 
 import argparse
@@ -15,7 +18,13 @@ from pathlib import Path
 import torch
 from safetensors.torch import load_file, save_file
 
+from hoigen.data.build import DEFAULT_HOLDOUT
+from hoigen.data.clips import find_clips
+from hoigen.eval.protocol import gt_feature_stats
+from hoigen.eval.reference import write_reference
 from hoigen.train import STAGES
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def final_metrics(stage_dir: Path) -> dict:
@@ -23,13 +32,29 @@ def final_metrics(stage_dir: Path) -> dict:
     return lines[-1] if lines else {}
 
 
+def ship_fd_reference(samp: Path, out: Path) -> int:
+    """fd_reference.npz of the training split of ``samp`` into ``out``; returns the number of clips."""
+    train = [f for f in find_clips([samp]) if f.name not in DEFAULT_HOLDOUT]
+    stats, counts = gt_feature_stats(train)
+    write_reference(out / "fd_reference.npz", stats, counts, [f.name for f in train])
+    return len(train)
+
+
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("run", type=Path)
-    p.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "src/hoigen/weights")
+    p.add_argument("run", type=Path, nargs="?", help="the trained run (not with --only-fd-reference)")
+    p.add_argument("--out", type=Path, default=REPO / "src/hoigen/weights")
     p.add_argument("--eval", type=Path, default=None)
+    p.add_argument("--samp", type=Path, default=REPO.parent / "shared/data/samp", help="SAMP clips")
+    p.add_argument("--only-fd-reference", action="store_true", help="(re)write fd_reference.npz only")
     a = p.parse_args()
+    if (a.run is None) != a.only_fd_reference:
+        p.error("give RUN_DIR or --only-fd-reference")
     a.out.mkdir(parents=True, exist_ok=True)
+    n_ref = ship_fd_reference(a.samp, a.out)
+    if a.only_fd_reference:
+        print(f"wrote {a.out / 'fd_reference.npz'} ({n_ref} training clips)")
+        return
     rows = []
     for stage in STAGES:
         src = a.run / stage
@@ -58,7 +83,8 @@ def main():
     skeleton = a.run / "skeleton.npz"
     if skeleton.exists():
         shutil.copy(skeleton, a.out / "skeleton.npz")
-    total = sum(f.stat().st_size for f in a.out.rglob("*") if f.is_file()) / 1e6
+    ref_mb = (a.out / "fd_reference.npz").stat().st_size / 1e6
+    total = sum(f.stat().st_size for f in a.out.rglob("*") if f.is_file()) / 1e6 - ref_mb
     card = [
         "# hoigen shipped weights (preset `cpu`)",
         "",
@@ -77,6 +103,11 @@ def main():
         "`single-stage` is the evaluation's one-DDPM baseline (`hoigen evaluate --method single-stage`), "
         "not part of the generation chain.",
         "",
+        "`fd_reference.npz`: the FD reference statistics of `hoigen evaluate` without `--train-data`, "
+        f"from the {n_ref} training clips only (the held-out clips excluded): frame count, mean (fp32) "
+        "and covariance (upper triangle, fp16) of the approach, leave, sit and lie frames "
+        f"(`hoigen.eval.reference`, {ref_mb:.1f} MB).",
+        "",
         "| stage | model | steps | batch | final losses (last logged step) | size |",
         "|---|---|---|---|---|---|",
         *rows,
@@ -85,7 +116,7 @@ def main():
     if a.eval and (a.eval / "report.md").exists():
         card += ["## Evaluation (held-out clips)", "", (a.eval / "report.md").read_text()]
     (a.out / "MODEL_CARD.md").write_text("\n".join(card) + "\n")
-    print(f"wrote {a.out} ({total:.1f} MB)")
+    print(f"wrote {a.out} ({total:.1f} MB of weights, {ref_mb:.1f} MB of FD reference)")
 
 
 if __name__ == "__main__":

@@ -198,13 +198,18 @@ def _cached_run(report_dir: Path, method: str, case: Case, weights, run: dict) -
     return seqs
 
 
+def gt_feature_stats(folders: list[Path]) -> tuple[dict, dict]:
+    """``phase_feature_stats`` of the clips' own motion with the ground truth's settings (method_spec 3.4a):
+    (mu, sigma) and frame count per FD key."""
+    return phase_feature_stats([load_case(f).gt for f in folders], cap=120, drop=0, boundary="mirror")
+
+
 def reference_stats(train_folders: list[Path], cache: Path) -> dict:
     """FD reference statistics (mu, sigma per FD key) of the training clips, cached in ``cache``."""
     if cache.exists():
         with np.load(cache) as f:
             return {k: (f[f"{k}.mu"], f[f"{k}.sigma"]) for k in {n.rsplit(".", 1)[0] for n in f.files}}
-    seqs = [load_case(f).gt for f in train_folders]
-    stats, _ = phase_feature_stats(seqs, cap=120, drop=0, boundary="mirror")
+    stats, _ = gt_feature_stats(train_folders)
     cache.parent.mkdir(parents=True, exist_ok=True)
     tmp = cache.with_name(f".{cache.name}.tmp.npz")
     np.savez(

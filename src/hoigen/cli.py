@@ -317,7 +317,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="every sample at the clip's own goal (isolates trajectory diversity from seat choice)",
     )
-    e.add_argument("--train-data", action="append", default=None, help="training clips for the FD reference")
+    e.add_argument(
+        "--train-data",
+        action="append",
+        default=None,
+        help="clips for the FD reference, less the evaluated ones (default: the weights' fd_reference.npz)",
+    )
     e.add_argument("--clips", default=None, help="comma-separated clip names, or 'holdout' (default: all)")
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(func=_cmd_evaluate)

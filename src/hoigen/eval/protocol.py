@@ -4,7 +4,8 @@ For each clip folder (SAMP format): the start is the clip's first valid frame (p
 pose), the end its last frame, the object its mesh (placed by ``object_to_world``), the action
 ``lie`` when it has any Liedown frame else ``sit``, and the PE/RE goal its annotated pelvis goal.
 Every method gets the same seeds and starts (paired comparison). Finished (method, clip) results are
-saved under ``REPORT_DIR/samples/`` and not redone.
+saved under ``REPORT_DIR/samples/`` and not redone. FD is measured against the statistics shipped with
+the weights (``hoigen.eval.reference``: the training split) or, given training clips, against theirs.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from hoigen.eval.curves import curve_distances
 from hoigen.eval.diversity import apd_motion, apd_pose, apd_trajectory
 from hoigen.eval.fd import fd_report, phase_feature_stats
 from hoigen.eval.phases import mid_interaction_frame, success
+from hoigen.eval.reference import SHIPPED_REFERENCE, FdReference, read_reference
 from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
 
@@ -294,7 +296,8 @@ class EvalOptions:
 
     ``clips``: the clip names to keep (``("holdout",)``: ``hoigen.data.build.DEFAULT_HOLDOUT``), None
     keeps every clip of the data folders. ``train_data``: clip folders whose clips, less the evaluated
-    ones, give the FD reference statistics.
+    ones, give the FD reference statistics; None: the statistics shipped with the weights
+    (``hoigen.eval.reference``, the training split, which excludes the held-out clips).
     """
 
     samples: int = 10
@@ -319,18 +322,11 @@ class Runs:
 
 
 def run_methods(
-    data: list[Path], weights_dir: Path | None, methods: list[str], report_dir: Path, options: EvalOptions
+    folders: list[Path], weights_dir: Path | None, methods: list[str], report_dir: Path, options: EvalOptions
 ) -> Runs:
-    """Every method on every selected clip, measured per clip (finished runs reused from REPORT_DIR/samples).
-
-    Raises HoigenError for an unknown method or clip name.
-    """
+    """Every method on every clip folder, measured per clip (finished runs reused from REPORT_DIR/samples)."""
     from tqdm import tqdm
 
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise HoigenError(f"unknown methods {', '.join(unknown)}; choose from {', '.join(METHODS)}")
-    folders = select_clips(find_clips(data), list(options.clips) if options.clips else None)
     weights = None
     if any(m != "gt" for m in methods):
         from hoigen.pipeline.weights import load_weights
@@ -357,16 +353,26 @@ def run_methods(
     return runs
 
 
-def fd_reference(runs: Runs, report_dir: Path, options: EvalOptions) -> dict | None:
-    """The FD reference statistics: of ``options.train_data`` less the evaluated clips; None without it."""
-    if not options.train_data:
-        return None
-    evaluated = {c.name for c in runs.cases}  # never a reference for itself
-    train = [f for f in find_clips(list(options.train_data)) if f.name not in evaluated]
-    return reference_stats(train, report_dir / "fd_reference.npz")
+def fd_reference(evaluated: set[str], report_dir: Path, options: EvalOptions) -> FdReference:
+    """The FD reference: of ``options.train_data`` less the ``evaluated`` clips (cached in REPORT_DIR), else
+    the shipped one; HoigenError where the shipped one holds an evaluated clip (never a reference for itself).
+    """
+    if options.train_data:
+        train = [f for f in find_clips(list(options.train_data)) if f.name not in evaluated]
+        stats = reference_stats(train, report_dir / "fd_reference.npz")
+        return FdReference(stats, tuple(f.name for f in train), f"--train-data ({len(train)} clips)")
+    ref = read_reference()
+    inside = sorted(evaluated & set(ref.clips))
+    if inside:
+        raise HoigenError(
+            f"the shipped FD reference holds the evaluated clips {', '.join(inside)} (training split): "
+            "evaluate held-out clips (--clips holdout) or pass --train-data",
+            SHIPPED_REFERENCE,
+        )
+    return ref
 
 
-def _method_row(runs: Runs, method: str, seed: int, reference: dict | None) -> dict:
+def _method_row(runs: Runs, method: str, seed: int, reference: FdReference) -> dict:
     """One row of the report: mean and bootstrap 95% CI of each per-clip metric, then FD and FD_1."""
     per = runs.metrics[method]
     row = {}
@@ -378,23 +384,23 @@ def _method_row(runs: Runs, method: str, seed: int, reference: dict | None) -> d
             lo, hi = bootstrap_ci(vals, seed=seed)
             row[key] = round(float(vals.mean()), 4)
             row[f"{key}_ci95"] = [round(float(lo), 4), round(float(hi), 4)]
-    if reference is not None:
-        by_clip = runs.sequences[method].values()
-        fd = fd_report([s for seqs in by_clip for s in seqs], reference, method="eigh")
-        row["FD"] = round(float(fd.get("all/average", np.nan)), 4)
-        row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
-        # the same with one sequence per clip, the sample size of the gt row: FD is biased upward
-        # by small samples (a Gaussian fitted to 1807-d features), so only this one compares to gt
-        fd1 = fd_report([seqs[0] for seqs in by_clip], reference, method="eigh")
-        row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
+    every = [s for seqs in runs.sequences[method].values() for s in seqs]
+    fd = fd_report(every, reference.stats, method="eigh")
+    row["FD"] = round(float(fd.get("all/average", np.nan)), 4)
+    row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
+    # the same with one sequence per clip, the sample size of the gt row: FD is biased upward
+    # by small samples (a Gaussian fitted to 1807-d features), so only this one compares to gt
+    first = [seqs[0] for seqs in runs.sequences[method].values()]
+    fd1 = fd if len(first) == len(every) else fd_report(first, reference.stats, method="eigh")
+    row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
     if "success" in row:
         row["success"] = round(row["success"] * 100.0, 2)  # percent
     return row
 
 
-def aggregate(runs: Runs, options: EvalOptions, reference: dict | None) -> dict:
-    """The report: per-method rows (``_method_row``; FD only with a ``reference``), the per-clip values,
-    paired differences to hoigen and the protocol's settings and units."""
+def aggregate(runs: Runs, options: EvalOptions, reference: FdReference) -> dict:
+    """The report: per-method rows (``_method_row``: metrics with bootstrap CIs, FD against ``reference``),
+    the per-clip values, paired differences to hoigen and the protocol's settings and units."""
     weights, methods = runs.weights, list(runs.metrics)
     precision = options.precision
     if weights is not None:  # what "auto" resolved to on this device
@@ -412,6 +418,7 @@ def aggregate(runs: Runs, options: EvalOptions, reference: dict | None) -> dict:
             "goal_from_clip": options.goal_from_clip,
             "milestone_guidance": options.milestone_guidance,
             "weights": None if weights is None else str(weights.folder),
+            "fd_reference": reference.source,
             "units": dict(UNITS),
         },
     }
@@ -443,10 +450,19 @@ def evaluate(
     report_dir: Path,
     options: EvalOptions = EvalOptions(),
 ) -> dict:
-    """Run the protocol: run the methods, aggregate, write REPORT_DIR/report.{json,md} and plots."""
+    """Run the protocol: run the methods, aggregate, write REPORT_DIR/report.{json,md} and plots.
+
+    Raises HoigenError for an unknown method or clip name, or an FD reference that cannot be used,
+    before any method runs.
+    """
     t0 = time.perf_counter()
-    runs = run_methods(data, weights_dir, methods, report_dir, options)
-    report = aggregate(runs, options, fd_reference(runs, report_dir, options))
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise HoigenError(f"unknown methods {', '.join(unknown)}; choose from {', '.join(METHODS)}")
+    folders = select_clips(find_clips(data), list(options.clips) if options.clips else None)
+    reference = fd_reference({f.name for f in folders}, report_dir, options)
+    runs = run_methods(folders, weights_dir, methods, report_dir, options)
+    report = aggregate(runs, options, reference)
     report["protocol"]["seconds"] = round(time.perf_counter() - t0, 1)
     write_report(report, report_dir, runs)
     return report
@@ -503,7 +519,7 @@ def markdown_table(report: dict) -> str:
     lines += [
         "",
         f"{len(p['clips'])} clips ({', '.join(p['clips'])}), {p['samples_per_clip']} samples each, "
-        f"{p['steps']} DDIM steps, seed {p['seed']}. Units: "
+        f"{p['steps']} DDIM steps, seed {p['seed']}, FD reference {p['fd_reference']}. Units: "
         + "; ".join(f"{k} {v}" for k, v in p["units"].items())
         + ".",
     ]

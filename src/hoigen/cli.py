@@ -130,24 +130,23 @@ def _cmd_render(args) -> None:
 
 
 def _cmd_evaluate(args) -> None:
-    from hoigen.eval.protocol import evaluate, markdown_table
+    from hoigen.eval.protocol import EvalOptions, evaluate, markdown_table
     from hoigen.pipeline.request import sampling_options
 
-    o = sampling_options(vars(args))
+    options = EvalOptions(
+        samples=args.samples,
+        sampling=sampling_options(vars(args)),
+        goal_from_clip=args.goal_from_clip,
+        clips=tuple(c for c in args.clips.split(",") if c) if args.clips else None,
+        train_data=tuple(Path(d) for d in args.train_data) if args.train_data else None,
+        progress=not args.quiet,
+    )
     report = evaluate(
         [Path(d) for d in args.data],
         Path(args.weights) if args.weights else None,
         [m for m in args.method.split(",") if m],
         Path(args.out),
-        samples=args.samples,
-        seed=o.seed,
-        steps=o.steps,
-        precision=o.precision,
-        goal_from_clip=args.goal_from_clip,
-        milestone_guidance=o.milestone_guidance,
-        train_data=[Path(d) for d in args.train_data] if args.train_data else None,
-        progress=not args.quiet,
-        clips=[c for c in args.clips.split(",") if c] if args.clips else None,
+        options,
     )
     print(markdown_table(report))
 
@@ -341,12 +340,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_steps(e)
     _add_precision(e)
     _add_milestone_guidance(e)
+    _add_walk_speeds(e)
     e.add_argument(
         "--goal-from-clip",
         action="store_true",
         help="every sample at the clip's own goal (isolates trajectory diversity from seat choice)",
     )
-    e.add_argument("--train-data", action="append", default=None, help="training clips for the FD reference")
+    e.add_argument(
+        "--train-data",
+        action="append",
+        default=None,
+        help="clips for the FD reference, less the evaluated ones (default: the weights' fd_reference.npz)",
+    )
     e.add_argument("--clips", default=None, help="comma-separated clip names, or 'holdout' (default: all)")
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(func=_cmd_evaluate)

@@ -4,7 +4,8 @@ For each clip folder (SAMP format): the start is the clip's first valid frame (p
 pose), the end its last frame, the object its mesh (placed by ``object_to_world``), the action
 ``lie`` when it has any Liedown frame else ``sit``, and the PE/RE goal its annotated pelvis goal.
 Every method gets the same seeds and starts (paired comparison). Finished (method, clip) results are
-saved under ``REPORT_DIR/samples/`` and not redone.
+saved under ``REPORT_DIR/samples/`` and not redone. FD is measured against the statistics shipped with
+the weights (``hoigen.eval.reference``: the training split) or, given training clips, against theirs.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -20,10 +21,17 @@ import numpy as np
 from hoigen.data import features as F
 from hoigen.data.clips import LIEDOWN, SIT, find_clips, load_clip
 from hoigen.data.sequence import MotionSequence
-from hoigen.diffusion import DEFAULT_MILESTONE_GUIDANCE, DEFAULT_STEPS
+from hoigen.diffusion import SamplingOptions
 from hoigen.diffusion.sampling import use_bf16
 from hoigen.errors import HoigenError
-from hoigen.eval import metrics as M
+from hoigen.eval.body import foot_sliding, foot_sliding_contact, locomotion_frames, pe_re, penetration
+from hoigen.eval.bootstrap import bootstrap_ci, paired_bootstrap_diff
+from hoigen.eval.curves import curve_distances
+from hoigen.eval.diversity import apd_motion, apd_pose, apd_trajectory
+from hoigen.eval.fd import fd_report, phase_feature_stats
+from hoigen.eval.gait import ankle_lift_cm, toe_speed_floor
+from hoigen.eval.phases import mid_interaction_frame, success
+from hoigen.eval.reference import SHIPPED_REFERENCE, FdReference, read_reference
 from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
 
@@ -53,6 +61,8 @@ TABLE_COLUMNS = (
     "success",
     "curve_pose",
     "curve_traj",
+    "ankle_lift",
+    "toe_speed",
 )
 # what case_metrics measures per clip (FD and FD_1 are computed over all clips at once)
 PER_CLIP_METRICS = tuple(c for c in TABLE_COLUMNS if not c.startswith("FD")) + (
@@ -105,10 +115,10 @@ def load_case(folder: Path) -> Case:
         g = clip.goal_pelvis_to_world
         goal_pos, goal_fwd = g[:3, 3].copy(), -g[:3, 2] / np.linalg.norm(g[:3, 2])
     else:  # the mid-interaction frame of the clip itself
-        t = M.mid_interaction_frame(clip.labels, SIT if action == "sit" else LIEDOWN)
+        t = mid_interaction_frame(clip.labels, SIT if action == "sit" else LIEDOWN)
         goal_pos, goal_fwd = m.positions[t, 0], np.array([roots[t, 2], 0.0, roots[t, 3]])
     if action == "lie":  # lie goals face along the body: use the root heading at the goal
-        t = clip.goal_frame if clip.goal_frame is not None else M.mid_interaction_frame(clip.labels, LIEDOWN)
+        t = clip.goal_frame if clip.goal_frame is not None else mid_interaction_frame(clip.labels, LIEDOWN)
         goal_fwd = np.array([roots[t, 2], 0.0, roots[t, 3]])
     goal_fwd[1] = 0.0
     goal_fwd /= np.linalg.norm(goal_fwd)
@@ -142,20 +152,11 @@ def clip_goal(case: Case) -> tuple[float, float, float, float]:
 
 
 def run_method(
-    method: str,
-    case: Case,
-    weights,
-    samples: int,
-    seed: int,
-    steps: int,
-    precision: str = "auto",
-    goal_from_clip: bool = False,
-    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE,
+    method: str, case: Case, weights, samples: int, sampling: SamplingOptions, goal_from_clip: bool = False
 ) -> list[MotionSequence]:
     """The K sequences of one method on one clip (``goal_from_clip``: at the clip's own goal)."""
     if method == "gt":
         return [case.gt]
-    from hoigen.diffusion import SamplingOptions
     from hoigen.pipeline.generate import Request, generate
 
     req = Request(
@@ -166,9 +167,7 @@ def run_method(
         end=case.end,
         start_pose=case.start_pose,
         samples=samples,
-        sampling=SamplingOptions(
-            steps=steps, seed=seed, precision=precision, milestone_guidance=milestone_guidance
-        ),
+        sampling=sampling,
         goal=clip_goal(case) if goal_from_clip else None,
         method="hoigen" if method == "hoigen-feet" else method,
         foot_cleanup=method == "hoigen-feet",
@@ -194,13 +193,18 @@ def _cached_run(report_dir: Path, method: str, case: Case, weights, run: dict) -
     return seqs
 
 
+def gt_feature_stats(folders: list[Path]) -> tuple[dict, dict]:
+    """``phase_feature_stats`` of the clips' own motion with the ground truth's settings (method_spec 3.4a):
+    (mu, sigma) and frame count per FD key."""
+    return phase_feature_stats([load_case(f).gt for f in folders], cap=120, drop=0, boundary="mirror")
+
+
 def reference_stats(train_folders: list[Path], cache: Path) -> dict:
     """FD reference statistics (mu, sigma per FD key) of the training clips, cached in ``cache``."""
     if cache.exists():
         with np.load(cache) as f:
             return {k: (f[f"{k}.mu"], f[f"{k}.sigma"]) for k in {n.rsplit(".", 1)[0] for n in f.files}}
-    seqs = [load_case(f).gt for f in train_folders]
-    stats, _ = M.phase_feature_stats(seqs, cap=120, drop=0, boundary="mirror")
+    stats, _ = gt_feature_stats(train_folders)
     cache.parent.mkdir(parents=True, exist_ok=True)
     tmp = cache.with_name(f".{cache.name}.tmp.npz")
     np.savez(
@@ -214,17 +218,18 @@ def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> 
     """Per-clip metrics of one method's K sequences."""
     act = SIT if case.action == "sit" else LIEDOWN
     pe, re, pen, pen_depth, slide, slide_c, ok, curve_pos, curve_traj = ([] for _ in range(9))
+    lift, toe = [ankle_lift_cm(s) for s in seqs], [toe_speed_floor(s) for s in seqs]
     for s in seqs:
-        p, r = M.pe_re(s, case.goal_position, case.goal_forward)
+        p, r = pe_re(s, case.goal_position, case.goal_forward)
         pe.append(p)
         re.append(r)
-        pr = M.penetration(s, field)
+        pr = penetration(s, field)
         pen.append(pr.ratio)
         pen_depth.append(pr.depth_mean)
-        slide.append(M.foot_sliding(s, M.locomotion_frames(s)))
-        slide_c.append(M.foot_sliding_contact(s, frames=M.locomotion_frames(s)))
-        ok.append(M.success(s.labels, act))
-        c = M.curve_distances(s, case.gt, step=CURVE_STEP)
+        slide.append(foot_sliding(s, locomotion_frames(s)))
+        slide_c.append(foot_sliding_contact(s, frames=locomotion_frames(s)))
+        ok.append(success(s.labels, act))
+        c = curve_distances(s, case.gt, step=CURVE_STEP)
         curve_pos.append(np.nanmean([c["approach/position"], c["leave/position"]]))
         curve_traj.append(np.nanmean([c["approach/traj_pos"], c["leave/traj_pos"]]))
     out = {
@@ -237,11 +242,13 @@ def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> 
         "sliding": slide,
         "sliding_contact": slide_c,
         "success": [float(x) for x in ok],
+        "ankle_lift": lift,
+        "toe_speed": toe,
     }
     if len(seqs) > 1:
-        out["APD_P"] = [M.apd_pose(seqs, interaction_action=act)["rot"]]
-        out["APD_T"] = [M.apd_trajectory(seqs, interaction_action=act)["pos"]]
-        out["APD_M"] = [M.apd_motion(seqs, interaction_action=act)]
+        out["APD_P"] = [apd_pose(seqs, interaction_action=act)["rot"]]
+        out["APD_T"] = [apd_trajectory(seqs, interaction_action=act)["pos"]]
+        out["APD_M"] = [apd_motion(seqs, interaction_action=act)]
     return out
 
 
@@ -260,122 +267,194 @@ def select_clips(folders: list[Path], clips: list[str] | None) -> list[Path]:
     return keep
 
 
-def evaluate(
-    data: list[Path],
-    weights_dir: Path | None,
-    methods: list[str],
-    report_dir: Path,
-    samples: int = 10,
-    seed: int = 0,
-    steps: int = DEFAULT_STEPS,
-    precision: str = "auto",
-    goal_from_clip: bool = False,
-    milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE,
-    train_data: list[Path] | None = None,
-    progress: bool = True,
-    clips: list[str] | None = None,
-) -> dict:
-    """Run the protocol; writes report.json, report.md and plots into ``report_dir``; returns the report."""
+UNITS = {
+    "PE": "cm",
+    "RE": "degrees",
+    "penetration": "% of frames with a body point >2 cm inside",
+    "penetration_depth_cm": "cm",
+    "sliding": "cm/frame (lower foot, approach+leave)",
+    "sliding_contact": "cm/frame when the lower foot is below 5 cm",
+    "success": "%",
+    "APD_T": "cm",
+    "APD_P": "6D axes distance",
+    "APD_M": "mixed (m, axes)",
+    "FD": "all-features Gaussian Frechet distance, reference 'Average'",
+    "FD_1": "the same on the first sample of each clip only (the gt row's sample size)",
+    "curve_pose": "cm, discrete Frechet distance of root-relative joint positions to the clip's own "
+    "motion (method_spec 3.4b), mean of approach and leave, 10 fps",
+    "curve_traj": "cm, the same for the root xz track relative to the clip's first root",
+    "ankle_lift": "cm, 95th-percentile ankle height above its floor level on walk frames (hoigen.eval.gait)",
+    "toe_speed": "m/s, median speed of a planted toe on walk frames",
+}
+
+
+@dataclass(frozen=True)
+class EvalOptions:
+    """Settings of one protocol run; every method gets the same ones (a paired comparison).
+
+    ``clips``: the clip names to keep (``("holdout",)``: ``hoigen.data.build.DEFAULT_HOLDOUT``), None
+    keeps every clip of the data folders. ``train_data``: clip folders whose clips, less the evaluated
+    ones, give the FD reference statistics; None: the statistics shipped with the weights
+    (``hoigen.eval.reference``, the training split, which excludes the held-out clips).
+    """
+
+    samples: int = 10
+    sampling: SamplingOptions = field(default_factory=SamplingOptions)  # its seed seeds the bootstrap too
+    goal_from_clip: bool = False
+    clips: tuple[str, ...] | None = None
+    train_data: tuple[Path, ...] | None = None
+    progress: bool = True
+
+
+@dataclass
+class Runs:
+    """The methods' results on the clips, as ``run_methods`` returns them."""
+
+    cases: list[Case]
+    metrics: dict[str, dict[str, dict]]  # method -> clip -> metric -> per-sample values (case_metrics)
+    sequences: dict[str, dict[str, list[MotionSequence]]]  # method -> clip -> its K sequences
+    weights: object | None  # the loaded weights; None when every method is "gt"
+
+
+def run_methods(
+    folders: list[Path], weights_dir: Path | None, methods: list[str], report_dir: Path, options: EvalOptions
+) -> Runs:
+    """Every method on every clip folder, measured per clip (finished runs reused from REPORT_DIR/samples)."""
     from tqdm import tqdm
 
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise HoigenError(f"unknown methods {', '.join(unknown)}; choose from {', '.join(METHODS)}")
-    folders = select_clips(find_clips(data), clips)
     weights = None
     if any(m != "gt" for m in methods):
         from hoigen.pipeline.weights import load_weights
 
         weights = load_weights(weights_dir)
     report_dir.mkdir(parents=True, exist_ok=True)
-    run = dict(
-        samples=samples,
-        seed=seed,
-        steps=steps,
-        precision=precision,
-        goal_from_clip=goal_from_clip,
-        milestone_guidance=milestone_guidance,
-    )
-    t0 = time.perf_counter()
-    per: dict[str, dict[str, dict]] = {m: {} for m in methods}
-    all_seqs: dict[str, list[MotionSequence]] = {m: [] for m in methods}
-    first_seqs: dict[str, list[MotionSequence]] = {m: [] for m in methods}  # one per clip, like gt
-    cases = []
-    for folder in tqdm(folders, desc="clips", disable=not progress):
+    run = dict(samples=options.samples, sampling=options.sampling, goal_from_clip=options.goal_from_clip)
+    runs = Runs([], {m: {} for m in methods}, {m: {} for m in methods}, weights)
+    for folder in tqdm(folders, desc="clips", disable=not options.progress):
         case = load_case(folder)
-        cases.append(case)
+        runs.cases.append(case)
         field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
         for m in methods:
             seqs = _cached_run(report_dir, m, case, weights, run)
-            per[m][case.name] = case_metrics(case, seqs, field_world)
-            all_seqs[m].extend(seqs)
-            first_seqs[m].append(seqs[0])
-    report = {"methods": {}, "per_clip": per}
-    ref = None
-    if train_data:
-        evaluated = {f.name for f in folders}  # never a reference for itself
-        train = [f for f in find_clips(train_data) if f.name not in evaluated]
-        ref = reference_stats(train, report_dir / "fd_reference.npz")
-    for m in methods:
-        row = {}
-        for key in PER_CLIP_METRICS:
-            vals = (
-                np.concatenate([np.asarray(per[m][c].get(key, []), float) for c in per[m]]) if per[m] else []
-            )
-            vals = np.asarray(vals, float)
-            vals = vals[np.isfinite(vals)]
-            if len(vals):
-                lo, hi = M.bootstrap_ci(vals, seed=seed)
-                row[key] = round(float(vals.mean()), 4)
-                row[f"{key}_ci95"] = [round(float(lo), 4), round(float(hi), 4)]
-        if ref is not None:
-            fd = M.fd_report(all_seqs[m], ref, method="eigh")
-            row["FD"] = round(float(fd.get("all/average", np.nan)), 4)
-            row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
-            # the same with one sequence per clip, the sample size of the gt row: FD is biased upward
-            # by small samples (a Gaussian fitted to 1807-d features), so only this one compares to gt
-            fd1 = M.fd_report(first_seqs[m], ref, method="eigh")
-            row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
-        if "success" in row:
-            row["success"] = round(row["success"] * 100.0, 2)  # percent
-        report["methods"][m] = row
-    report["paired_vs_hoigen"] = paired_differences(per, methods, seed)
-    report["protocol"] = {
-        "clips": [c.name for c in cases],
-        "samples_per_clip": samples,
-        "seed": seed,
-        "steps": steps,
-        "precision": precision if weights is None else ("fp32", "bf16")[use_bf16(precision, weights.device)],
-        "goal_from_clip": goal_from_clip,
-        "milestone_guidance": milestone_guidance,
-        "weights": None if weights is None else str(weights.folder),
-        "units": {
-            "PE": "cm",
-            "RE": "degrees",
-            "penetration": "% of frames with a body point >2 cm inside",
-            "penetration_depth_cm": "cm",
-            "sliding": "cm/frame (lower foot, approach+leave)",
-            "sliding_contact": "cm/frame when the lower foot is below 5 cm",
-            "success": "%",
-            "APD_T": "cm",
-            "APD_P": "6D axes distance",
-            "APD_M": "mixed (m, axes)",
-            "FD": "all-features Gaussian Frechet distance, reference 'Average'",
-            "FD_1": "the same on the first sample of each clip only (the gt row's sample size)",
-            "curve_pose": "cm, discrete Frechet distance of root-relative joint positions to the clip's own "
-            "motion (method_spec 3.4b), mean of approach and leave, 10 fps",
-            "curve_traj": "cm, the same for the root xz track relative to the clip's first root",
+            runs.metrics[m][case.name] = case_metrics(case, seqs, field_world)
+            runs.sequences[m][case.name] = seqs
+    return runs
+
+
+def fd_reference(evaluated: set[str], report_dir: Path, options: EvalOptions) -> FdReference:
+    """The FD reference: of ``options.train_data`` less the ``evaluated`` clips (cached in REPORT_DIR), else
+    the shipped one; HoigenError where the shipped one holds an evaluated clip (never a reference for itself).
+    """
+    if options.train_data:
+        train = [f for f in find_clips(list(options.train_data)) if f.name not in evaluated]
+        stats = reference_stats(train, report_dir / "fd_reference.npz")
+        return FdReference(stats, tuple(f.name for f in train), f"--train-data ({len(train)} clips)")
+    ref = read_reference()
+    inside = sorted(evaluated & set(ref.clips))
+    if inside:
+        raise HoigenError(
+            f"the shipped FD reference holds the evaluated clips {', '.join(inside)} (training split): "
+            "evaluate held-out clips (--clips holdout) or pass --train-data",
+            SHIPPED_REFERENCE,
+        )
+    return ref
+
+
+def _method_row(runs: Runs, method: str, seed: int, reference: FdReference) -> dict:
+    """One row of the report: mean and bootstrap 95% CI of each per-clip metric, then FD and FD_1."""
+    per = runs.metrics[method]
+    row = {}
+    for key in PER_CLIP_METRICS:
+        vals = np.concatenate([np.asarray(per[c].get(key, []), float) for c in per]) if per else []
+        vals = np.asarray(vals, float)
+        vals = vals[np.isfinite(vals)]
+        if len(vals):
+            lo, hi = bootstrap_ci(vals, seed=seed)
+            row[key] = round(float(vals.mean()), 4)
+            row[f"{key}_ci95"] = [round(float(lo), 4), round(float(hi), 4)]
+    every = [s for seqs in runs.sequences[method].values() for s in seqs]
+    fd = fd_report(every, reference.stats, method="eigh")
+    row["FD"] = round(float(fd.get("all/average", np.nan)), 4)
+    row["FD_detail"] = {k: round(float(v), 4) for k, v in fd.items()}
+    # the same with one sequence per clip, the sample size of the gt row: FD is biased upward
+    # by small samples (a Gaussian fitted to 1807-d features), so only this one compares to gt
+    first = [seqs[0] for seqs in runs.sequences[method].values()]
+    fd1 = fd if len(first) == len(every) else fd_report(first, reference.stats, method="eigh")
+    row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
+    if "success" in row:
+        row["success"] = round(row["success"] * 100.0, 2)  # percent
+    return row
+
+
+def aggregate(runs: Runs, options: EvalOptions, reference: FdReference) -> dict:
+    """The report: per-method rows (``_method_row``: metrics with bootstrap CIs, FD against ``reference``),
+    the per-clip values, paired differences to hoigen and the protocol's settings and units."""
+    weights, methods = runs.weights, list(runs.metrics)
+    s = options.sampling
+    precision = s.precision
+    if weights is not None:  # what "auto" resolved to on this device
+        precision = ("fp32", "bf16")[use_bf16(s.precision, weights.device)]
+    return {
+        "methods": {m: _method_row(runs, m, s.seed, reference) for m in methods},
+        "per_clip": runs.metrics,
+        "paired_vs_hoigen": paired_differences(runs.metrics, methods, s.seed),
+        "protocol": {
+            "clips": [c.name for c in runs.cases],
+            "samples_per_clip": options.samples,
+            "seed": s.seed,
+            "steps": s.steps,
+            "precision": precision,
+            "goal_from_clip": options.goal_from_clip,
+            "milestone_guidance": s.milestone_guidance,
+            "walk_speeds": s.walk_speeds,
+            "weights": None if weights is None else str(weights.folder),
+            "fd_reference": reference.source,
+            "units": dict(UNITS),
         },
-        "seconds": round(time.perf_counter() - t0, 1),
     }
-    (report_dir / "report.json").write_text(json.dumps(report, indent=1))
-    (report_dir / "report.md").write_text(markdown_table(report))
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_report(report: dict, report_dir: Path, runs: Runs) -> None:
+    """report.json, report.md and (where matplotlib is installed) the plots into ``report_dir``."""
+    _write_text(report_dir / "report.json", json.dumps(report, indent=1))
+    _write_text(report_dir / "report.md", markdown_table(report))
+    seqs = {m: [s for v in by_clip.values() for s in v] for m, by_clip in runs.sequences.items()}
     try:
         from hoigen.eval.plots import plot_report
 
-        plot_report(report, report_dir, cases, all_seqs)
+        plot_report(report, report_dir, runs.cases, seqs)
     except ImportError:
         pass
+
+
+def evaluate(
+    data: list[Path],
+    weights_dir: Path | None,
+    methods: list[str],
+    report_dir: Path,
+    options: EvalOptions = EvalOptions(),
+) -> dict:
+    """Run the protocol: run the methods, aggregate, write REPORT_DIR/report.{json,md} and plots.
+
+    Raises HoigenError for an unknown method or clip name, or an FD reference that cannot be used,
+    before any method runs.
+    """
+    t0 = time.perf_counter()
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise HoigenError(f"unknown methods {', '.join(unknown)}; choose from {', '.join(METHODS)}")
+    folders = select_clips(find_clips(data), list(options.clips) if options.clips else None)
+    reference = fd_reference({f.name for f in folders}, report_dir, options)
+    runs = run_methods(folders, weights_dir, methods, report_dir, options)
+    report = aggregate(runs, options, reference)
+    report["protocol"]["seconds"] = round(time.perf_counter() - t0, 1)
+    write_report(report, report_dir, runs)
     return report
 
 
@@ -390,6 +469,8 @@ PAIRED_METRICS = (
     "APD_M",
     "curve_pose",
     "curve_traj",
+    "ankle_lift",
+    "toe_speed",
 )
 
 
@@ -411,7 +492,7 @@ def paired_differences(per: dict, methods: list[str], seed: int) -> dict:
                     a.extend(other)
                     b.extend(mine)
             if len(a) >= 2:
-                d = M.paired_bootstrap_diff(np.asarray(a, float), np.asarray(b, float), seed=seed)
+                d = paired_bootstrap_diff(np.asarray(a, float), np.asarray(b, float), seed=seed)
                 out[m][key] = {k: round(float(v), 4) for k, v in d.items()}
     return out
 
@@ -430,7 +511,7 @@ def markdown_table(report: dict) -> str:
     lines += [
         "",
         f"{len(p['clips'])} clips ({', '.join(p['clips'])}), {p['samples_per_clip']} samples each, "
-        f"{p['steps']} DDIM steps, seed {p['seed']}. Units: "
+        f"{p['steps']} DDIM steps, seed {p['seed']}, FD reference {p['fd_reference']}. Units: "
         + "; ".join(f"{k} {v}" for k, v in p["units"].items())
         + ".",
     ]

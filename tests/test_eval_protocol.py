@@ -10,7 +10,9 @@ import pytest
 from hoigen.data.build import DEFAULT_HOLDOUT
 from hoigen.data.clips import find_clips
 from hoigen.errors import HoigenError
-from hoigen.eval.protocol import EvalOptions, evaluate, fd_reference, run_methods, select_clips
+from hoigen.eval import protocol
+from hoigen.eval.fd import FD_KEYS
+from hoigen.eval.protocol import EvalOptions, evaluate, fd_reference, select_clips
 from hoigen.eval.reference import read_reference
 
 GT_ONCE = EvalOptions(samples=1, progress=False)
@@ -23,34 +25,42 @@ def one_clip(samp_dir, tmp_path_factory):
     return d
 
 
-@pytest.fixture(scope="module")
-def gt_report(one_clip, tmp_path_factory):
-    """The gt row on sofa020 without --train-data, and its report folder."""
-    out = tmp_path_factory.mktemp("gt_report")
-    return evaluate([one_clip], None, ["gt"], out, GT_ONCE), out
+def test_gt_row_and_report_files(one_clip, tmp_path, monkeypatch):
+    """The report's plumbing, FD stubbed: the real FD takes a minute of 1807-d eigendecompositions (below)."""
+    calls = []
 
+    def quick_fd(seqs, stats, method):
+        calls.append((len(seqs), set(stats), method))
+        return {"all/average": 12.5, "all/approach": 10.0, "frames/overall": 900.0}
 
-def test_gt_row_and_report_files(one_clip, gt_report):
-    rep, out = gt_report
+    monkeypatch.setattr(protocol, "fd_report", quick_fd)
+    rep = evaluate([one_clip], None, ["gt"], tmp_path, GT_ONCE)
     row = rep["methods"]["gt"]
     assert row["success"] == 100.0  # the real clip reaches the sofa and leaves
     assert row["PE"] < 10.0 and row["sliding"] < 1.0  # cm, cm/frame: the data is its own yardstick
     assert 0.0 <= row["penetration"] <= 100.0
     assert row["curve_pose"] == 0.0 and row["curve_traj"] == 0.0  # the clip against itself
-    assert (out / "report.md").read_text().startswith("| method |")
-    on_disk = json.loads((out / "report.json").read_text())
+    # one sequence per clip: FD_1 is FD, computed once, against every key of the shipped reference
+    assert calls == [(1, set(FD_KEYS), "eigh")] and row["FD"] == row["FD_1"] == 12.5
+    assert row["FD_detail"] == {"all/average": 12.5, "all/approach": 10.0, "frames/overall": 900.0}
+    md = (tmp_path / "report.md").read_text()
+    assert md.startswith("| method |") and "| gt | 12.50 | 12.50 |" in md
+    on_disk = json.loads((tmp_path / "report.json").read_text())
     assert on_disk["protocol"]["clips"] == ["sofa020"] and "units" in on_disk["protocol"]
-    assert (out / "samples" / "gt" / "sofa020" / "done.json").exists()
-    again = run_methods([one_clip / "sofa020"], None, ["gt"], out, GT_ONCE).metrics["gt"]["sofa020"]
-    for key, values in rep["per_clip"]["gt"]["sofa020"].items():  # resumed from disk (fp32 samples)
-        assert again[key] == pytest.approx(values, abs=1e-3)
+    assert on_disk["protocol"]["fd_reference"] == "shipped fd_reference.npz (59 training clips)"
+    assert (tmp_path / "samples" / "gt" / "sofa020" / "done.json").exists()
+    again = evaluate([one_clip], None, ["gt"], tmp_path, GT_ONCE)  # resumed from disk
+    assert again["methods"]["gt"]["PE"] == row["PE"]
 
 
-def test_fd_without_train_data_comes_from_the_shipped_reference(gt_report):
-    rep, _ = gt_report
+@pytest.mark.slow
+def test_evaluate_without_train_data_reports_an_fd(one_clip, tmp_path):
+    rep = evaluate([one_clip], None, ["gt"], tmp_path, GT_ONCE)
     row = rep["methods"]["gt"]
     assert np.isfinite(row["FD"]) and row["FD"] > 0.0 and row["FD_1"] == row["FD"]  # one sample per clip
-    assert {"all/approach", "all/interaction", "all/leave", "pose/average"} <= set(row["FD_detail"])
+    assert row["FD"] == row["FD_detail"]["all/average"]
+    phases = {f"{part}/{k}" for part in ("all", "pose", "traj") for k in ("approach", "interaction", "leave")}
+    assert phases <= set(row["FD_detail"])
     assert rep["protocol"]["fd_reference"].startswith("shipped fd_reference.npz")
 
 

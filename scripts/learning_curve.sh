@@ -13,9 +13,14 @@ py=.venv/bin/python
 export PYTHONPATH="${HOIGEN_SRC:-}${HOIGEN_SRC:+:}${PYTHONPATH:-}"
 $py -m hoigen.cli data build --data ../shared/data/samp --out cache/samp --mirror --quiet > /dev/null
 mkdir -p "$run/${stage}_curve"
+at() { [ -f "$run/$stage/config.json" ] && $py -c "import json, sys; print(json.load(open(sys.argv[1]))['step'])" "$run/$stage/config.json" || echo 0; }
 for n in $steps; do
   snap="$run/${stage}_curve/step_$n"
   [ -f "$snap/config.json" ] && continue
+  if [ "$(at)" -gt "$n" ]; then  # passed on another machine: that snapshot cannot be made any more
+    echo "$(date -Is) $stage step $n: already past it (step $(at)), no snapshot" >> "$run/progress.log"
+    continue
+  fi
   OMP_NUM_THREADS=$threads MKL_NUM_THREADS=$threads $py -m hoigen.cli train "$stage" --data cache/samp \
     --preset "$preset" --steps "$n" --out "$run" --resume --quiet >> "$run/train_$stage.log" 2>&1
   mkdir -p "$snap.tmp" && cp "$run/$stage/config.json" "$run/$stage/model.safetensors" "$snap.tmp/"

@@ -36,7 +36,7 @@ MAX_SAMPLES = 1000
 # the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a
 # person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
 MAX_WALK_METRES = 30.0
-assert (MAX_MILESTONES - 1) * MILESTONE_SPACING / FPS == 36.0
+LONGEST_LEG_SECONDS = (MAX_MILESTONES - 1) * MILESTONE_SPACING / FPS  # 36 s
 
 
 @dataclass
@@ -105,7 +105,7 @@ def check_request(req: Request) -> object:
             raise HoigenError(
                 f"the {name} point ({xzy[0]:.2f}, {xzy[1]:.2f}) is "
                 f"{np.linalg.norm(np.asarray(xzy[:2], float) - centre):.1f} m from the object; the longest "
-                f"walk the model makes is {MAX_WALK_METRES:.0f} m (36 s)"
+                f"walk the model makes is {MAX_WALK_METRES:.0f} m ({LONGEST_LEG_SECONDS:.0f} s)"
             )
     return mesh_world
 

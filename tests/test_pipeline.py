@@ -257,7 +257,9 @@ def test_missing_weights_and_nothing_written(tmp_path):
 @pytest.mark.parametrize("distance", [2.0, 8.0, 20.0])
 def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance):
     """With walk_speeds the approach lasts what walking its distance takes at 0.8-1.6 m/s (plus the
-    sit-down's two segments); the tiny model's length head alone knows nothing of the distance."""
+    transition segments); the tiny model's length head alone knows nothing of the distance."""
+    from hoigen.pipeline.chain import SEGMENT_SECONDS, TRANSITION_SEGMENTS
+
     w = load_weights(tiny_weights)
     req = chair_request(end=None, samples=4, walk_speeds=(0.8, 1.6), start=(0.0, distance, 180.0))
     start = np.array(req.start[:2])
@@ -265,7 +267,8 @@ def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance)
         a0, a1 = s.phases["approach"]
         seconds = (a1 - a0) / 30.0
         d = np.linalg.norm(s.root[a1, :2] - start)
-        assert d / 1.6 <= seconds <= d / 0.8 + 6.0, (d, seconds)  # 2 s segments, rounded up, + 4 s
+        slack = SEGMENT_SECONDS * (TRANSITION_SEGMENTS + 1)  # the transition, the distance rounded up
+        assert d / 1.6 <= seconds <= d / 0.8 + slack, (d, seconds)
         if d > 3.5:  # the far part is walked along the path at 1.2 m/s (the trajectory stage smooths it)
             left = np.linalg.norm(s.root[a0 : a1 + 1, :2] - s.root[a1, :2], axis=1)
             far = np.flatnonzero(left > 4.5)
@@ -288,12 +291,17 @@ def test_length_band_and_restricted_draws():
         None,
         3,
     )
-    band = chain.length_band(leg, (0.8, 1.6), 20)  # 3.2 m: N 2..5; 16 m: 6..13; 0 m: 1..3
-    assert [np.flatnonzero(b).tolist() for b in band] == [[2, 3, 4, 5], list(range(6, 14)), [1, 2, 3]]
+    band = chain.length_band(leg, (0.8, 1.6), 20)
+    e = chain.TRANSITION_SEGMENTS  # 3.2 m: N 2..3 + e; 16 m: 6..11 + e; 0 m: 1..1 + e
+    assert [np.flatnonzero(b).tolist() for b in band] == [
+        list(range(2, 4 + e)),
+        list(range(6, 12 + e)),
+        list(range(1, 2 + e)),
+    ]
     logits = torch.zeros(3, 20)
     logits[:, 19] = 30.0  # the head wants 19 everywhere
     n = sample_lengths(logits, torch.Generator().manual_seed(0), 3, torch.as_tensor(band))
-    assert 3 <= n[0] <= 5 and 6 <= n[1] <= 13 and n[2] == 3  # min_length 3 still holds
+    assert 3 <= n[0] <= 3 + e and 6 <= n[1] <= 11 + e and 3 <= n[2] <= 1 + e  # min_length 3 still holds
     none = torch.zeros(1, 20, dtype=torch.bool)
     assert sample_lengths(logits[:1], torch.Generator().manual_seed(0), 3, none).item() == 19
 
@@ -308,4 +316,6 @@ def test_the_hold_is_generated_and_joins_without_a_jump(tiny_weights):
     assert np.abs(np.diff(hold, axis=0)).max() > 1e-4  # it moves
     np.testing.assert_allclose(s.root[i0 : i1 + 1], np.repeat(s.root[i0 : i0 + 1], i1 - i0 + 1, 0), atol=1e-9)
     still = generate(chair_request(hold_seconds=2.0, method="still-hold"), w).sequences[0]
-    assert np.abs(np.diff(still.positions[i0 + 1 : i1 + 1], axis=0)).max() < 1e-9  # the reference's statue
+    j0, j1 = still.phases["interaction"]
+    body = still.positions[j0 + 1 : j1 + 1] - still.positions[j0 + 1 : j1 + 1, :1]  # pelvis-relative
+    assert np.abs(np.diff(body, axis=0)).max() < 1e-9  # a statue (the floor lift may move it as a whole)

@@ -182,7 +182,7 @@ def _add_walk_speeds(p) -> None:
         default=None,
         metavar="SLOW,FAST",
         help="keep the number of milestones to what walking the distance takes at these speeds (m/s), "
-        "or none: the length head alone (default none)",
+        f"or none: the length head alone (default {','.join(map(str, SamplingOptions.walk_speeds))})",
     )
 
 

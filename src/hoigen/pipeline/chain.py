@@ -170,7 +170,9 @@ def standing_pose(w: ChainWeights, k: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- milestones
 SEGMENT_SECONDS = W.MILESTONE_SPACING / 30.0  # 2 s between milestones
-TRANSITION_SEGMENTS = 2  # beyond the walk: sitting or lying down, getting up, starting and stopping
+# beyond the walk: sitting or lying down, getting up, starting and stopping (2 rushed the held-out
+# approaches of 2-4 m, for which the data takes 3-10 milestones: docs/eval/motion_quality.md)
+TRANSITION_SEGMENTS = 5
 
 
 def length_band(leg: Leg, speeds: tuple[float, float], num_classes: int) -> np.ndarray:

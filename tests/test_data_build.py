@@ -235,3 +235,36 @@ def test_target_space_round_trips():
     assert y.min() >= -1 - 1e-6 and y.max() <= 1 + 1e-6
     np.testing.assert_allclose(st.target_to_z(y), st.z(x), atol=1e-5)
     np.testing.assert_allclose(st.from_target(y), x, atol=1e-5)
+
+
+def test_state_augmentation_smooths_the_motion_conditions_and_only_them(cache):
+    """Augmented motion windows read smoother roots and flatter contacts; the rest is unchanged and a
+    batch is a function of its indices."""
+    from hoigen.data import features as F
+    from hoigen.train.datasets import smoothed_states
+
+    out, summary = cache
+    store = FeatureStore.load(out, summary["split"]["train"])
+    stats = Stats.load(out / "stats.npz")
+    with np.load(out / "datasets.npz") as f:
+        win = f["motion"][:: max(1, len(f["motion"]) // 16)][:16]
+    plain = motion_batch(store, stats, win[:, 0], win[:, 1])
+    same = motion_batch(store, stats, win[:, 0], win[:, 1], state_augment=0.0)
+    for k in plain["cond"]:
+        assert np.array_equal(plain["cond"][k], same["cond"][k])
+    aug = motion_batch(store, stats, win[:, 0], win[:, 1], state_augment=1.0)
+    again = motion_batch(store, stats, win[:, 0], win[:, 1], state_augment=1.0)
+    assert np.array_equal(aug["cond"]["state"], again["cond"]["state"])  # deterministic
+    assert np.array_equal(aug["x0"], plain["x0"])  # the targets stay the data's
+    for k in ("cyl", "grid", "keyframe_pose"):
+        assert np.array_equal(aug["cond"][k], plain["cond"][k])
+    assert not np.allclose(aug["cond"]["state"], plain["cond"]["state"])
+    # one window: roots smoothed (less frame-to-frame jerk), contacts flatter over time
+    lo, hi = store.clip_bounds(np.array([0]))
+    frames = np.arange(int(lo[0]) + 40, int(lo[0]) + 131)
+    s = smoothed_states(store, frames, int(lo[0]), int(hi[0]), np.random.default_rng(0))
+    real = store.state[frames]
+    assert s.shape == real.shape == (91, F.STATE_DIM)
+    assert s[:, -5:].std(0).sum() <= real[:, -5:].std(0).sum() + 1e-6
+    jerk = lambda x: np.abs(np.diff(x[:, :117], 3, axis=0)).mean()  # noqa: E731
+    assert jerk(s) < jerk(real)

@@ -26,6 +26,7 @@ def surface_below(mesh, point):
 @pytest.mark.parametrize("name", sorted(BUILDERS))
 def test_piece_stands_on_the_floor_with_plausible_goals(name):
     mesh, goals = BUILDERS[name]()
+    mesh = mesh.to_trimesh()  # for its ray casts and area
     assert len(mesh.faces) > 0 and mesh.area > 0
     lo, hi = mesh.bounds
     assert lo[1] == pytest.approx(0.0, abs=1e-12)
@@ -66,6 +67,7 @@ def test_parameters_are_respected():
 
 def test_chair_backrest_is_behind_the_pelvis():
     mesh, goals = furniture.chair()
+    mesh = mesh.to_trimesh()  # for its ray casts
     pelvis = np.array(goals[0]["pelvis_position"])
     hits, _, _ = mesh.ray.intersects_location([pelvis], [[0.0, 0.0, -1.0]])  # towards the back
     assert len(hits) > 0

@@ -1,5 +1,7 @@
 """Rotations against scipy, planar root transforms by closed form and round trips."""
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -70,4 +72,23 @@ def test_planar_round_trips():
         np.einsum("bij,bpj->bpi", m[:, :3, :3], pts) + m[:, None, :3, 3],
         planar.root_to_world(pts, a),
         atol=1e-12,
+    )
+
+
+@pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
+def test_mat_to_euler_matches_scipy(order):
+    """The numpy Euler extraction agrees with scipy's, at gimbal lock too (last angle 0 there)."""
+    mats = Rotation.random(200, random_state=3).as_matrix()
+    np.testing.assert_allclose(
+        rotations.mat_to_euler(mats, order), Rotation.from_matrix(mats).as_euler(order), atol=1e-12
+    )
+    ang = np.random.default_rng(4).uniform(-3, 3, (20, 3))
+    ang[:, 1] = np.pi / 2 * np.sign(ang[:, 1])
+    locked = rotations.euler_to_mat(ang, order)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # scipy warns of the gimbal lock
+        ref = Rotation.from_matrix(locked).as_euler(order)
+    np.testing.assert_allclose(rotations.mat_to_euler(locked, order), ref, atol=1e-9)
+    np.testing.assert_allclose(
+        rotations.euler_to_mat(rotations.mat_to_euler(locked, order), order), locked, atol=1e-12
     )

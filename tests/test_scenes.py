@@ -54,7 +54,7 @@ def test_the_bundled_room_reads_with_its_objects_walls_and_tasks():
 
 
 def test_a_glb_scene_gives_one_object_per_mesh_node_with_its_transform(tmp_path):
-    chair, table = furniture.chair()[0], furniture.table()[0]
+    chair, table = furniture.chair()[0].to_trimesh(), furniture.table()[0].to_trimesh()
     scene = trimesh.Scene()
     t_chair, t_table = placement_matrix(1.0, 2.0, 90.0), placement_matrix(-1.5, 0.5, 0.0, 1.2)
     scene.add_geometry(chair, node_name="chair", geom_name="chair_mesh", transform=t_chair)

@@ -64,7 +64,7 @@ def _cmd_train(args) -> None:
         objects = Path(args.objects) if args.objects else None
         result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
     else:
-        extra = dict(max_minutes=args.max_minutes, workers=args.workers)
+        extra = dict(max_minutes=args.max_minutes, workers=args.workers, state_augment=args.state_augment)
         result = train_stage(args.stage, Path(args.data), Path(args.out), **extra, **kw)
     print(json.dumps(result, indent=1))
 
@@ -374,6 +374,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument(
         "--resume", action="store_true", help="continue from the last checkpoint (says from which step)"
+    )
+    t.add_argument(
+        "--state-augment",
+        type=float,
+        default=None,
+        metavar="P",
+        help="motion stage: train this share of windows on states as smooth as the trajectory stage's "
+        "(default: the preset's)",
     )
     t.add_argument("--device", default="cpu")
     t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")

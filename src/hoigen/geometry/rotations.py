@@ -47,20 +47,24 @@ def euler_to_mat(angles: np.ndarray, order: str) -> np.ndarray:
 def mat_to_euler(mat: np.ndarray, order: str) -> np.ndarray:
     """Inverse of ``euler_to_mat`` for any of the 6 proper orders. (..., 3, 3) -> (..., 3) radians.
 
-    The middle angle lies in [-pi/2, pi/2]; at gimbal lock the last angle is set to 0.
+    The middle angle lies in [-pi/2, pi/2]; at gimbal lock (its cosine below 1e-7) the last angle is
+    set to 0, as scipy's ``Rotation.as_euler`` does (test ``test_mat_to_euler_matches_scipy``).
+    For R = R_i(a) R_j(b) R_k(c) with s = +1 for a cyclic (i, j, k), -1 otherwise:
+    sin b = s R[i, k], tan a = -s R[j, k] / R[k, k], tan c = -s R[i, j] / R[i, i].
     """
-    from scipy.spatial.transform import Rotation
-
-    mat = np.asarray(mat, dtype=np.float64)
-    flat = mat.reshape(-1, 3, 3)
-    # scipy's upper-case sequence is intrinsic with the same left-to-right meaning
-    with np.errstate(all="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # gimbal-lock warning: handled by scipy's convention
-            eul = Rotation.from_matrix(flat).as_euler(order.upper())
-    return eul.reshape(mat.shape[:-2] + (3,))
+    i, j, k = ("XYZ".index(a) for a in order.upper())
+    if len({i, j, k}) != 3:
+        raise ValueError(f"not a proper Euler order: {order!r}")
+    s = 1.0 if (j - i) % 3 == 1 else -1.0
+    m = np.asarray(mat, dtype=np.float64)
+    b = np.arcsin(np.clip(s * m[..., i, k], -1.0, 1.0))
+    a = np.arctan2(-s * m[..., j, k], m[..., k, k])
+    c = np.arctan2(-s * m[..., i, j], m[..., i, i])
+    lock = np.cos(b) < 1e-7  # R = R_i(a -+ c) R_j(+-90 deg): all of the turn goes to a
+    if lock.any():
+        a = np.where(lock, np.arctan2(s * m[..., k, j], m[..., j, j]), a)
+        c = np.where(lock, 0.0, c)
+    return np.stack([a, b, c], axis=-1)
 
 
 def quat_to_mat(quat: np.ndarray) -> np.ndarray:

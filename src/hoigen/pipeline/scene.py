@@ -17,6 +17,7 @@ import numpy as np
 from hoigen.errors import HoigenError
 from hoigen.geometry.object_field import ObjectField, sample_triangles
 from hoigen.geometry.scene_field import FloorMap, SceneField
+from hoigen.geometry.triangle_mesh import concatenate
 from hoigen.io.scene import SceneFile
 
 WALL_HEIGHT, WALL_THICKNESS = 2.4, 0.1
@@ -47,9 +48,7 @@ class Scene:
 
     def union_mesh(self):
         """Every object and wall as one mesh (what the outputs show)."""
-        import trimesh
-
-        return trimesh.util.concatenate([m.copy() for m in self.meshes])
+        return concatenate(self.meshes)
 
 
 def wall_mesh(x0: float, z0: float, x1: float, z1: float):

@@ -8,8 +8,13 @@ by the stage's own builder next to its model (``milestone_conditions``, ``trajec
 
 from __future__ import annotations
 
-import numpy as np
+import zlib
+from dataclasses import replace
 
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+from hoigen.data import features as F
 from hoigen.data import windows as W
 from hoigen.data.stats import Stats
 from hoigen.data.store import (
@@ -24,6 +29,9 @@ from hoigen.models.milestone_pose import milestone_pose_conditions
 from hoigen.models.motion import motion_conditions
 from hoigen.models.single_stage import single_stage_conditions
 from hoigen.models.trajectory import trajectory_conditions
+
+REACH = int(F.TRAJ_OFFSETS.max())  # frames a state window reads beyond its frame
+NUM_CONTACTS = 5  # the last entries of a state
 
 
 def _f32(d: dict) -> dict:
@@ -79,11 +87,37 @@ def trajectory_batch(store: FeatureStore, stats: Stats, first: np.ndarray) -> di
     return {"x0": x0.astype(np.float32), "cond": _f32(cond)}
 
 
-def motion_batch(store: FeatureStore, stats: Stats, first: np.ndarray, clip: np.ndarray) -> dict:
+def smoothed_states(store: FeatureStore, frames: np.ndarray, lo: int, hi: int, rng) -> np.ndarray:
+    """The states (T, 122) of clip frames ``frames`` (T,) as smooth as the trajectory stage makes them.
+
+    Sampling feeds the motion stage the trajectory DDPM's states, whose roots carry none of a
+    walk's step-by-step sway and whose contacts are blurred (std over time 0.2 against the data's
+    0.5); a motion stage trained on the data's states alone reads its steps from those details and
+    shuffles without them (docs/eval/motion_quality.md section 12). Here the roots (with 30 frames
+    either side, for the state windows) are smoothed with a random Gaussian and the contacts blurred
+    and pulled toward their mean, then the windows recomputed.
+    """
+    a, b = max(lo, int(frames.min()) - REACH), min(hi, int(frames.max()) + REACH)
+    ext = np.arange(a, b + 1)
+    roots = gaussian_filter1d(store.root[ext], rng.uniform(6.0, 20.0), axis=0, mode="nearest")
+    roots[:, 2:] /= np.maximum(np.linalg.norm(roots[:, 2:], axis=-1, keepdims=True), 1e-9)
+    contacts = store.state[ext, -NUM_CONTACTS:].astype(np.float64)  # (E, 5)
+    mean = contacts.mean(0)
+    blurred = gaussian_filter1d(contacts, rng.uniform(4.0, 15.0), axis=0, mode="nearest")
+    contacts = mean + rng.uniform(0.0, 0.6) * (blurred - mean)
+    states = F.state_features(roots, store.actions[ext], contacts, mode="repeat")  # (E, 122)
+    return states[frames - a]
+
+
+def motion_batch(
+    store: FeatureStore, stats: Stats, first: np.ndarray, clip: np.ndarray, state_augment: float = 0.0
+) -> dict:
     """Motion-infilling stage batch (contracts.md). first (B,) global first central frames, clip (B,).
 
     Every window frame is its own condition row; the two keyframes of window b are keyframe rows
-    1 + 2b and 2 + 2b (row 0: the zero pose of the other frames).
+    1 + 2b and 2 + 2b (row 0: the zero pose of the other frames). A share ``state_augment`` of the
+    windows gets the smoothed states of ``smoothed_states`` (drawn from a stream seeded by the
+    batch's frames, so a batch is a function of its indices).
     """
     lo, hi = store.clip_bounds(clip)
     offsets = np.arange(-W.MOTION_CONTEXT, W.TRAJ_WINDOW + W.MOTION_CONTEXT)
@@ -91,9 +125,16 @@ def motion_batch(store: FeatureStore, stats: Stats, first: np.ndarray, clip: np.
     b, t = frames.shape
     key_rows = np.zeros((b, t), np.int64)
     key_rows[:, list(W.KEYFRAMES)] = 1 + np.arange(2 * b).reshape(b, 2)
+    rows = store.frames(frames.reshape(-1))  # (B * 91, ...) rows
+    if state_augment > 0:
+        rng = np.random.default_rng(zlib.crc32(np.ascontiguousarray(first, np.int64).tobytes()))
+        state = rows.state.reshape(b, t, -1).copy()
+        for i in np.flatnonzero(rng.random(b) < state_augment):
+            state[i] = smoothed_states(store, frames[i], int(lo[i]), int(hi[i]), rng)
+        rows = replace(rows, state=state.reshape(b * t, -1))
     cond = motion_conditions(
         stats,
-        store.frames(frames.reshape(-1)),  # (B * 91, ...) rows
+        rows,
         np.arange(b * t).reshape(b, t),
         store.pose[frames[:, list(W.KEYFRAMES)]].reshape(2 * b, -1),  # (2B, 264)
         key_rows,

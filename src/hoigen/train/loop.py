@@ -13,7 +13,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -160,6 +160,7 @@ def train_stage(
     tensorboard: bool = False,
     max_minutes: float | None = None,
     workers: int = 0,
+    state_augment: float | None = None,
 ) -> dict:
     """Train one stage into ``run_dir/<stage>/``; returns the last logged metrics.
 
@@ -171,13 +172,18 @@ def train_stage(
     ``data`` is a feature cache, or a folder of clip folders whose cache is built in (or reused from)
     ``run_dir/cache``; for goalnet, a furniture folder. ``tensorboard`` also writes the logged
     scalars to ``run_dir/<stage>/tb`` (needs the optional ``tensorboard`` package:
-    ``pip install hoigen[tensorboard]``).
+    ``pip install hoigen[tensorboard]``). ``state_augment`` overrides the preset's share of motion
+    windows trained on smoothed states (``TrainConfig.state_augment``).
     """
     from tqdm import tqdm
 
     if stage not in STAGES:
         raise HoigenError(f"unknown stage {stage!r}; choose from {', '.join(STAGES)} or all")
     model_cfg, tc = preset(preset_name, stage, steps)
+    if state_augment is not None:
+        if not 0.0 <= state_augment <= 1.0:
+            raise HoigenError(f"--state-augment must be in [0, 1], got {state_augment}")
+        tc = replace(tc, state_augment=state_augment)
     rank, world = _dist_info()
     out = Path(run_dir) / stage
     state = load_train_state(out) if resume else None
@@ -189,7 +195,7 @@ def train_stage(
         data = _feature_cache(Path(data), Path(run_dir), rank, world, progress)
     # 1. Seeds, data, model, optimiser, scheduler (every rank builds the same initial weights).
     torch.manual_seed(tc.seed)
-    data_ = stage_data(stage, Path(data), Path(run_dir), device)
+    data_ = stage_data(stage, Path(data), Path(run_dir), device, tc.state_augment)
     if data_.num_samples == 0:
         raise HoigenError(f"no training samples for stage {stage}", data)
     cls, _ = MODEL_CLASSES[MODEL_FOR_STAGE[stage]]

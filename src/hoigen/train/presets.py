@@ -37,6 +37,9 @@ class TrainConfig:
     log_every: int = 25
     ckpt_every: int = 250
     seed: int = 0
+    # motion stage: the share of windows whose state condition is made as smooth as the trajectory
+    # stage's output (hoigen.train.datasets.smoothed_states; docs/eval/motion_quality.md section 12)
+    state_augment: float = 0.0
 
 
 _DENOISERS = {

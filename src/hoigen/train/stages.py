@@ -48,8 +48,11 @@ def _open_cache(cache: Path) -> tuple[FeatureStore, dict, Stats]:
     return store, windows, Stats.load(cache / "stats.npz")
 
 
-def stage_data(stage: str, data: Path, run_dir: Path, device: str = "cpu") -> StageData:
-    """The training samples of ``stage`` from a feature cache (or furniture folders for goalnet)."""
+def stage_data(
+    stage: str, data: Path, run_dir: Path, device: str = "cpu", state_augment: float = 0.0
+) -> StageData:
+    """The training samples of ``stage`` from a feature cache (or furniture folders for goalnet);
+    ``state_augment``: the motion stage's share of windows with smoothed states (``motion_batch``)."""
     if stage == "goalnet":
         return goalnet_data(data, run_dir)
     store, win, stats = _open_cache(data)
@@ -82,7 +85,7 @@ def stage_data(stage: str, data: Path, run_dir: Path, device: str = "cpu") -> St
         w = win["motion"]
         return StageData(
             len(w),
-            lambda i: D.motion_batch(store, stats, w[i, 0], w[i, 1]),
+            lambda i: D.motion_batch(store, stats, w[i, 0], w[i, 1], state_augment),
             stats.subset(["pose", "state", "object_grid", "cylinder"]),
             info,
         )

@@ -3,19 +3,24 @@
 For each start distance (metres in front of the bundled chair, facing it) and each setting of
 ``walk_speeds``, K samples sit down on the chair; per sample the approach's root path length, its
 duration, the mean speed over the frames labelled Walk and the fastest 1-s stretch. Prints a table
-(medians over the samples) and the machine.
+(medians over the samples) and the machine. ``--data`` first prints the same figures for the
+approaches of the SAMP clips (start to the first frame after the walk that is not labelled Walk),
+the speeds the motion stages learnt from.
 
     python benchmarks/walking_speed.py [--samples 10] [--distances 2,5,10,20,30] [--weights DIR]
+        [--data ../shared/data/samp]
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
+from pathlib import Path
 
 import numpy as np
 
-from hoigen.data.clips import WALK
+from hoigen.data.clips import WALK, load_clip
+from hoigen.data.features import root_from_joints
 from hoigen.diffusion import SamplingOptions
 from hoigen.geometry.furniture import chair
 from hoigen.io.mesh import placement_matrix
@@ -26,10 +31,14 @@ FPS = 30.0
 
 
 def approach_figures(seq) -> dict:
-    a0, a1 = seq.phases["approach"]
-    xz = seq.root[a0 : a1 + 1, :2]
+    return path_figures(seq.root[:, :2], np.asarray(seq.labels), *seq.phases["approach"])
+
+
+def path_figures(xz: np.ndarray, labels: np.ndarray, a0: int, a1: int) -> dict:
+    """Figures of the root path xz (T, 2) over frames a0..a1, labels (T,)."""
+    xz = xz[a0 : a1 + 1]
     step = np.linalg.norm(np.diff(xz, axis=0), axis=1)  # (T - 1,) metres per frame
-    walk = seq.labels[a0:a1] == WALK
+    walk = labels[a0:a1] == WALK
     second = np.convolve(step, np.ones(int(FPS)), mode="valid")  # metres in each 1-s stretch
     return {
         "seconds": (a1 - a0) / FPS,
@@ -39,11 +48,29 @@ def approach_figures(seq) -> dict:
     }
 
 
+def data_approaches(data: Path) -> list[dict]:
+    """path_figures of every SAMP clip's approach, with its straight distance ("start m")."""
+    rows = []
+    for folder in sorted(p for p in data.iterdir() if (p / "meta.json").exists()):
+        clip = load_clip(folder)
+        xz = root_from_joints(clip.motion.positions)[:, :2]
+        walked = np.flatnonzero(clip.labels == WALK)
+        if not len(walked):
+            continue
+        after = np.flatnonzero((clip.labels != WALK) & (np.arange(len(clip.labels)) > walked[0]))
+        if not len(after):
+            continue
+        row = path_figures(xz, clip.labels, 0, int(after[0]))
+        rows.append({"start_m": float(np.linalg.norm(xz[after[0]] - xz[0])), **row})
+    return rows
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=10)
     p.add_argument("--distances", default="2,5,10,20,30")
     p.add_argument("--weights", default=None)
+    p.add_argument("--data", type=Path, default=None, help="SAMP clip folders: print their approaches first")
     a = p.parse_args()
     w = load_weights(a.weights)
     mesh, _ = chair()
@@ -51,6 +78,15 @@ def main() -> None:
     head = (("start m", 8), ("walk_speeds", 12), ("approach s", 10))
     head += (("path m", 7), ("walk m/s", 8), ("peak 1s", 8))
     print(" ".join(f"{name:>{width}s}" for name, width in head))
+    if a.data is not None:
+        rows = data_approaches(a.data)
+        q = {k: np.percentile([r[k] for r in rows], [0, 50, 100]) for k in rows[0]}
+        for name, i in (("min", 0), ("median", 1), ("max", 2)):
+            print(
+                f"{q['start_m'][i]:8.1f} {'data ' + name:>12s} {q['seconds'][i]:10.1f} {q['path_m'][i]:7.2f} "
+                f"{q['walk_speed'][i]:8.2f} {q['peak_1s'][i]:8.2f}"
+            )
+        print(f"(data: {len(rows)} clip approaches; each column's own min / median / max)")
     for d in (float(x) for x in a.distances.split(",")):
         for speeds in (None, (0.8, 1.6)):
             req = Request(

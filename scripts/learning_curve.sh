@@ -4,7 +4,7 @@
 # The data order is a pure function of (seed, step) and the learning rate is constant, so the
 # snapshot at N equals the checkpoint of an uninterrupted N-step run. Safe to re-run after a kill.
 # HOIGEN_SRC=DIR runs the training from a frozen copy of src/ (so that editing the tree does not
-# change a curve half-way).
+# change a curve half-way). HOIGEN_TRAIN_ARGS adds options to `hoigen train` (e.g. "--state-augment 0.5").
 # Usage: scripts/learning_curve.sh STAGE "2500 5000 10000 20000" [RUN_DIR] [PRESET] [THREADS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,7 +22,7 @@ for n in $steps; do
     continue
   fi
   OMP_NUM_THREADS=$threads MKL_NUM_THREADS=$threads $py -m hoigen.cli train "$stage" --data cache/samp \
-    --preset "$preset" --steps "$n" --out "$run" --resume --quiet >> "$run/train_$stage.log" 2>&1
+    --preset "$preset" --steps "$n" --out "$run" --resume --quiet ${HOIGEN_TRAIN_ARGS:-} >> "$run/train_$stage.log" 2>&1
   mkdir -p "$snap.tmp" && cp "$run/$stage/config.json" "$run/$stage/model.safetensors" "$snap.tmp/"
   mv "$snap.tmp" "$snap"
   echo "$(date -Is) $stage step $n" >> "$run/progress.log"

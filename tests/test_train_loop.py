@@ -251,3 +251,23 @@ def test_two_processes_build_the_cache_of_a_clip_folder_once(sofa_clips, tmp_pat
     assert r.stderr.count("hoigen: feature cache of") == 1 and r.stderr.count("nothing to resume") == 1
     cfg = json.loads((tmp_path / "trajectory" / "config.json").read_text())
     assert cfg["world_size"] == 2 and cfg["step"] == 4 and cfg["data"]["cache"] == str(tmp_path / "cache")
+
+
+def test_state_augmentation_is_recorded_and_checked(tiny_cache, tmp_path):
+    """--state-augment trains the motion stage on smoothed states (another curve) and says so in the
+    checkpoint; a share outside [0, 1] is refused before anything is written."""
+    plain, aug = tmp_path / "plain", tmp_path / "aug"
+    train_stage("motion", tiny_cache, plain, "tiny", steps=3, progress=False)
+    train_stage("motion", tiny_cache, aug, "tiny", steps=3, progress=False, state_augment=1.0)
+    config = json.loads((aug / "motion" / "config.json").read_text())
+    assert config["train_config"]["state_augment"] == 1.0
+    loss = [json.loads(line)["loss"] for line in (aug / "motion" / "metrics.jsonl").read_text().splitlines()]
+    base = [
+        json.loads(line)["loss"] for line in (plain / "motion" / "metrics.jsonl").read_text().splitlines()
+    ]
+    assert loss != base  # the same batches and seeds, other conditions
+    with pytest.raises(HoigenError, match="state-augment"):
+        train_stage(
+            "motion", tiny_cache, tmp_path / "bad", "tiny", steps=3, progress=False, state_augment=1.5
+        )
+    assert not (tmp_path / "bad").exists()

@@ -413,3 +413,21 @@ def test_bad_options_are_rejected():
         fd.frechet_distance(np.zeros(1), np.eye(1), np.zeros(1), np.eye(1), method="svd")
     with pytest.raises(ValueError, match="part"):
         fd.fd_report([seq], {}, parts=("legs",))
+
+
+def test_seconds_over_the_object_counts_the_walk_across_its_footprint():
+    """A walk straight through a 1 m box at 1 m/s stands over it for about 1 s; one beside it for 0."""
+    from hoigen.eval.protocol import object_footprint
+
+    box = trimesh.creation.box((1.0, 0.5, 1.0))
+    box.apply_translation((0.0, 0.25, 0.0))
+    field = ObjectField(box, np.eye(4))
+    footprint = object_footprint(field)
+    t = np.arange(121) / 30.0  # 4 s at 1 m/s from x = -2 to x = 2
+    walk = np.full(len(t), WALK)
+    through = make_seq(np.stack([t - 2.0, np.zeros_like(t), np.ones_like(t), np.zeros_like(t)], -1), walk)
+    beside = make_seq(np.stack([t - 2.0, np.full_like(t, 1.2), np.ones_like(t), np.zeros_like(t)], -1), walk)
+    assert body.seconds_over_object(through, footprint) == pytest.approx(1.0, abs=0.15)
+    assert body.seconds_over_object(beside, footprint) == 0.0
+    sitting = make_seq(through.root, np.full(len(t), SIT))  # labelled Sit: not a walk
+    assert body.seconds_over_object(sitting, footprint) == 0.0

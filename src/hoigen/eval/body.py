@@ -242,3 +242,19 @@ def foot_sliding_contact(
     s, h = _lower_foot_steps(seq, frames)
     contact = h < height
     return 100.0 * float(s[contact].mean()) if contact.any() else float("nan")
+
+
+def seconds_over_object(seq: MotionSequence, footprint) -> float:
+    """Seconds of the frames labelled Walk whose pelvis stands over the object's solid footprint:
+    walking through the furniture (0 for a clip; the issue's paths "through the bed").
+
+    footprint : ``hoigen.geometry.scene_field.FloorMap`` of the one object (its cells solid within
+    5 cm of a point 0.05-1.6 m above them).
+    """
+    from hoigen.data.clips import WALK
+
+    walk = np.flatnonzero(np.asarray(seq.labels) == WALK)
+    if not len(walk):
+        return 0.0
+    over = footprint.hits(footprint.blocked(radius=0.0), np.asarray(seq.root)[walk, :2])
+    return float(over.sum() / seq.fps)

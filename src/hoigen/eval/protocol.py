@@ -24,7 +24,14 @@ from hoigen.data.sequence import MotionSequence
 from hoigen.diffusion import SamplingOptions
 from hoigen.diffusion.sampling import use_bf16
 from hoigen.errors import HoigenError
-from hoigen.eval.body import foot_sliding, foot_sliding_contact, locomotion_frames, pe_re, penetration
+from hoigen.eval.body import (
+    foot_sliding,
+    foot_sliding_contact,
+    locomotion_frames,
+    pe_re,
+    penetration,
+    seconds_over_object,
+)
 from hoigen.eval.bootstrap import bootstrap_ci, paired_bootstrap_diff
 from hoigen.eval.curves import curve_distances
 from hoigen.eval.diversity import apd_motion, apd_pose, apd_trajectory
@@ -54,6 +61,7 @@ TABLE_COLUMNS = (
     "curve_traj",
     "ankle_lift",
     "toe_speed",
+    "over_object_s",
 )
 # what case_metrics measures per clip (FD and FD_1 are computed over all clips at once)
 PER_CLIP_METRICS = tuple(c for c in TABLE_COLUMNS if not c.startswith("FD")) + (
@@ -205,11 +213,23 @@ def reference_stats(train_folders: list[Path], cache: Path) -> dict:
     return stats
 
 
+def object_footprint(field: ObjectField):
+    """The floor footprint of the object (``FloorMap``, 5 cm cells), for ``seconds_over_object``."""
+    from hoigen.geometry.scene_field import FloorMap
+
+    box = np.stack([field.box_min, field.box_max])  # (2, 3) in the object's frame
+    corners = box[np.indices((2, 2, 2)).reshape(3, -1).T, [0, 1, 2]] @ field.local_to_world[:3, :3].T
+    xz = (corners + field.local_to_world[:3, 3])[:, [0, 2]]  # (8, 2) world floor corners
+    return FloorMap([field], xz.min(0) - 0.3, xz.max(0) + 0.3)
+
+
 def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> dict:
     """Per-clip metrics of one method's K sequences."""
     act = SIT if case.action == "sit" else LIEDOWN
     pe, re, pen, pen_depth, slide, slide_c, ok, curve_pos, curve_traj = ([] for _ in range(9))
     lift, toe = [ankle_lift_cm(s) for s in seqs], [toe_speed_floor(s) for s in seqs]
+    footprint = object_footprint(field)
+    over = [seconds_over_object(s, footprint) for s in seqs]
     for s in seqs:
         p, r = pe_re(s, case.goal_position, case.goal_forward)
         pe.append(p)
@@ -235,6 +255,7 @@ def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> 
         "success": [float(x) for x in ok],
         "ankle_lift": lift,
         "toe_speed": toe,
+        "over_object_s": over,
     }
     if len(seqs) > 1:
         out["APD_P"] = [apd_pose(seqs, interaction_action=act)["rot"]]
@@ -265,6 +286,7 @@ UNITS = {
     "penetration_depth_cm": "cm",
     "sliding": "cm/frame (lower foot, approach+leave)",
     "sliding_contact": "cm/frame when the lower foot is below 5 cm",
+    "over_object_s": "s per sample walking (labelled Walk) with the pelvis over the object footprint",
     "success": "%",
     "APD_T": "cm",
     "APD_P": "6D axes distance",
@@ -462,6 +484,7 @@ PAIRED_METRICS = (
     "curve_traj",
     "ankle_lift",
     "toe_speed",
+    "over_object_s",
 )
 
 

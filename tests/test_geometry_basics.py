@@ -92,3 +92,21 @@ def test_mat_to_euler_matches_scipy(order):
     np.testing.assert_allclose(
         rotations.euler_to_mat(rotations.mat_to_euler(locked, order), order), locked, atol=1e-12
     )
+
+
+def test_mat_to_quat_and_rotvec_match_scipy():
+    """The numpy quaternion and axis-angle conversions agree with scipy's, near 0 and pi too."""
+    mats = Rotation.random(500, random_state=5).as_matrix()
+    tiny = Rotation.from_rotvec(np.random.default_rng(6).normal(size=(20, 3)) * 1e-5).as_matrix()
+    axes = np.random.default_rng(7).normal(size=(20, 3))
+    half = Rotation.from_rotvec(np.pi * axes / np.linalg.norm(axes, axis=1, keepdims=True)).as_matrix()
+    mats = np.concatenate([mats, tiny, np.eye(3)[None], half])  # the last 20: turns by pi
+    q = rotations.mat_to_quat(mats)
+    ref = Rotation.from_matrix(mats).as_quat()
+    ref = np.where(ref[:, 3:4] < 0, -ref, ref)
+    np.testing.assert_allclose(np.abs((q * ref).sum(-1)), 1.0, atol=1e-12)  # the same rotation
+    np.testing.assert_allclose(q[:-20], ref[:-20], atol=1e-12)  # and the same sign away from pi
+    np.testing.assert_allclose(rotations.quat_to_mat(q), mats, atol=1e-12)
+    rv = rotations.mat_to_rotvec(mats)
+    np.testing.assert_allclose(Rotation.from_rotvec(rv).as_matrix(), mats, atol=1e-12)
+    np.testing.assert_allclose(rv[:-20], Rotation.from_matrix(mats[:-20]).as_rotvec(), atol=1e-12)

@@ -59,6 +59,7 @@ import numpy as np
 from hoigen.data.sequence import MotionSequence
 from hoigen.data.skeleton import BODY_JOINTS, BODY_PARENTS, PELVIS
 from hoigen.export.files import check_sequence
+from hoigen.geometry.rotations import mat_to_rotvec
 from hoigen.io.atomic import atomic_write
 
 SMPLX_JOINTS: tuple[str, ...] = (
@@ -109,13 +110,11 @@ def smplx_params(
     -------
     dict of str -> np.ndarray
     """
-    from scipy.spatial.transform import Rotation
-
     check_sequence(seq)
     pelvis_rest = np.asarray(pelvis_rest, dtype=np.float64).reshape(3)
     T = seq.num_frames
     local = smplx_local_rotations(seq)  # (T, 22, 3, 3)
-    aa = Rotation.from_matrix(local.reshape(-1, 3, 3)).as_rotvec().reshape(T, 22, 3)
+    aa = mat_to_rotvec(local)  # (T, 22, 3)
     poses = np.zeros((T, NUM_POSE))
     poses[:, :66] = aa.reshape(T, 66)  # jaw, eyes and hands stay zero
     fps = np.float64(seq.fps)

@@ -81,13 +81,43 @@ def quat_to_mat(quat: np.ndarray) -> np.ndarray:
 
 
 def mat_to_quat(mat: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) xyzw with w >= 0."""
-    from scipy.spatial.transform import Rotation
+    """Rotation matrices (..., 3, 3) -> unit quaternions (..., 4) xyzw with w >= 0.
 
-    mat = np.asarray(mat, dtype=np.float64)
-    q = Rotation.from_matrix(mat.reshape(-1, 3, 3)).as_quat()  # xyzw
+    The largest of the diagonal and the trace picks the stable formula (scipy's ``from_matrix``,
+    without importing scipy.spatial on a cold start; ``test_mat_to_quat_and_rotvec_match_scipy``).
+    """
+    m = np.asarray(mat, dtype=np.float64)
+    f = m.reshape(-1, 3, 3)
+    diag = np.stack([f[:, 0, 0], f[:, 1, 1], f[:, 2, 2]], axis=1)  # (N, 3)
+    trace = diag.sum(1)
+    choice = np.argmax(np.column_stack([diag, trace]), axis=1)  # (N,) 0-2: a diagonal entry, 3: the trace
+    q = np.empty((len(f), 4))
+    t = choice == 3
+    q[t, 0] = f[t, 2, 1] - f[t, 1, 2]
+    q[t, 1] = f[t, 0, 2] - f[t, 2, 0]
+    q[t, 2] = f[t, 1, 0] - f[t, 0, 1]
+    q[t, 3] = 1.0 + trace[t]
+    for i in range(3):
+        r = choice == i
+        j, k = (i + 1) % 3, (i + 2) % 3
+        q[r, i] = 1.0 - trace[r] + 2.0 * f[r, i, i]
+        q[r, j] = f[r, j, i] + f[r, i, j]
+        q[r, k] = f[r, k, i] + f[r, i, k]
+        q[r, 3] = f[r, k, j] - f[r, j, k]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
     q = np.where(q[:, 3:4] < 0, -q, q)
-    return q.reshape(mat.shape[:-2] + (4,))
+    return q.reshape(m.shape[:-2] + (4,))
+
+
+def mat_to_rotvec(mat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) -> axis-angle vectors (..., 3), angle in [0, pi] radians."""
+    q = mat_to_quat(mat)  # w >= 0
+    xyz, w = q[..., :3], q[..., 3]
+    angle = 2.0 * np.arctan2(np.linalg.norm(xyz, axis=-1), w)
+    small = angle < 1e-3  # the series of angle / sin(angle / 2), as scipy
+    a = np.where(small, 1.0, angle)
+    scale = np.where(small, 2.0 + angle**2 / 12.0 + 7.0 * angle**4 / 2880.0, a / np.sin(a / 2.0))
+    return scale[..., None] * xyz
 
 
 def mat_to_forward_up(mat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

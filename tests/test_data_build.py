@@ -238,10 +238,10 @@ def test_target_space_round_trips():
 
 
 def test_state_augmentation_smooths_the_motion_conditions_and_only_them(cache):
-    """Augmented motion windows read smoother roots and flatter contacts, and their poses are seen from
-    those roots; the object senses are unchanged and a batch is a function of its indices."""
+    """Augmented motion windows read smoother roots and flatter contacts; the rest is unchanged and a
+    batch is a function of its indices."""
     from hoigen.data import features as F
-    from hoigen.train.datasets import reframed_pose, smoothed_states
+    from hoigen.train.datasets import smoothed_states
 
     out, summary = cache
     store = FeatureStore.load(out, summary["split"]["train"])
@@ -255,21 +255,15 @@ def test_state_augmentation_smooths_the_motion_conditions_and_only_them(cache):
     aug = motion_batch(store, stats, win[:, 0], win[:, 1], state_augment=1.0)
     again = motion_batch(store, stats, win[:, 0], win[:, 1], state_augment=1.0)
     assert np.array_equal(aug["cond"]["state"], again["cond"]["state"])  # deterministic
-    for k in ("cyl", "grid"):
+    assert np.array_equal(aug["x0"], plain["x0"])  # the targets stay the data's
+    for k in ("cyl", "grid", "keyframe_pose"):
         assert np.array_equal(aug["cond"][k], plain["cond"][k])
     assert not np.allclose(aug["cond"]["state"], plain["cond"]["state"])
     # one window: roots smoothed (less frame-to-frame jerk), contacts flatter over time
     lo, hi = store.clip_bounds(np.array([0]))
     frames = np.arange(int(lo[0]) + 40, int(lo[0]) + 131)
-    s, roots = smoothed_states(store, frames, int(lo[0]), int(hi[0]), np.random.default_rng(0))
+    s = smoothed_states(store, frames, int(lo[0]), int(hi[0]), np.random.default_rng(0))
     real = store.state[frames]
-    assert roots.shape == (91, 4) and np.abs(roots - store.root[frames]).max() < 0.5
-    # the pose seen from the smooth roots is the same world body
-    pose = store.pose[frames]
-    moved = reframed_pose(pose, store.root[frames], roots)
-    np.testing.assert_allclose(reframed_pose(moved, roots, store.root[frames]), pose, atol=1e-5)
-    y = pose.reshape(91, 22, 12)[..., 1]
-    np.testing.assert_allclose(moved.reshape(91, 22, 12)[..., 1], y, atol=1e-6)  # heights untouched
     assert s.shape == real.shape == (91, F.STATE_DIM)
     assert s[:, -5:].std(0).sum() <= real[:, -5:].std(0).sum() + 1e-6
     jerk = lambda x: np.abs(np.diff(x[:, :117], 3, axis=0)).mean()  # noqa: E731

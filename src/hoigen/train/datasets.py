@@ -24,7 +24,6 @@ from hoigen.data.store import (
     single_stage_roots,
     trajectory_samples,
 )
-from hoigen.geometry import planar
 from hoigen.models.milestone import milestone_conditions
 from hoigen.models.milestone_pose import milestone_pose_conditions
 from hoigen.models.motion import motion_conditions
@@ -88,11 +87,8 @@ def trajectory_batch(store: FeatureStore, stats: Stats, first: np.ndarray) -> di
     return {"x0": x0.astype(np.float32), "cond": _f32(cond)}
 
 
-def smoothed_states(
-    store: FeatureStore, frames: np.ndarray, lo: int, hi: int, rng
-) -> tuple[np.ndarray, np.ndarray]:
-    """The states (T, 122) of clip frames ``frames`` (T,) as smooth as the trajectory stage makes
-    them, and the smoothed roots (T, 4) they were computed from.
+def smoothed_states(store: FeatureStore, frames: np.ndarray, lo: int, hi: int, rng) -> np.ndarray:
+    """The states (T, 122) of clip frames ``frames`` (T,) as smooth as the trajectory stage makes them.
 
     Sampling feeds the motion stage the trajectory DDPM's states, whose roots carry none of a
     walk's step-by-step sway and whose contacts are blurred (std over time 0.2 against the data's
@@ -110,20 +106,7 @@ def smoothed_states(
     blurred = gaussian_filter1d(contacts, rng.uniform(4.0, 15.0), axis=0, mode="nearest")
     contacts = mean + rng.uniform(0.0, 0.6) * (blurred - mean)
     states = F.state_features(roots, store.actions[ext], contacts, mode="repeat")  # (E, 122)
-    return states[frames - a], roots[frames - a]
-
-
-def reframed_pose(pose: np.ndarray, old_roots: np.ndarray, new_roots: np.ndarray) -> np.ndarray:
-    """Pose features (..., 264) in the frames of ``old_roots`` (..., 4) re-expressed in the frames of
-    ``new_roots`` (..., 4): the same world body seen from another root (positions moved and turned,
-    the axes and velocities turned)."""
-    p = pose.reshape(pose.shape[:-1] + (22, 4, 3)).astype(np.float64)  # position, forward, up, velocity
-    old, new = old_roots, new_roots  # (..., 4): one root per frame, for its 22 joints
-    out = np.empty_like(p)
-    out[..., 0, :] = planar.world_to_root(planar.root_to_world(p[..., 0, :], old), new)
-    for k in (1, 2, 3):
-        out[..., k, :] = planar.vectors_to_root(planar.vectors_to_world(p[..., k, :], old), new)
-    return out.reshape(pose.shape).astype(np.float32)
+    return states[frames - a]
 
 
 def motion_batch(
@@ -143,26 +126,22 @@ def motion_batch(
     key_rows = np.zeros((b, t), np.int64)
     key_rows[:, list(W.KEYFRAMES)] = 1 + np.arange(2 * b).reshape(b, 2)
     rows = store.frames(frames.reshape(-1))  # (B * 91, ...) rows
-    pose = store.pose[frames]  # (B, 91, 264) in the data's roots
     if state_augment > 0:
         rng = np.random.default_rng(zlib.crc32(np.ascontiguousarray(first, np.int64).tobytes()))
         state = rows.state.reshape(b, t, -1).copy()
-        pose = pose.copy()
         for i in np.flatnonzero(rng.random(b) < state_augment):
-            state[i], roots = smoothed_states(store, frames[i], int(lo[i]), int(hi[i]), rng)
-            # the body seen from the smooth root, as sampling will place it: the sway is the pose's
-            pose[i] = reframed_pose(pose[i], store.root[frames[i]], roots)
+            state[i] = smoothed_states(store, frames[i], int(lo[i]), int(hi[i]), rng)
         rows = replace(rows, state=state.reshape(b * t, -1))
     cond = motion_conditions(
         stats,
         rows,
         np.arange(b * t).reshape(b, t),
-        pose[:, list(W.KEYFRAMES)].reshape(2 * b, -1),  # (2B, 264)
+        store.pose[frames[:, list(W.KEYFRAMES)]].reshape(2 * b, -1),  # (2B, 264)
         key_rows,
     )
     index = ("frames", "keyframe_rows")  # long indices stay long
     cond = {k: v if k in index else np.ascontiguousarray(v, np.float32) for k, v in cond.items()}
-    return {"x0": stats["pose"].to_target(pose).astype(np.float32), "cond": cond}
+    return {"x0": stats["pose"].to_target(store.pose[frames]).astype(np.float32), "cond": cond}
 
 
 def single_stage_batch(store: FeatureStore, stats: Stats, windows: np.ndarray, frames_per_token: int) -> dict:

@@ -381,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="P",
         help="motion stage: train this share of windows on states as smooth as the trajectory stage's "
-        "(default: the preset's)",
+        "(default: the preset's, 0.5 for cpu and paper, 0 for tiny)",
     )
     t.add_argument("--device", default="cpu")
     t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")

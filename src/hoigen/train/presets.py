@@ -84,7 +84,10 @@ def _cpu() -> dict:
             TrainConfig(6000, 64, 3e-4, ema_decay=0.999, ckpt_every=500),
         ),
         "trajectory": (TrajectoryConfig(**mid), TrainConfig(3500, 64, 3e-4, ema_decay=0.999, ckpt_every=250)),
-        "motion": (MotionConfig(**mid), TrainConfig(5000, 32, 3e-4, ema_decay=0.999, ckpt_every=500)),
+        "motion": (
+            MotionConfig(**mid),
+            TrainConfig(5000, 32, 3e-4, ema_decay=0.999, ckpt_every=500, state_augment=0.5),
+        ),
         "goalpose-vqvae": (
             PartVQVAEConfig(dropout=0.0),
             TrainConfig(3000, 256, 1e-3, "adamw", ckpt_every=1000),
@@ -107,7 +110,7 @@ def _paper() -> dict:
         "milestone": (MilestoneConfig(), TrainConfig(35000, 256)),
         "milestone-pose": (MilestonePoseConfig(), TrainConfig(14000, 256)),
         "trajectory": (TrajectoryConfig(), TrainConfig(52000, 256)),
-        "motion": (MotionConfig(), TrainConfig(10500, 256)),
+        "motion": (MotionConfig(), TrainConfig(10500, 256, state_augment=0.5)),
         "goalpose-vqvae": (PartVQVAEConfig(), TrainConfig(3000, 256, 1e-4, "adamw")),
         "goalpose-prior": (CodePriorConfig(), TrainConfig(600, 256, 1e-4, "adamw")),
         "goalnet": (GoalNetConfig(), TrainConfig(10000, 256, 1e-4, "adamw")),

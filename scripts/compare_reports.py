@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoigen.eval.bootstrap import paired_bootstrap_diff
-from hoigen.eval.protocol import PAIRED_METRICS
+from hoigen.eval.protocol import paired_differences
 
 
 def load(report: Path) -> dict:
@@ -38,19 +37,13 @@ def main() -> None:
     pa, pb = ra["per_clip"][ma], rb["per_clip"][mb]
     print(f"B - A: {args.b} ({mb}) minus {args.a} ({ma}), paired by clip and sample")
     print(f"{'metric':<22}{'A':>10}{'B':>10}{'B - A':>10}   95 % interval")
-    for key in PAIRED_METRICS:
-        x, y = [], []
-        for clip, vals in pa.items():
-            if len(vals.get(key, [])) == len(pb.get(clip, {}).get(key, [])):
-                x.extend(vals.get(key, []))
-                y.extend(pb[clip][key])
-        x, y = np.asarray(x, float), np.asarray(y, float)
-        ok = np.isfinite(x) & np.isfinite(y)
-        if ok.sum() < 2:
-            continue
-        d = paired_bootstrap_diff(y[ok], x[ok], seed=args.seed)
+    # paired_differences pairs "method - hoigen": A stands in as hoigen, B as the method
+    diffs = paired_differences({"hoigen": pa, "b": pb}, ["b"], args.seed)["b"]
+    for key, d in diffs.items():
+        a = np.concatenate([np.asarray(v.get(key, []), float) for v in pa.values()])
+        b = np.concatenate([np.asarray(v.get(key, []), float) for v in pb.values()])
         print(
-            f"{key:<22}{x[ok].mean():>10.3f}{y[ok].mean():>10.3f}{d['diff']:>+10.3f}"
+            f"{key:<22}{np.nanmean(a):>10.3f}{np.nanmean(b):>10.3f}{d['diff']:>+10.3f}"
             f"   {d['low']:+.3f} to {d['high']:+.3f}"
         )
     for name in ("FD", "FD_1"):

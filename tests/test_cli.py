@@ -10,12 +10,12 @@ import trimesh
 
 from hoigen.cli import main
 from hoigen.geometry import furniture
-from hoigen.io.mesh import placement_matrix
+from hoigen.io.mesh import placement_matrix, write_mesh
 
 
 def test_negative_coordinates_after_a_space_or_an_equals_sign(tiny_weights, tmp_path, capsys):
     obj = tmp_path / "chair.obj"
-    furniture.chair()[0].export(obj)
+    write_mesh(furniture.chair()[0], obj)
     out = tmp_path / "out"
     argv = ["generate", "--object", str(obj), "--weights", str(tiny_weights), "--samples", "1"]
     argv += ["--start", "-3,2,90", "--end=-2.5,-2.5,-90", "--object-pose", "-.5,-0.5,-30", "--out", str(out)]
@@ -78,7 +78,7 @@ def test_help_still_shows_the_usage(capsys):
 def test_bad_requests_are_refused_before_the_weights_load(tmp_path, capsys, extra, words):
     """The weights folder does not exist: a request refused for its own fault never gets to it."""
     obj = tmp_path / "chair.obj"
-    furniture.chair()[0].export(obj)
+    write_mesh(furniture.chair()[0], obj)
     argv = ["generate", "--object", str(obj), "--weights", str(tmp_path / "no_weights"), "--out"]
     assert main([*argv, str(tmp_path / "out"), *extra]) == 2
     err = capsys.readouterr().err.strip()
@@ -88,7 +88,7 @@ def test_bad_requests_are_refused_before_the_weights_load(tmp_path, capsys, extr
 
 def test_a_foreign_out_folder_is_refused_before_generating(tmp_path, capsys):
     obj = tmp_path / "chair.obj"
-    furniture.chair()[0].export(obj)
+    write_mesh(furniture.chair()[0], obj)
     out = tmp_path / "mine"
     out.mkdir()
     (out / "thesis.tex").write_text("mine")

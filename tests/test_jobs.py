@@ -12,12 +12,13 @@ import pytest
 
 from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
+from hoigen.io.mesh import write_mesh
 from hoigen.pipeline.jobs import read_jobs, run_jobs
 
 
 @pytest.fixture()
 def jobs_file(tmp_path):
-    furniture.chair()[0].export(tmp_path / "chair.obj")
+    write_mesh(furniture.chair()[0], tmp_path / "chair.obj")
     lines = [
         {"id": "a", "object": "chair.obj", "start": [0, 3, 180], "samples": 1, "seed": 1, "steps": 2},
         {"object": "chair.obj", "placement": [1, 0, 90], "start": [-2, 2, 120], "steps": 2},

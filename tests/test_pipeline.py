@@ -13,7 +13,7 @@ import pytest
 from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
-from hoigen.io.mesh import placement_matrix
+from hoigen.io.mesh import placement_matrix, write_mesh
 from hoigen.pipeline.generate import Request, generate
 from hoigen.pipeline.outputs import write_result
 from hoigen.pipeline.weights import load_weights
@@ -220,7 +220,7 @@ def test_bad_requests(tiny_weights, change, match):
 
 def test_missing_weights_and_nothing_written(tmp_path):
     obj = tmp_path / "chair.obj"
-    furniture.chair()[0].export(obj)
+    write_mesh(furniture.chair()[0], obj)
     (tmp_path / "w").mkdir()
     out = tmp_path / "out"
     r = subprocess.run(

@@ -16,7 +16,7 @@ from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
-from hoigen.io.mesh import placement_matrix
+from hoigen.io.mesh import placement_matrix, write_mesh
 from hoigen.io.scene import read_scene
 from hoigen.pipeline.scene import build_scene, check_point, check_tasks, goal_admissible
 
@@ -35,7 +35,7 @@ def write_scene(folder: Path, objects: list[dict], **extra) -> Path:
     for o in objects:
         mesh = folder / "meshes" / f"{o['kind']}.obj"
         if not mesh.exists():
-            getattr(furniture, o["kind"])()[0].export(mesh)
+            write_mesh(getattr(furniture, o["kind"])()[0], mesh)
         rows.append({"name": o["name"], "mesh": f"meshes/{o['kind']}.obj", "placement": o["placement"]})
     path = folder / "scene.json"
     path.write_text(json.dumps({"objects": rows, **extra}))

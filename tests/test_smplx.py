@@ -29,6 +29,7 @@ from hoigen.export.smplx import (
 )  # fmt: skip
 from hoigen.geometry.kinematics import forward_kinematics
 from hoigen.geometry.rotations import quat_to_mat
+from hoigen.io.mesh import write_mesh
 from test_export import (
     VALIDATE,
     _validator_available,
@@ -151,7 +152,7 @@ def test_a_generate_run_writes_smplx_files(tiny_weights, tmp_path, capsys):
     from hoigen.geometry import furniture
 
     obj = tmp_path / "chair.obj"
-    furniture.chair()[0].export(obj)
+    write_mesh(furniture.chair()[0], obj)
     out = tmp_path / "out"
     argv = [
         "generate",
@@ -374,7 +375,7 @@ def test_generate_and_jobs_with_a_model_write_body_meshes(tiny_weights, tmp_path
     (models / "smplx").mkdir(parents=True)
     rest = fake_smplx_model(models / "smplx", synthetic_sequence().offsets)
     obj = tmp_path / "chair.obj"
-    furniture.chair()[0].export(obj)
+    write_mesh(furniture.chair()[0], obj)
     out = tmp_path / "out"
     argv = [
         "generate",
@@ -427,7 +428,7 @@ def test_model_folder_errors(tmp_path, monkeypatch, capsys):
     obj = tmp_path / "chair.obj"
     from hoigen.geometry import furniture
 
-    furniture.chair()[0].export(obj)
+    write_mesh(furniture.chair()[0], obj)
     empty = tmp_path / "empty"
     empty.mkdir()
     out = tmp_path / "out"

@@ -8,7 +8,7 @@ import trimesh
 
 from hoigen.geometry import furniture, triangle_mesh
 from hoigen.geometry.triangle_mesh import TriangleMesh
-from hoigen.io.mesh import load_mesh
+from hoigen.io.mesh import load_mesh, write_mesh
 
 
 def test_a_box_is_trimeshs_box():
@@ -41,7 +41,7 @@ def test_furniture_normals_bounds_and_transforms_match_trimesh(name):
 def test_obj_export_reads_back_and_concatenate_keeps_every_part(tmp_path):
     chair, _ = furniture.chair()
     path = tmp_path / "chair.obj"
-    chair.export(path)
+    write_mesh(chair, path)
     back = load_mesh(path)
     np.testing.assert_allclose(back.vertices, chair.vertices, atol=1e-9)
     np.testing.assert_array_equal(back.faces, chair.faces)
@@ -54,7 +54,7 @@ def test_obj_export_reads_back_and_concatenate_keeps_every_part(tmp_path):
         both.faces[len(chair.faces) :], np.asarray(table.faces) + len(chair.vertices)
     )
     ply = tmp_path / "chair.ply"  # other formats go through trimesh
-    chair.export(ply)
+    write_mesh(chair, ply)
     np.testing.assert_allclose(load_mesh(ply).vertices, chair.vertices, atol=1e-6)
 
 

@@ -217,18 +217,15 @@ def object_footprint(field: ObjectField):
     """The floor footprint of the object (``FloorMap``, 5 cm cells), for ``seconds_over_object``."""
     from hoigen.geometry.scene_field import FloorMap
 
-    box = np.stack([field.box_min, field.box_max])  # (2, 3) in the object's frame
-    corners = box[np.indices((2, 2, 2)).reshape(3, -1).T, [0, 1, 2]] @ field.local_to_world[:3, :3].T
-    xz = (corners + field.local_to_world[:3, 3])[:, [0, 2]]  # (8, 2) world floor corners
-    return FloorMap([field], xz.min(0) - 0.3, xz.max(0) + 0.3)
+    lo, hi = field.world_floor_box()
+    return FloorMap([field], lo - 0.3, hi + 0.3)
 
 
-def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField) -> dict:
-    """Per-clip metrics of one method's K sequences."""
+def case_metrics(case: Case, seqs: list[MotionSequence], field: ObjectField, footprint) -> dict:
+    """Per-clip metrics of one method's K sequences (``footprint``: the clip's ``object_footprint``)."""
     act = SIT if case.action == "sit" else LIEDOWN
     pe, re, pen, pen_depth, slide, slide_c, ok, curve_pos, curve_traj = ([] for _ in range(9))
     lift, toe = [ankle_lift_cm(s) for s in seqs], [toe_speed_floor(s) for s in seqs]
-    footprint = object_footprint(field)
     over = [seconds_over_object(s, footprint) for s in seqs]
     for s in seqs:
         p, r = pe_re(s, case.goal_position, case.goal_forward)
@@ -347,9 +344,10 @@ def run_methods(
         case = load_case(folder)
         runs.cases.append(case)
         field_world = ObjectField(case.mesh_local.copy().apply_transform(case.placement), case.placement)
+        footprint = object_footprint(field_world)
         for m in methods:
             seqs = _cached_run(report_dir, m, case, weights, run)
-            runs.metrics[m][case.name] = case_metrics(case, seqs, field_world)
+            runs.metrics[m][case.name] = case_metrics(case, seqs, field_world, footprint)
             runs.sequences[m][case.name] = seqs
     return runs
 

@@ -91,11 +91,9 @@ class FloorMap:
 
     def _cell_range(self, f: ObjectField) -> tuple[tuple[int, int], tuple[int, int]]:
         """Index ranges [lo, hi) of the cells under the object's box (grown by a cell)."""
-        box = np.stack([f.box_min, f.box_max])  # (2, 3) local
-        corners = box[np.indices((2, 2, 2)).reshape(3, -1).T, [0, 1, 2]]  # (8, 3)
-        world = corners @ f.local_to_world[:3, :3].T + f.local_to_world[:3, 3]  # (8, 3)
-        a = np.floor((world[:, [0, 2]].min(0) - self.lo) / self.cell).astype(int) - 1
-        b = np.ceil((world[:, [0, 2]].max(0) - self.lo) / self.cell).astype(int) + 2
+        lo, hi = f.world_floor_box()
+        a = np.floor((lo - self.lo) / self.cell).astype(int) - 1
+        b = np.ceil((hi - self.lo) / self.cell).astype(int) + 2
         a, b = np.clip(a, 0, self.shape), np.clip(b, 0, self.shape)
         return (int(a[0]), int(a[1])), (int(b[0]), int(b[1]))
 

@@ -8,11 +8,7 @@ Conventions: right-handed, +Y up, metres; faces wind counter-clockwise seen from
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
-
-from hoigen.io.atomic import atomic_write
 
 # trimesh.creation.box's corner order and faces, so that a box built here is the same arrays
 BOX_CORNERS = (
@@ -30,7 +26,8 @@ BOX_FACES = np.array(
 
 
 class TriangleMesh:
-    """vertices (V, 3) float64, faces (F, 3) int64; the members mirror trimesh's of the same name."""
+    """vertices (V, 3) float64, faces (F, 3) int64; the members mirror trimesh's of the same name
+    (files: ``hoigen.io.mesh.write_mesh``)."""
 
     def __init__(self, vertices, faces):
         self.vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
@@ -91,15 +88,6 @@ class TriangleMesh:
         import trimesh
 
         return trimesh.Trimesh(self.vertices.copy(), self.faces.copy(), process=False)
-
-    def export(self, path) -> None:
-        """Write the mesh: OBJ here (``v`` and ``f`` lines), any other format through trimesh."""
-        path = Path(path)
-        if path.suffix.lower() != ".obj":
-            self.to_trimesh().export(path)
-            return
-        with atomic_write(path, "w") as fh:
-            fh.write(obj_text(self.vertices, self.faces))
 
 
 def obj_text(vertices: np.ndarray, faces: np.ndarray) -> str:

@@ -14,6 +14,7 @@ import numpy as np
 
 from hoigen.errors import HoigenError
 from hoigen.geometry.rotations import yaw_to_mat
+from hoigen.io.atomic import atomic_write
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf")
 # metres: furniture is a few metres across; beyond this a file has garbage numbers or wrong units, and
@@ -162,3 +163,20 @@ def parse_placement(text: str) -> np.ndarray:
     if scale <= 0:
         raise HoigenError(f"placement {text!r}: the scale must be positive")
     return placement_matrix(values[0], values[1], values[2], scale)
+
+
+def write_mesh(mesh, path: str | Path) -> Path:
+    """Write a mesh file, atomically: a ``TriangleMesh`` as OBJ ``v`` / ``f`` lines (no trimesh
+    import), any other mesh or format through trimesh's exporter."""
+    from hoigen.geometry.triangle_mesh import TriangleMesh, obj_text
+
+    path = Path(path)
+    if isinstance(mesh, TriangleMesh) and path.suffix.lower() == ".obj":
+        with atomic_write(path, "w") as fh:
+            fh.write(obj_text(mesh.vertices, mesh.faces))
+        return path
+    if isinstance(mesh, TriangleMesh):
+        mesh = mesh.to_trimesh()
+    with atomic_write(path) as fh:
+        mesh.export(fh, file_type=path.suffix.lstrip(".").lower())
+    return path

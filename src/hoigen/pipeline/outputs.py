@@ -21,6 +21,7 @@ import numpy as np
 
 from hoigen.data.clips import ACTIONS
 from hoigen.errors import HoigenError
+from hoigen.io.mesh import write_mesh
 from hoigen.pipeline.generate import Request, Result
 
 if TYPE_CHECKING:
@@ -133,7 +134,7 @@ def write_result(
             write_smplx_npz(tmp / f"sample_{k}.smplx.npz", seq, pelvis_rest)
             if smplx_body is not None:
                 write_smplx_glb(tmp / f"sample_{k}.smplx.glb", seq, smplx_body, res.mesh_world, f"sample_{k}")
-        res.mesh_world.export(tmp / "object.obj")
+        write_mesh(res.mesh_world, tmp / "object.obj")
         (tmp / "summary.json").write_text(json.dumps(summary_dict(req, res), indent=1))
         if viewer:
             what = req.action if req.scene is None else ", ".join(f"{a} on {n}" for a, n in req.tasks)

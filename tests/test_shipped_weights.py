@@ -39,3 +39,29 @@ def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
         assert seq.positions[..., 1].min() > -0.05  # never below the floor (5 cm of foot-joint slack)
         pe, re = pe_re(seq, goal.position, goal.forward, frame=t)
         assert pe < 25.0 and re < 45.0
+
+
+def test_the_demo_walk_plants_its_toes():
+    """With the foot lock (the default) a planted toe stays put, and less slides than without it."""
+    from hoigen.diffusion import SamplingOptions
+    from hoigen.eval.body import foot_sliding, locomotion_frames
+    from hoigen.eval.gait import toe_speed_floor
+    from hoigen.geometry.furniture import chair
+    from hoigen.io.mesh import placement_matrix
+    from hoigen.pipeline.generate import Request, generate
+    from hoigen.pipeline.weights import load_weights
+
+    weights = load_weights()
+
+    def run(**kw):
+        req = Request(
+            mesh=chair()[0], placement=placement_matrix(0.0, 0.0, 0.0), action="sit", start=(0.4, 3.0, 190.0),
+            end=(2.5, 2.5, 60.0), samples=2, sampling=SamplingOptions(seed=0), **kw,
+        )  # fmt: skip
+        return generate(req, weights).sequences
+
+    held, free = run(), run(foot_cleanup=False)
+    for h, f in zip(held, free, strict=True):
+        assert toe_speed_floor(h) < 0.02 < toe_speed_floor(f)
+        assert foot_sliding(h, locomotion_frames(h)) < foot_sliding(f, locomotion_frames(f))
+        np.testing.assert_array_equal(h.positions[:, 0], f.positions[:, 0])  # the pelvis is the model's

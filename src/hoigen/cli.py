@@ -286,9 +286,10 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
     g.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (a GPU if there is one)")
     g.add_argument(
-        "--foot-cleanup",
-        action="store_true",
-        help="lock planted feet by IK (less sliding, but it measured worse FD: off by default)",
+        "--no-foot-cleanup",
+        dest="foot_cleanup",
+        action="store_false",
+        help="leave the toes where the motion stage plants them (by default they are held by IK)",
     )
     g.add_argument(
         "--smplx-model",

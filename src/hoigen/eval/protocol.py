@@ -44,7 +44,7 @@ from hoigen.io.mesh import load_mesh
 from hoigen.pipeline.ablations import CHAINS
 
 # ours, ours with the foot clean-up, the clips themselves, then every other chain (baselines, ablations)
-METHODS = ("hoigen", "hoigen-feet", "gt", *(m for m in CHAINS if m != "hoigen"))
+METHODS = ("hoigen", "gt", *(m for m in CHAINS if m != "hoigen"))
 # report.md's columns: the paper's Table 1, then the curve distances (method_spec 3.4b)
 TABLE_COLUMNS = (
     "FD",
@@ -168,8 +168,7 @@ def run_method(
         samples=samples,
         sampling=sampling,
         goal=clip_goal(case) if goal_from_clip else None,
-        method="hoigen" if method == "hoigen-feet" else method,
-        foot_cleanup=method == "hoigen-feet",
+        method=method,
         mesh_path=case.name,
     )
     return generate(req, weights).sequences

@@ -2,7 +2,8 @@
 
 ``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.chain.Chain``) with the milestones of long legs
 walked in their far part and stray interaction labels walked (``clean_milestones``), the seated
-body at its goal's height (``settle_on_goal``) and joints pushed out of the object (``fit_clear``).
+body at its goal's height (``settle_on_goal``), joints pushed out of the object (``fit_clear``) and
+planted feet held (``lock_and_fit``).
 The others replace a stage by a stand-in of the same signature:
 
 - ``no-goalpose``: the goal pose is the standing pose (no goal-pose network);
@@ -16,6 +17,7 @@ The others replace a stage by a stand-in of the same signature:
 - ``still-hold``: the pose at the end of the approach held still, the reference's hold;
 - ``no-seat-height``: the seated body left at the motion stage's height (``hoigen.pipeline.seat_height``);
 - ``no-push-out``: joints left where the motion stage put them, inside the object or not;
+- ``no-foot-lock``: the toes left to creep where the motion stage plants them;
 - ``no-label-cleaning``: the milestones' stray Sit / Lie labels kept (``far_walk_milestones``);
 - ``trajectory-milestone-states``: the trajectory DDPM's roots with the milestones' states
   interpolated between them instead of its own per-frame states;
@@ -43,6 +45,7 @@ from hoigen.pipeline.chain import (
     still_hold,
     trajectory_milestone_states,
 )
+from hoigen.pipeline.foot_cleanup import lock_and_fit
 from hoigen.pipeline.path_milestones import clean_milestones, far_walk_milestones, path_milestones
 from hoigen.pipeline.push_out import fit_clear
 from hoigen.pipeline.scene_paths import scene_milestones, scene_trajectory
@@ -94,7 +97,9 @@ def endpoint_milestone_poses(ctx: Context, tr: Trajectory, leg: Leg) -> list[np.
     return out
 
 
-HGHOI = Chain(milestones=clean_milestones, settle=settle_on_goal, refine=fit_clear)  # ours
+HGHOI = Chain(  # ours
+    milestones=clean_milestones, settle=settle_on_goal, refine=fit_clear, feet=lock_and_fit
+)
 # ours in a scene: paths planned around every object, sampled milestones kept only where clear
 SCENE = replace(HGHOI, milestones=scene_milestones, trajectory=scene_trajectory)
 CHAINS: dict[str, Chain] = {
@@ -108,6 +113,7 @@ CHAINS: dict[str, Chain] = {
     "still-hold": replace(HGHOI, hold=still_hold),
     "no-seat-height": replace(HGHOI, settle=keep_height),
     "no-push-out": replace(HGHOI, refine=None),
+    "no-foot-lock": replace(HGHOI, feet=None),
     "trajectory-milestone-states": replace(HGHOI, trajectory=trajectory_milestone_states),
     "no-label-cleaning": replace(HGHOI, milestones=far_walk_milestones),
     "hoigen-paths": SCENE,  # the scene chain on one object: no path across it, beds from the side

@@ -477,7 +477,9 @@ class Chain:
     action) -> poses``, where set, adjusts a finished sample's heights to each task's goal
     (``hoigen.pipeline.seat_height``); ``refine(positions, rotations, offsets, field) -> (positions,
     rotations)``, where set, fits the skeleton of a finished sample with its joints kept out of the
-    objects (``hoigen.pipeline.push_out``).
+    objects (``hoigen.pipeline.push_out``); ``feet(positions, rotations, offsets, fps) -> (positions,
+    rotations)``, where set, then holds the planted feet of the fitted skeleton
+    (``hoigen.pipeline.foot_cleanup``).
     """
 
     goal_pose: Callable = goal_pose_stage
@@ -489,6 +491,7 @@ class Chain:
     whole_leg: Callable | None = None
     settle: Callable | None = None
     refine: Callable | None = None
+    feet: Callable | None = None
 
 
 @dataclass

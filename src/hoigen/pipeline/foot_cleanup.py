@@ -1,11 +1,20 @@
-"""Foot-contact clean-up: planted feet stay planted (two-bone IK on the predicted joints).
+"""Foot lock: a toe that the motion plants stays planted (two-bone IK on the fitted skeleton).
 
-Conventions: right-handed, +Y up, metres, 30 fps. Runs on predicted world joint positions before
-``skeleton_fit``: for each ankle, the frames where its predicted contact exceeds 0.5 and it is
-within ``max_height`` of the floor form contact runs; in a run the ankle's horizontal position is
-held at its mean over the run (its height is kept), with linear blends of ``blend`` frames in and
-out; the knee is placed by two-bone IK in the leg's current bending plane and the foot joint moves
-rigidly with the ankle. ``skeleton_fit`` then swings the rotations onto the new bones.
+Why: the motion stage's toes creep while they are on the floor (held-out, shipped weights: a planted
+toe's median speed 0.25 m/s against the data's 0.05, sliding 0.77 cm/frame against 0.16), and the
+creep reads as skating. The motion's own feet say when a toe is planted; the trajectory stage's
+contact states are too blurred to (docs/eval/motion_quality.md section 12).
+
+What: for each leg, the frames where the toe (``left_foot`` / ``right_foot``) is lower than
+``HEIGHT`` above the floor (y = 0) and moves slower than ``SPEED`` horizontally form contact runs
+of at least ``MIN_RUN`` frames. A run is cut into pieces in which the toe drifts at most
+``MAX_DRIFT`` from where the piece began, and each piece holds the toe at its mean position (so
+the foot never ends far from where the model put it; the hand-overs between pieces, and the
+``BLEND`` frames into and out of a run, are linear ramps). The ankle and toe move together by the
+toe's horizontal correction (heights are kept), as far as the leg reaches, and the knee follows by
+two-bone IK in the leg's bending plane. The caller refits the skeleton's rotations
+(``fit_skeleton``) to the moved joints. Conventions: world metres, +Y up, joints of the 22-joint
+body.
 """
 
 from __future__ import annotations
@@ -13,11 +22,17 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data import skeleton as sk
+from hoigen.pipeline.skeleton_fit import fit_skeleton
 
-# (hip, knee, ankle, foot, contact column in the 5 contacts: pelvis, r wrist, l wrist, r ankle, l ankle)
-LEGS = (
-    (sk.RIGHT_HIP, sk.RIGHT_KNEE, sk.RIGHT_ANKLE, sk.RIGHT_FOOT, 3),
-    (sk.LEFT_HIP, sk.LEFT_KNEE, sk.LEFT_ANKLE, sk.LEFT_FOOT, 4),
+HEIGHT = 0.05  # m above the floor (a standing SAMP toe: -0.02 to +0.02)
+SPEED = 0.6  # m/s: faster is a swing (the data's swinging toe: 1.5-4 m/s)
+MAX_DRIFT = 0.15  # m a held toe may drift before the hold moves on
+BLEND = 4  # frames of a ramp
+MIN_RUN = 3  # frames
+
+LEGS = (  # (hip, knee, ankle, toe)
+    (sk.RIGHT_HIP, sk.RIGHT_KNEE, sk.RIGHT_ANKLE, sk.RIGHT_FOOT),
+    (sk.LEFT_HIP, sk.LEFT_KNEE, sk.LEFT_ANKLE, sk.LEFT_FOOT),
 )
 
 
@@ -45,43 +60,81 @@ def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np
     return hip + a * (cos_a * u + np.sqrt(1 - cos_a**2) * v)
 
 
-def clean_feet(
-    positions: np.ndarray, contacts: np.ndarray, max_height: float = 0.12, blend: int = 5, min_run: int = 3
-) -> np.ndarray:
-    """Positions (T, 22, 3) with planted feet locked (see the module docstring); contacts (T, 5)."""
-    out = positions.copy()
-    t_len = len(positions)
-    for hip, knee, ankle, foot, col in LEGS:
-        flag = (contacts[:, col] > 0.5) & (positions[:, ankle, 1] < max_height)
-        weight = np.zeros(t_len)
-        target = positions[:, ankle].copy()
-        for first, last in contact_runs(flag):
-            if last - first + 1 < min_run:
+def planted(toe: np.ndarray, fps: float) -> np.ndarray:
+    """(T,) bool: the toe (T, 3) is near its floor level and slow (see the module docstring)."""
+    xz = toe[:, [0, 2]]
+    speed = np.zeros(len(toe))
+    if len(toe) > 2:
+        speed[1:-1] = np.linalg.norm(xz[2:] - xz[:-2], axis=-1) * fps / 2  # central differences
+        speed[0], speed[-1] = speed[1], speed[-2]
+    return (toe[:, 1] < HEIGHT) & (speed < SPEED)
+
+
+def held_positions(xz: np.ndarray) -> np.ndarray:
+    """Where a contact run (n, 2) holds its toe: piecewise the mean of pieces that drift at most
+    ``MAX_DRIFT`` from their first frame, the steps between pieces ramped over ``2 BLEND + 1``
+    frames; (n, 2)."""
+    from scipy.ndimage import uniform_filter1d
+
+    piece = np.zeros(len(xz), int)
+    first = 0
+    for t in range(len(xz)):
+        if np.linalg.norm(xz[t] - xz[first]) > MAX_DRIFT:
+            first = t
+        piece[t] = piece[t - 1] + (first == t) if t else 0
+    out = np.empty_like(xz)
+    for k in range(piece[-1] + 1):
+        out[piece == k] = xz[piece == k].mean(0)
+    return uniform_filter1d(out, 2 * BLEND + 1, axis=0, mode="nearest") if piece[-1] else out
+
+
+def _reachable_share(ankle: np.ndarray, hip: np.ndarray, shift: np.ndarray, leg: np.ndarray) -> np.ndarray:
+    """(S,) the largest f in [0, 1] with |ankle + f shift - hip| <= leg (the unshifted ankle reaches)."""
+    d = ankle - hip
+    ss = np.maximum(np.sum(shift * shift, -1), 1e-12)
+    ds = np.sum(d * shift, -1)
+    disc = np.maximum(ds**2 - ss * (np.sum(d * d, -1) - leg**2), 0.0)
+    return np.clip((-ds + np.sqrt(disc)) / ss, 0.0, 1.0)
+
+
+def lock_feet(positions: np.ndarray, fps: float) -> np.ndarray:
+    """Positions (T, 22, 3) with planted toes held (see the module docstring); bone lengths kept."""
+    out = np.array(positions, dtype=np.float64)
+    t_len = len(out)
+    for hip, knee, ankle, toe in LEGS:
+        xz = out[:, toe][:, [0, 2]]  # (T, 2)
+        weight = np.zeros(t_len)  # 1 in a run, ramps at its ends
+        target = xz.copy()
+        for first, last in contact_runs(planted(out[:, toe], fps)):
+            if last - first + 1 < MIN_RUN:
                 continue
-            held = positions[first : last + 1, ankle, [0, 2]].mean(0)  # (2,)
-            lo, hi = max(0, first - blend), min(t_len - 1, last + blend)
+            lo, hi = max(0, first - BLEND), min(t_len - 1, last + BLEND)
+            held = held_positions(xz[first : last + 1])
+            held = np.concatenate(
+                [np.repeat(held[:1], first - lo, 0), held, np.repeat(held[-1:], hi - last, 0)]
+            )
             w = np.ones(hi - lo + 1)
-            ramp_in = first - lo
-            ramp_out = hi - last
-            if ramp_in:
-                w[:ramp_in] = np.arange(1, ramp_in + 1) / (ramp_in + 1)
-            if ramp_out:
-                w[-ramp_out:] = np.arange(ramp_out, 0, -1) / (ramp_out + 1)
-            sl = slice(lo, hi + 1)
-            take = w > weight[sl]
-            idx = np.arange(lo, hi + 1)[take]
-            weight[idx] = w[take]
-            target[idx, 0], target[idx, 2] = held[0], held[1]
-        sel = weight > 0  # frames in a run or its blends; the others keep their joints exactly
+            w[: first - lo] = np.arange(1, first - lo + 1) / (first - lo + 1)
+            if hi > last:
+                w[last - hi :] = np.arange(hi - last, 0, -1) / (hi - last + 1)
+            idx = np.arange(lo, hi + 1)
+            take = w > weight[idx]  # where ramps of neighbouring runs overlap, the stronger one
+            weight[idx[take]], target[idx[take]] = w[take], held[take]
+        sel = weight > 0  # the other frames keep their joints exactly
         if not np.any(sel):
             continue
         hp, kn, an = out[sel, hip], out[sel, knee], out[sel, ankle]
-        goal = (1 - weight[sel])[:, None] * an + weight[sel][:, None] * target[sel]  # (S, 3)
-        reach = goal - hp
-        length = np.linalg.norm(kn - hp, axis=-1) + np.linalg.norm(an - kn, axis=-1)
-        scale = np.minimum(1.0, 0.999 * length / np.maximum(np.linalg.norm(reach, axis=-1), 1e-9))
-        new_ankle = hp + reach * scale[:, None]  # unreachable targets: as close as the leg allows
-        new_knee = two_bone_ik(hp, kn, an, new_ankle)
-        out[sel, foot] += new_ankle - an
-        out[sel, knee], out[sel, ankle] = new_knee, new_ankle
+        shift = np.zeros((int(sel.sum()), 3))
+        shift[:, [0, 2]] = weight[sel, None] * (target[sel] - xz[sel])
+        leg = 0.999 * (np.linalg.norm(kn - hp, axis=-1) + np.linalg.norm(an - kn, axis=-1))
+        new_ankle = an + _reachable_share(an, hp, shift, leg)[:, None] * shift
+        out[sel, knee] = two_bone_ik(hp, kn, an, new_ankle)
+        out[sel, toe] += new_ankle - an
+        out[sel, ankle] = new_ankle
     return out
+
+
+def lock_and_fit(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray, fps: float):
+    """``lock_feet`` of a fitted skeleton's joints, refitted: world positions (T, 22, 3) and
+    rotations (T, 22, 3, 3) of the rigid skeleton."""
+    return fit_skeleton(lock_feet(positions, fps), rotations, offsets)

@@ -27,7 +27,6 @@ from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.io.scene import SceneFile
 from hoigen.pipeline import chain
 from hoigen.pipeline.ablations import CHAINS
-from hoigen.pipeline.foot_cleanup import clean_feet
 from hoigen.pipeline.goal import GOAL_SOURCES, ChosenGoal, GoalSource, choose_goals
 from hoigen.pipeline.scene import MAP_MARGIN, Scene, build_scene, check_point, check_tasks, goal_admissible
 from hoigen.pipeline.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
@@ -59,7 +58,7 @@ class Request:
     hold_seconds: float = 3.0
     method: str = "hoigen"  # a chain of hoigen.pipeline.ablations.CHAINS (the evaluation's baselines)
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
-    foot_cleanup: bool = False  # lock planted feet (hoigen.pipeline.foot_cleanup)
+    foot_cleanup: bool = True  # hold planted feet, where the method does (hoigen.pipeline.foot_cleanup)
     sampling: SamplingOptions = field(default_factory=SamplingOptions)
     mesh_path: str | None = None  # for error messages
     scene: SceneFile | None = None  # several objects and walls instead of ``mesh`` (hoigen.io.scene)
@@ -206,16 +205,17 @@ def to_sequence(
     poses: np.ndarray,
     states: np.ndarray,
     phases: dict,
-    foot_cleanup: bool = False,
     fit=None,
+    feet=None,
 ) -> MotionSequence:
-    """Features -> a rigid 22-joint MotionSequence (optionally planted feet locked); ``fit(positions,
-    rotations, offsets) -> (positions, rotations)`` in place of ``fit_skeleton``."""
+    """Features -> a rigid 22-joint MotionSequence; ``fit(positions, rotations, offsets) -> (positions,
+    rotations)`` in place of ``fit_skeleton``; ``feet(positions, rotations, offsets, fps) -> (positions,
+    rotations)``, where given, then holds the planted feet (``Chain.feet``)."""
     pos, rot, _ = unpack_pose(poses, roots)
-    if foot_cleanup:
-        pos = clean_feet(pos, np.clip(states[:, chain.CONTACTS], 0, 1))
     pos, rot = (fit or fit_skeleton)(pos, rot, w.offsets)
     pos = lift_above_floor(pos)
+    if feet is not None:
+        pos, rot = feet(pos, rot, w.offsets, FPS)
     return MotionSequence(
         pos,
         rot,
@@ -333,8 +333,9 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
                 height = float(goals[i].position[1])
                 poses = method.settle(poses, states, first, hold_frames, height, ACTION_INDEX[t.action])
         fit = None if method.refine is None else (lambda p, r, o: method.refine(p, r, o, prepared.field))
+        feet = method.feet if req.foot_cleanup else None
         with timer("skeleton"):
-            sequences.append(to_sequence(w, roots, poses, states, phases[i], req.foot_cleanup, fit))
+            sequences.append(to_sequence(w, roots, poses, states, phases[i], fit, feet))
     timer.seconds["total"] = time.perf_counter() - t_total + (prepared.seconds if given else 0.0)
     seconds = {k_: round(v, 4) for k_, v in timer.seconds.items()}
     return Result(sequences, task_goals[0], prepared.mesh_world, seconds, task_goals)

@@ -17,7 +17,7 @@ goal               explicit pelvis goal x, y, z, yaw    found on the object
 goal_source        auto, goalnet or geometric           auto
 samples            1 ... 1000                           3
 hold_seconds       0 ... 60                             3
-foot_cleanup       true / false                         false
+foot_cleanup       true / false                         true
 steps, seed,       the ``SamplingOptions``              ``SamplingOptions()``
 precision,
 milestone_guidance,
@@ -132,7 +132,7 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
         goal_source=get("goal_source", "auto"),
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
         hold_seconds=numbers([get("hold_seconds", 3.0)], (1,), "hold_seconds", where)[0],
-        foot_cleanup=_flag(get("foot_cleanup", False), "foot_cleanup", where),
+        foot_cleanup=_flag(get("foot_cleanup", True), "foot_cleanup", where),
         sampling=sampling_options(fields, where),
     )
 

@@ -260,7 +260,7 @@ def _field_doc() -> dict:
         "goal": (numbers, "explicit pelvis goal x, y, z, yaw instead of finding one"),
         "samples": ({"type": "integer"}, "how many motions (default 3)"),
         "hold_seconds": ({"type": "number"}, "seconds seated or lying (default 3)"),
-        "foot_cleanup": ({"type": "boolean"}, "lock planted feet (default false)"),
+        "foot_cleanup": ({"type": "boolean"}, "hold planted feet (default true)"),
         "steps": ({"type": "integer"}, "DDIM steps per stage"),
         "seed": ({"type": "integer"}, "random seed (default 0)"),
     }

@@ -60,6 +60,9 @@ BODY_PARENTS: np.ndarray = np.array(
     [-1, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 12, 13, 14, 11, 16, 11, 18, 19, 20]
 )
 BODY_PARENTS.flags.writeable = False
+# (21, 2) the body's bones as (parent, child) joint indices
+BODY_BONES: np.ndarray = np.stack([BODY_PARENTS[1:], np.arange(1, NUM_BODY_JOINTS)], axis=-1)
+BODY_BONES.flags.writeable = False
 
 PELVIS, LEFT_HIP, LEFT_KNEE, LEFT_ANKLE, LEFT_FOOT = 0, 1, 2, 3, 4
 RIGHT_HIP, RIGHT_KNEE, RIGHT_ANKLE, RIGHT_FOOT = 5, 6, 7, 8

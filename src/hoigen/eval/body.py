@@ -21,7 +21,7 @@ from hoigen.eval.phases import mid_interaction_frame, phase_segments, segment_fr
 from hoigen.geometry import planar
 
 # bones: (parent, child) for every non-root joint of the 22-joint tree
-BONES = np.stack([sk.BODY_PARENTS[1:], np.arange(1, sk.NUM_BODY_JOINTS)], axis=-1)  # (21, 2)
+BONES = sk.BODY_BONES  # (21, 2)
 FOOT_JOINTS = (sk.LEFT_FOOT, sk.RIGHT_FOOT)  # 4, 8 (1.1)
 
 
@@ -165,7 +165,6 @@ def penetration(
         frame_depth=100.0 * frame_depth,
         frames=idx,
     )
-
 
 
 # ------------------------------------------------------------------------------------ foot sliding (3.8)

@@ -99,7 +99,6 @@ def windowed_features(
     return np.concatenate([traj.reshape(T, -1), pose.reshape(T, -1)], axis=-1)  # (T, 1807)
 
 
-
 # --------------------------------------------------------------------------------- Gaussian FD (3.4a)
 def gaussian_stats(features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mean and covariance of (N, D) features -> ((D,), (D, D)) float64 (unbiased, ``np.cov`` ddof 1)."""

@@ -1,9 +1,9 @@
 """The methods the evaluation compares, as chains: ours, the paper's ablations (Table 2), the baselines.
 
 ``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.chain.Chain``) with the milestones of long legs
-walked in their far part and stray interaction labels walked (``clean_milestones``), the seated
-body at its goal's height (``settle_on_goal``), joints pushed out of the object (``fit_clear``) and
-planted feet held (``lock_and_fit``).
+walked in their far part, stray interaction labels walked and walking milestones moved off the
+object (``clean_milestones``), the seated body at its goal's height (``settle_on_goal``), the body
+pushed out of the object (``fit_clear``) and planted feet held (``lock_and_fit``).
 The others replace a stage by a stand-in of the same signature:
 
 - ``no-goalpose``: the goal pose is the standing pose (no goal-pose network);
@@ -18,7 +18,8 @@ The others replace a stage by a stand-in of the same signature:
 - ``no-seat-height``: the seated body left at the motion stage's height (``hoigen.pipeline.seat_height``);
 - ``no-push-out``: joints left where the motion stage put them, inside the object or not;
 - ``no-foot-lock``: the toes left to creep where the motion stage plants them;
-- ``no-label-cleaning``: the milestones' stray Sit / Lie labels kept (``far_walk_milestones``);
+- ``no-label-cleaning``: the milestones' stray Sit / Lie labels kept (``uncleaned_milestones``);
+- ``no-walk-off``: walking milestones left where sampled, over the object or not;
 - ``trajectory-milestone-states``: the trajectory DDPM's roots with the milestones' states
   interpolated between them instead of its own per-frame states;
 - ``hoigen-paths``: ``SCENE``, the chain of scenes (``hoigen.pipeline.scene_paths``), on one object.
@@ -46,7 +47,13 @@ from hoigen.pipeline.chain import (
     trajectory_milestone_states,
 )
 from hoigen.pipeline.foot_cleanup import lock_and_fit
-from hoigen.pipeline.path_milestones import clean_milestones, far_walk_milestones, path_milestones
+from hoigen.pipeline.path_milestones import (
+    clean_labels,
+    clean_milestones,
+    far_walk_milestones,
+    path_milestones,
+    walk_off_object,
+)
 from hoigen.pipeline.push_out import fit_clear
 from hoigen.pipeline.scene_paths import scene_milestones, scene_trajectory
 from hoigen.pipeline.seat_height import keep_height, settle_on_goal
@@ -68,6 +75,16 @@ def straight_milestones(ctx: Context, leg: Leg) -> Milestones:
 def astar_milestones(ctx: Context, leg: Leg) -> Milestones:
     """Milestones along an A* path around the object."""
     return path_milestones(ctx.field, leg.start_root, leg.goal_root, leg.start_action, leg.goal_action)
+
+
+def milestones_over_object(ctx: Context, leg: Leg) -> Milestones:
+    """Ours without ``walk_off_object``: walking milestones may stand over the object."""
+    return clean_labels(far_walk_milestones(ctx, leg), leg)
+
+
+def uncleaned_milestones(ctx: Context, leg: Leg) -> Milestones:
+    """Ours without ``clean_labels``: the milestones' stray Sit / Lie labels kept."""
+    return walk_off_object(ctx, far_walk_milestones(ctx, leg))
 
 
 def straight_trajectory(ctx: Context, ms: Milestones) -> Trajectory:
@@ -115,6 +132,7 @@ CHAINS: dict[str, Chain] = {
     "no-push-out": replace(HGHOI, refine=None),
     "no-foot-lock": replace(HGHOI, feet=None),
     "trajectory-milestone-states": replace(HGHOI, trajectory=trajectory_milestone_states),
-    "no-label-cleaning": replace(HGHOI, milestones=far_walk_milestones),
+    "no-label-cleaning": replace(HGHOI, milestones=uncleaned_milestones),
+    "no-walk-off": replace(HGHOI, milestones=milestones_over_object),
     "hoigen-paths": SCENE,  # the scene chain on one object: no path across it, beds from the side
 }

@@ -36,6 +36,7 @@ from hoigen.pipeline.weights import ChainWeights
 STYLE_PIVOT = slice(F.PIVOT * 9 + 4, F.PIVOT * 9 + 9)  # the current action weights inside a state
 STYLE_ALL = np.concatenate([np.arange(k * 9 + 4, k * 9 + 9) for k in range(F.NUM_TRAJ_SAMPLES)])
 CONTACTS = slice(117, 122)
+CONTACT_BLUR = 15.0  # frames (``blurred_contacts``)
 
 
 @dataclass
@@ -304,8 +305,23 @@ def trajectory_stage(ctx: Context, ms: Milestones, straight_last: bool = False) 
             stt.append(ss)
         full = traj_ops.smooth_trajectory(np.concatenate(track))
         roots.append(full)
-        states.append(recompute_states(full, np.concatenate(stt)))
+        states.append(blurred_contacts(recompute_states(full, np.concatenate(stt))))
     return Trajectory(roots, states)
+
+
+def blurred_contacts(states: np.ndarray) -> np.ndarray:
+    """States (T, 122) with their contacts blurred over time (a Gaussian of ``CONTACT_BLUR`` frames).
+
+    The trajectory DDPM's contacts are blurred but wiggle (their std over time 0.21 against the
+    data's 0.48); the motion stage learnt to read contacts that are either the data's or blurred
+    with sigma 4-15 (``TrainConfig.state_augment``), and it steps more and slides less on these.
+    Held-out: sliding -0.06 cm/frame, ankle lift +0.4 cm (docs/eval/motion_quality.md section 17).
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    out = states.copy()
+    out[:, CONTACTS] = gaussian_filter1d(states[:, CONTACTS], CONTACT_BLUR, axis=0, mode="nearest")
+    return out
 
 
 def interpolated_states(ms: Milestones, roots: list[np.ndarray]) -> list[np.ndarray]:

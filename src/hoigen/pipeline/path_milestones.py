@@ -41,6 +41,7 @@ BODY_RADIUS = 0.3
 APPROACH = 0.6
 SPEED = 1.2  # m/s
 NEAR_METRES = 3.5  # the last part of a leg that the milestone DDPM samples (its data: <= ~4 m)
+WALK_CLEARANCE = 0.2  # m between a walking milestone's root and any object's solid footprint
 
 
 def occupancy_map(field: ObjectField, lo: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -248,6 +249,35 @@ def clean_labels(ms: Milestones, leg: Leg) -> Milestones:
     return Milestones(ms.roots, states)
 
 
+def walk_off_object(ctx: Context, ms: Milestones) -> Milestones:
+    """Milestones whose interior walking ones (labelled Idle or Walk) stand beside the target object,
+    not over it: each whose root is over the object's solid footprint moves to the nearest floor cell
+    ``WALK_CLEARANCE`` clear of every object (the context's ``SceneField`` floor map). The sampled
+    leave from a bed stood up on the mattress and walked across it (held-out lie clip: 5.4 s per
+    sample over the bed, the clip 0.4; docs/eval/motion_quality.md section 17). Without a floor map
+    (a bare ``ObjectField``) the milestones are returned as they are."""
+    from hoigen.data.clips import IDLE
+
+    floor = getattr(ctx.field, "floor", None)
+    if floor is None:
+        return ms
+    over = floor.blocked(radius=0.0, only=ctx.field.target)
+    free = np.argwhere(~floor.blocked(radius=WALK_CLEARANCE))  # (F, 2) cells
+    if not len(free):
+        return ms
+    roots = []
+    for r, st in zip(ms.roots, ms.states, strict=True):
+        r = r.copy()
+        walking = np.isin(st[:, STYLE_PIVOT].argmax(1), (IDLE, WALK))
+        walking[[0, -1]] = False  # the leg's own ends stay
+        for j in np.flatnonzero(walking & floor.hits(over, r[:, :2])):
+            cell = free[np.argmin(np.sum((free - (r[j, :2] - floor.lo) / floor.cell) ** 2, axis=1))]
+            r[j, :2] = floor.lo + floor.cell * cell
+        roots.append(r)
+    return Milestones(roots, ms.states)
+
+
 def clean_milestones(ctx: Context, leg: Leg) -> Milestones:
-    """Ours: ``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``)."""
-    return clean_labels(far_walk_milestones(ctx, leg), leg)
+    """Ours: ``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``) and
+    its walking milestones off the object (``walk_off_object``)."""
+    return walk_off_object(ctx, clean_labels(far_walk_milestones(ctx, leg), leg))

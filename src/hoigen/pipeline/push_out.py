@@ -1,27 +1,33 @@
-"""Sampling-time physics, first step: joints inside the object pushed out along its distance field.
+"""Sampling-time physics: the body inside the object pushed out along its distance field.
 
 The motion stage does not see the object's surface, only sensors around the body, so limbs pass
 through it: on the held-out lie clip 36-59 % of the approach and leave frames had a body point
 more than 2 cm inside the bed, and wrists sank 15 cm into the mattress while lying. Here, before
-the skeleton is fitted, every joint deeper than ``TOLERANCE`` inside the object is moved out along
-the field's gradient to ``CLEARANCE`` outside, and the moves are spread over neighbouring frames
-(a Gaussian of ``SIGMA`` frames after a ``WINDOW``-frame maximum of their size, as the floor lift
-does) so that the motion stays smooth; ``ROUNDS`` rounds, because a spread move is smaller than
-the deepest one. The model's motion stays the prior: joints that are outside do not move but for
-the spread. The skeleton fit that follows (``fit_skeleton``: bone lengths of the data, the hips
-hung from the pelvis rotation) puts some joints back inside (on a lie sample 1 % -> 44 % of
-frames), so ``fit_clear`` alternates push and fit ``FITS`` times (44 % -> 11 %). Conventions:
-world metres, +Y up; SDF positive inside (``hoigen.geometry.object_field``).
+the skeleton is fitted, every joint and every interior point of a bone (``BONE_FRACTIONS``, the
+points the penetration metric tests) deeper than ``TOLERANCE`` inside the object asks to be moved
+out along the field's gradient to ``CLEARANCE`` outside; a bone point asks both joints of its bone
+(after joints alone, shins through the bed's edge with both ends outside were 26 % of the lie
+clip's frames). The moves are smoothed over time (a Gaussian of ``SIGMA`` frames on the move
+vectors, so no frame jumps: normalising a smoothed direction flipped it where neighbouring moves
+pointed apart) and applied in ``ROUNDS`` rounds, because a smoothed move is smaller than a brief
+deep one. The model's motion stays the prior: the body moves only near where it is inside. The
+skeleton fit that follows (``fit_skeleton``: bone lengths of the data, the hips hung from the pelvis
+rotation) puts some joints back inside, so ``fit_clear`` alternates push and fit ``FITS`` times.
+Conventions: world metres, +Y up; SDF positive inside (``hoigen.geometry.object_field``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from hoigen.data.skeleton import BODY_BONES as BONES
+
 TOLERANCE = 0.01  # m inside that is left alone (a pelvis pressing into a cushion)
 CLEARANCE = 0.005  # m outside where a pushed joint ends
-SIGMA, WINDOW, ROUNDS = 2.0, 5, 3
+SIGMA, ROUNDS = 6.0, 8  # frames of the moves' Gaussian; push rounds per fit
 FITS = 4
+MAX_PUSH = 0.10  # m: a joint moved farther is not a contact to clean up but a motion to remake
+BONE_FRACTIONS = (0.25, 0.5, 0.75)  # the bone points the penetration metric tests (hoigen.eval.body)
 STEP = 0.01  # m: central differences of the field
 
 
@@ -39,29 +45,73 @@ def _normals(field, points: np.ndarray) -> np.ndarray:
     return n
 
 
+def _point_sources() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The body's tested points and, per joint, the points whose moves it takes.
+
+    Returns the parent, the child and the fraction of each point, (P,) each with P = 22 + 21 *
+    len(BONE_FRACTIONS) (a joint is the point of fraction 0 of the bone (joint, joint)), and (22, C)
+    the point indices per joint, padded with P (a point that never moves).
+    """
+    parent = np.concatenate([np.arange(22)] + [BONES[:, 0]] * len(BONE_FRACTIONS))
+    child = np.concatenate([np.arange(22)] + [BONES[:, 1]] * len(BONE_FRACTIONS))
+    fraction = np.concatenate([np.zeros(22)] + [np.full(len(BONES), f) for f in BONE_FRACTIONS])
+    asks = [np.flatnonzero((parent == j) | (child == j)) for j in range(22)]
+    width = max(len(a) for a in asks)
+    table = np.full((22, width), len(parent))
+    for j, a in enumerate(asks):
+        table[j, : len(a)] = a
+    return parent, child, fraction, table
+
+
+POINT_PARENT, POINT_CHILD, POINT_FRACTION, JOINT_ASKS = _point_sources()
+
+
+def body_moves(field, p: np.ndarray) -> np.ndarray:
+    """(T, 22, 3) joint moves clearing the joints (T, 22, 3) and the bones' interior points.
+
+    Each point deeper than ``TOLERANCE`` asks to move by m, out along the field's gradient to
+    ``CLEARANCE`` outside. A bone point asks both joints of its bone to move by m (the bone is carried
+    out whole: a shin through a bed's edge has both its ends outside; sharing the move by the point's
+    place on the bone would move one end more than the point, which flips the bone). Each joint takes
+    the largest move asked of it.
+    """
+    f = POINT_FRACTION[None, :, None]
+    points = (1 - f) * p[:, POINT_PARENT] + f * p[:, POINT_CHILD]  # (T, P, 3)
+    flat = points.reshape(-1, 3)
+    depth = field.signed_distance(flat)  # (T * P,) + inside
+    deep = depth > TOLERANCE
+    move = np.zeros((len(flat) + 1, 3))  # the last row: the padding point, never moved
+    if not deep.any():
+        return np.zeros_like(p)
+    move[:-1][deep] = (depth[deep] + CLEARANCE)[:, None] * _normals(field, flat[deep])
+    t_len, n_points = points.shape[:2]
+    out = np.zeros_like(p)
+    hot = np.flatnonzero(deep.reshape(t_len, n_points).any(1))  # (H,) frames with a point inside
+    rows = hot[:, None, None] * n_points + JOINT_ASKS[None]  # (H, 22, C) into the flat points
+    rows = np.where(JOINT_ASKS[None] == n_points, len(flat), rows)
+    size = np.sum(move * move, -1)  # (T * P + 1,)
+    pick = np.take_along_axis(rows, np.argmax(size[rows], axis=-1)[..., None], axis=-1)[..., 0]  # (H, 22)
+    out[hot] = move[pick]
+    return out
+
+
 def push_out(positions: np.ndarray, field) -> tuple[np.ndarray, bool]:
-    """Joint positions (T, 22, 3) with the joints inside ``field`` moved out (see the module
-    docstring), and whether any joint was inside."""
-    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+    """Joint positions (T, 22, 3) with the body inside ``field`` moved out (see the module
+    docstring), and whether any of its points was inside."""
+    from scipy.ndimage import gaussian_filter1d
 
     p = np.array(positions, dtype=np.float64)
-    t, j = p.shape[:2]
     moved = False
     for _ in range(ROUNDS):
-        flat = p.reshape(-1, 3)
-        depth = field.signed_distance(flat)  # (T * 22,) + inside
-        deep = depth > TOLERANCE
-        if not deep.any():
+        move = body_moves(field, p)
+        if not np.any(move):
             break
         moved = True
-        move = np.zeros_like(flat)
-        move[deep] = (depth[deep] + CLEARANCE)[:, None] * _normals(field, flat[deep])
-        move = move.reshape(t, j, 3)
-        size = np.linalg.norm(move, axis=-1)  # (T, 22)
-        spread = gaussian_filter1d(maximum_filter1d(size, WINDOW, axis=0, mode="nearest"), SIGMA, axis=0)
-        direction = gaussian_filter1d(move, SIGMA, axis=0)
-        direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-9)
-        p += np.maximum(spread, size)[..., None] * direction
+        p += gaussian_filter1d(move, SIGMA, axis=0, mode="nearest")
+        if MAX_PUSH is not None:
+            d = p - positions
+            n = np.linalg.norm(d, axis=-1, keepdims=True)
+            p = positions + d * np.minimum(1.0, MAX_PUSH / np.maximum(n, 1e-12))
     return p, moved
 
 

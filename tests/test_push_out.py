@@ -57,3 +57,22 @@ def test_a_brief_dip_is_pushed_out_without_a_jump():
     assert wrist.max() <= po.TOLERANCE + 0.005
     steps = np.linalg.norm(np.diff(out[:, sk.RIGHT_WRIST], axis=0), axis=-1)
     assert steps.max() < 0.03  # 0.9 m/s: no frame pops
+
+
+def test_depth_near_reads_the_field_only_near_the_objects():
+    """Where the field is read it is the field's; elsewhere -inf, and a scene takes the largest."""
+    from hoigen.geometry.scene_field import SceneField
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-2.0, -0.5, -2.0], [2.0, 1.5, 2.0], size=(40, 5, 3))  # (T, P, 3) groups
+    near = MATTRESS.depth_near(pts, po.BOX_PAD)
+    full = MATTRESS.signed_distance(pts)
+    read = np.isfinite(near)
+    np.testing.assert_array_equal(near[read], full[read])
+    assert read.any() and not read.all()
+    assert np.all(full[~read] < 0)  # nothing unread is inside
+    other = ObjectField(box((0.5, 0.5, 0.5), (1.5, 0.25, 1.5)), resolution=0.03, margin=0.2)
+    scene = SceneField([MATTRESS, other], ["mattress", "stool"])
+    np.testing.assert_array_equal(
+        scene.depth_near(pts, po.BOX_PAD), np.maximum(near, other.depth_near(pts, po.BOX_PAD))
+    )

@@ -301,6 +301,57 @@ class ObjectField:
         local = (flat - self.local_to_world[:3, 3]) @ self.local_to_world[:3, :3]  # R^T (p - t)
         return self._sd_local(local).reshape(p.shape[:-1])
 
+    def world_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(3,), (3,): the world-axis bounds of the object's box (its 8 corners in the world)."""
+        if getattr(self, "_world_box", None) is None:  # lazily: fields cached on disk predate it
+            corners = np.stack([self.box_min, self.box_max])[
+                np.indices((2, 2, 2)).reshape(3, -1).T, [0, 1, 2]
+            ]
+            world = corners @ self.local_to_world[:3, :3].T + self.local_to_world[:3, 3]  # (8, 3)
+            self._world_box = (world.min(0), world.max(0))
+        return self._world_box
+
+    def boxes_meet(self, lo: np.ndarray, hi: np.ndarray, pad: float) -> np.ndarray:
+        """(T, 3) lower and upper world corners of T boxes -> (T,) bool: each meets ``world_box``
+        grown by ``pad``."""
+        b_lo, b_hi = self.world_box()
+        meet = (lo <= b_hi + pad) & (hi >= b_lo - pad)  # (T, 3)
+        return meet[:, 0] & meet[:, 1] & meet[:, 2]
+
+    def in_box(self, points: np.ndarray, pad: float = 0.0) -> np.ndarray:
+        """(..., 3) world points -> (...,) bool: within the object's box grown by ``pad`` metres.
+
+        Only such points can be inside (``signed_distance`` > 0); a cheap test before the field."""
+        p = np.asarray(points, dtype=np.float64)
+        flat = p.reshape(-1, 3)
+        lo, hi = self.world_box()
+        lo, hi = lo - pad, hi + pad
+        x, y, z = flat[:, 0], flat[:, 1], flat[:, 2]
+        idx = np.flatnonzero(
+            (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2]) & (z <= hi[2])
+        )
+        local = (flat[idx] - self.local_to_world[:3, 3]) @ self.local_to_world[:3, :3]  # the world box's
+        hit = np.zeros(len(flat), bool)
+        hit[idx] = np.all((local >= self.box_min - pad) & (local <= self.box_max + pad), axis=1)
+        return hit.reshape(p.shape[:-1])
+
+    def depth_near(self, points: np.ndarray, pad: float, bounds=None) -> np.ndarray:
+        """(T, P, 3) world points in T groups (a body's points per frame) -> (T, P)
+        ``signed_distance`` within the box grown by ``pad`` (which must exceed the trilinear reach,
+        a voxel), -inf beyond it: where only the inside matters. Groups whose bounds miss the box
+        are not read at all; ``bounds``: the groups' (T, 3) lower and upper corners, if known."""
+        out = np.full(points.shape[:2], -np.inf)
+        lo, hi = bounds if bounds is not None else (points.min(1), points.max(1))
+        groups = np.flatnonzero(self.boxes_meet(lo, hi, pad))
+        if len(groups):
+            pts = points[groups]  # (G, P, 3)
+            near = self.in_box(pts, pad)  # (G, P)
+            if near.any():
+                d = np.full(near.shape, -np.inf)
+                d[near] = self.signed_distance(pts[near])
+                out[groups] = d
+        return out
+
     @property
     def world_to_grid(self) -> np.ndarray:
         """(4, 4) world point -> fractional fine-grid index (i, j, k); voxel (i, j, k) has centre

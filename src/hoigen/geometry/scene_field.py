@@ -50,6 +50,12 @@ class SceneField:
         """(..., 3) world -> (...,) union signed distance (max over objects; + inside)."""
         return np.max([f.signed_distance(points) for f in self.fields], axis=0)
 
+    def depth_near(self, points: np.ndarray, pad: float) -> np.ndarray:
+        """(T, P, 3) world points in T groups -> (T, P) the union's ``signed_distance`` near some
+        object, -inf beyond every object's box grown by ``pad`` (``ObjectField.depth_near``)."""
+        bounds = (points.min(1), points.max(1))
+        return np.max([f.depth_near(points, pad, bounds) for f in self.fields], axis=0)
+
     def distance(self, points: np.ndarray) -> np.ndarray:
         return np.maximum(0.0, -self.signed_distance(points))
 

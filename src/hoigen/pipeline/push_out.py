@@ -29,13 +29,16 @@ FITS = 4
 MAX_PUSH = 0.10  # m: a joint moved farther is not a contact to clean up but a motion to remake
 BONE_FRACTIONS = (0.25, 0.5, 0.75)  # the bone points the penetration metric tests (hoigen.eval.body)
 STEP = 0.01  # m: central differences of the field
+BOX_PAD = 0.05  # m around each object's box where its field is read (trilinear reach: under a voxel)
 
 
 def _normals(field, points: np.ndarray) -> np.ndarray:
-    """Unit outward directions (P, 3) of the field at points (P, 3): minus its gradient."""
+    """Unit outward directions (P, 3) of the field at points (P, 3) inside it: minus its gradient
+    (read near the objects only: a point inside one is within ``STEP`` of its box)."""
     grad = np.stack(
         [
-            field.signed_distance(points + STEP * e) - field.signed_distance(points - STEP * e)
+            field.depth_near((points + STEP * e)[:, None], BOX_PAD)[:, 0]
+            - field.depth_near((points - STEP * e)[:, None], BOX_PAD)[:, 0]
             for e in np.eye(3)
         ],
         axis=-1,
@@ -78,7 +81,7 @@ def body_moves(field, p: np.ndarray) -> np.ndarray:
     f = POINT_FRACTION[None, :, None]
     points = (1 - f) * p[:, POINT_PARENT] + f * p[:, POINT_CHILD]  # (T, P, 3)
     flat = points.reshape(-1, 3)
-    depth = field.signed_distance(flat)  # (T * P,) + inside
+    depth = field.depth_near(points, BOX_PAD).reshape(-1)  # (T * P,) + inside; -inf far from all
     deep = depth > TOLERANCE
     move = np.zeros((len(flat) + 1, 3))  # the last row: the padding point, never moved
     if not deep.any():

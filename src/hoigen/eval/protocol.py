@@ -43,7 +43,7 @@ from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
 from hoigen.pipeline.ablations import CHAINS
 
-# ours, ours with the foot clean-up, the clips themselves, then every other chain (baselines, ablations)
+# ours, the clips themselves, then every other chain (baselines, ablations)
 METHODS = ("hoigen", "gt", *(m for m in CHAINS if m != "hoigen"))
 # report.md's columns: the paper's Table 1, then the curve distances (method_spec 3.4b)
 TABLE_COLUMNS = (

@@ -277,10 +277,8 @@ class ObjectField:
 
     def world_floor_box(self) -> tuple[np.ndarray, np.ndarray]:
         """The floor rectangle (lo (2,), hi (2,), x and z) under the corners of the object's box."""
-        box = np.stack([self.box_min, self.box_max])  # (2, 3) local
-        corners = box[np.indices((2, 2, 2)).reshape(3, -1).T, [0, 1, 2]]  # (8, 3)
-        xz = (corners @ self.local_to_world[:3, :3].T + self.local_to_world[:3, 3])[:, [0, 2]]
-        return xz.min(0), xz.max(0)
+        lo, hi = self.world_box()
+        return lo[[0, 2]], hi[[0, 2]]
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Signed distance, positive inside the solid.

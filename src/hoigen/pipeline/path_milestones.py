@@ -23,7 +23,7 @@ import heapq
 import numpy as np
 
 from hoigen.data import windows as W
-from hoigen.data.clips import WALK
+from hoigen.data.clips import IDLE, WALK
 from hoigen.geometry.object_field import ObjectField
 from hoigen.pipeline import traj_ops
 from hoigen.pipeline.chain import (
@@ -87,7 +87,8 @@ def astar(blocked: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> list[t
     return None
 
 
-def _free_nearest(blocked: np.ndarray, c: tuple[int, int]) -> tuple[int, int]:
+def _free_nearest(blocked: np.ndarray, c) -> tuple[int, int]:
+    """The free cell of ``blocked`` (nx, nz) nearest to cell coordinates ``c`` (2,), whole or not."""
     free = np.argwhere(~blocked)
     return tuple(free[np.argmin(np.sum((free - np.asarray(c)) ** 2, axis=1))])
 
@@ -256,14 +257,12 @@ def walk_off_object(ctx: Context, ms: Milestones) -> Milestones:
     leave from a bed stood up on the mattress and walked across it (held-out lie clip: 5.4 s per
     sample over the bed, the clip 0.4; docs/eval/motion_quality.md section 17). Without a floor map
     (a bare ``ObjectField``) the milestones are returned as they are."""
-    from hoigen.data.clips import IDLE
-
     floor = getattr(ctx.field, "floor", None)
     if floor is None:
         return ms
     over = floor.blocked(radius=0.0, only=ctx.field.target)
-    free = np.argwhere(~floor.blocked(radius=WALK_CLEARANCE))  # (F, 2) cells
-    if not len(free):
+    crowded = floor.blocked(radius=WALK_CLEARANCE)  # closer than that to some object
+    if crowded.all():
         return ms
     roots = []
     for r, st in zip(ms.roots, ms.states, strict=True):
@@ -271,8 +270,8 @@ def walk_off_object(ctx: Context, ms: Milestones) -> Milestones:
         walking = np.isin(st[:, STYLE_PIVOT].argmax(1), (IDLE, WALK))
         walking[[0, -1]] = False  # the leg's own ends stay
         for j in np.flatnonzero(walking & floor.hits(over, r[:, :2])):
-            cell = free[np.argmin(np.sum((free - (r[j, :2] - floor.lo) / floor.cell) ** 2, axis=1))]
-            r[j, :2] = floor.lo + floor.cell * cell
+            cell = _free_nearest(crowded, (r[j, :2] - floor.lo) / floor.cell)
+            r[j, :2] = floor.lo + floor.cell * np.asarray(cell)
         roots.append(r)
     return Milestones(roots, ms.states)
 

@@ -80,12 +80,12 @@ def body_moves(field, p: np.ndarray) -> np.ndarray:
     """
     f = POINT_FRACTION[None, :, None]
     points = (1 - f) * p[:, POINT_PARENT] + f * p[:, POINT_CHILD]  # (T, P, 3)
-    flat = points.reshape(-1, 3)
     depth = field.depth_near(points, BOX_PAD).reshape(-1)  # (T * P,) + inside; -inf far from all
     deep = depth > TOLERANCE
-    move = np.zeros((len(flat) + 1, 3))  # the last row: the padding point, never moved
     if not deep.any():
         return np.zeros_like(p)
+    flat = points.reshape(-1, 3)
+    move = np.zeros((len(flat) + 1, 3))  # the last row: the padding point, never moved
     move[:-1][deep] = (depth[deep] + CLEARANCE)[:, None] * _normals(field, flat[deep])
     t_len, n_points = points.shape[:2]
     out = np.zeros_like(p)
@@ -111,10 +111,9 @@ def push_out(positions: np.ndarray, field) -> tuple[np.ndarray, bool]:
             break
         moved = True
         p += gaussian_filter1d(move, SIGMA, axis=0, mode="nearest")
-        if MAX_PUSH is not None:
-            d = p - positions
-            n = np.linalg.norm(d, axis=-1, keepdims=True)
-            p = positions + d * np.minimum(1.0, MAX_PUSH / np.maximum(n, 1e-12))
+        d = p - positions  # (T, 22, 3) so far, each joint's at most MAX_PUSH
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        p = positions + d * np.minimum(1.0, MAX_PUSH / np.maximum(n, 1e-12))
     return p, moved
 
 

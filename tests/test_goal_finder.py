@@ -54,6 +54,23 @@ def test_chair_faces_away_from_backrest():
     assert all(x.forward[2] > -0.5 for x in goals)
 
 
+def test_a_long_narrow_step_is_sat_on_across():
+    """An aerobic step 1.06 m long, 0.4 m wide, top at 0.3 m on two end risers: along its length the
+    shins have nowhere to hang (the feet end in the riser), so the offered goals face across it, as the
+    SAMP clips sit on such a step; the bench of 1.2 x 0.45 m is left its long-side goals."""
+    from hoigen.pipeline.goal import SCORE_RATIO
+
+    step = trimesh.util.concatenate(
+        [_box((0.4, 0.05, 1.06), (0.0, 0.275, 0.0))]
+        + [_box((0.4, 0.25, 0.2), (0.0, 0.125, sz * 0.43)) for sz in (-1, 1)]
+    )
+    goals = find_goals(step, "sit")
+    offered = [g for g in goals if g.score >= SCORE_RATIO * goals[0].score]
+    assert offered and all(abs(g.forward[0]) > 0.99 for g in offered)  # facing +-x, across the step
+    along = [g for g in goals if abs(g.forward[2]) > 0.99]
+    assert all(g.score < SCORE_RATIO * goals[0].score for g in along)
+
+
 def test_bed_lie_goal_along_long_axis():
     bed = _box((2.0, 0.5, 1.4), (0.0, 0.25, 0.0))
     goals = find_goals(bed, "lie")

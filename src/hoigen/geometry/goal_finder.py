@@ -31,9 +31,11 @@ Algorithm
    centre (up to 0.42 m) of a backless top at most 0.9 m deep (tables, stools). There the thigh space
    (0.08-0.45 m above the seat, up to 0.35 m past the edge) must be free, with no wall right past the
    edge. Score = 1 + b - blocked thigh / leg space - off the 0.45 m seat height - less than 0.2 m room
-   to the sides - off-centre - shallow (< 0.4 m) - 0.2 for diagonals - 1 when oblique to the front edge
-   (a 45-degree neighbour leaves the seat as soon: an L's inner corner keeps its diagonal) + 0.3 for a
-   backless seat facing the open floor in front of the backrest seats (a sofa's chaise).
+   to the sides - off-centre - shallow (< 0.4 m) - up to 0.5 for a seat much deeper than wide (a
+   bench or step along its length: the shins have nowhere to hang) - 0.2 for diagonals - 1 when
+   oblique to the front edge (a 45-degree neighbour leaves the seat as soon: an L's inner corner keeps
+   its diagonal) + 0.3 for a backless seat facing the open floor in front of the backrest seats (a
+   sofa's chaise).
 5. Lie, per candidate and axis: the run of the surface along the axis (>= 1.45 m) and across it
    (>= 0.5 m); the pelvis goes to the centre of both, shifted 0.1 m toward the head end; when the head
    end is unclear the reverse heading is offered too, with a lower score.
@@ -64,6 +66,11 @@ SMALL_TOP = 0.9  # seat depth of a small top, at most
 BACKREST_REACH = 0.65  # a backrest further behind the pelvis gives no support
 ROOM_BONUS = 0.3  # score of a backless seat facing the open floor of the backrest seats
 LIE_HEAD_SHIFT = 0.1  # pelvis shift from the centre of the lying surface toward the head
+# a seat that runs on ahead further than it is wide by more than LONG_SLACK (a bench or an aerobic
+# step along its length) leaves the shins no room to hang: the feet end up under the seat. The SAMP
+# clips sit across such a step (8 of 8 reebokstep clips face across it); the heading loses up to
+# LONG_PENALTY, in full LONG_RAMP beyond the slack
+LONG_SLACK, LONG_RAMP, LONG_PENALTY = 0.35, 0.3, 0.5
 
 
 @dataclass(frozen=True)
@@ -317,6 +324,7 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
     left = np.minimum(_march(grid, seat, p, n, h, spec.tolerance, 1.0), 1.0)
     right = np.minimum(_march(grid, seat, p, -n, h, spec.tolerance, 1.0), 1.0)
     room = np.minimum(left, right)
+    long_seat = np.clip((depth - (left + right) - LONG_SLACK) / LONG_RAMP, 0.0, 1.0)
     # 5. score
     off_height = np.maximum(0.0, np.abs(h - grid.floor - spec.preferred_height) - 0.1)
     score = (
@@ -330,6 +338,7 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
         - 0.2 * diagonal
         - 1.0 * oblique
         - 4.0 * np.maximum(0.0, 0.4 - depth)
+        - LONG_PENALTY * long_seat
     )
     valid = (blocked < 0.25) & (wall < 0.3) & (depth >= 0.2)
     p, h, d, b, score = p[valid], h[valid], d[valid], b[valid], score[valid]

@@ -2,7 +2,8 @@
 
 Two reports made with the same clips, samples and seed draw the same starts and random streams, so
 their per-sample metrics pair up (as the methods within one report do): this prints B - A for each
-paired metric with a bootstrap 95 % interval, and both reports' FD. Use it to compare weights
+paired metric with a bootstrap 95 % interval, and both reports' FD (with the paired jackknife interval
+where both reports were made with ``--fd-interval``). Use it to compare weights
 (``--weights``) that one report cannot hold side by side.
 
 Usage: python scripts/compare_reports.py REPORT_A REPORT_B [--method hoigen] [--method-b NAME]
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hoigen.eval.fd_interval import paired_jackknife
 from hoigen.eval.protocol import paired_differences
 
 
@@ -46,9 +48,16 @@ def main() -> None:
             f"{key:<22}{np.nanmean(a):>10.3f}{np.nanmean(b):>10.3f}{d['diff']:>+10.3f}"
             f"   {d['low']:+.3f} to {d['high']:+.3f}"
         )
+    ja, jb = ra["methods"][ma].get("FD_jackknife"), rb["methods"][mb].get("FD_jackknife")
     for name in ("FD", "FD_1"):
         fa, fb = ra["methods"][ma].get(name), rb["methods"][mb].get(name)
-        if fa is not None and fb is not None:
+        if fa is None or fb is None:
+            continue
+        if name == "FD" and ja and jb and len(ja["replicates"]) == len(jb["replicates"]):
+            d = paired_jackknife(jb, ja)  # the jackknife over the sample index, paired by sample
+            ci = f"{d['low']:+.3f} to {d['high']:+.3f}"
+            print(f"{name:<22}{fa:>10.2f}{fb:>10.2f}{d['diff']:>+10.2f}   {ci}")
+        else:
             print(f"{name:<22}{fa:>10.2f}{fb:>10.2f}{fb - fa:>+10.2f}   (one value per report)")
     da, db = ra["methods"][ma].get("FD_detail", {}), rb["methods"][mb].get("FD_detail", {})
     for phase in ("approach", "interaction", "leave"):

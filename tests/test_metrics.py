@@ -227,6 +227,74 @@ def test_fd_report_against_its_own_statistics_is_zero():
     assert fd.fd_report(other, ref, parts=("traj",), method="eigh")["traj/overall"] > 1e-4
 
 
+def test_fd_jackknife_matches_the_report_and_pairs_by_group():
+    from hoigen.eval import fd_interval
+
+    labels = track((WALK, 90), (SIT, 60), (WALK, 90))
+    ref, _ = fd.phase_feature_stats([wavy_seq(240, p, labels) for p in (0.0, 1.0, 2.0)], part="traj")
+    seqs = [wavy_seq(240, 0.3 * k, labels) for k in range(8)]
+    groups = [k % 4 for k in range(8)]
+    jk = fd_interval.fd_jackknife(seqs, groups, ref, part="traj")
+    # the same FD up to rounding (the jackknife takes the square root of the reference's covariance)
+    report = fd.fd_report(seqs, ref, parts=("traj",), method="eigh")["traj/average"]
+    assert jk["FD"] == pytest.approx(report, rel=1e-4)
+    assert len(jk["replicates"]) == jk["groups"] == 4 and jk["low"] < jk["FD"] < jk["high"]
+    # a replicate is the FD of the sequences outside its group
+    rest = [s for s, g in zip(seqs, groups, strict=True) if g != 2]
+    rest_fd = fd.fd_report(rest, ref, parts=("traj",), method="eigh")["traj/average"]
+    assert jk["replicates"][2] == pytest.approx(rest_fd, rel=1e-4)
+    assert fd_interval.paired_jackknife(jk, jk) == {"diff": 0.0, "low": 0.0, "high": 0.0, "se": 0.0, "n": 4.0}
+    with pytest.raises(ValueError, match="at least 3 groups"):
+        fd_interval.fd_jackknife(seqs, [k % 2 for k in range(8)], ref, part="traj")
+
+
+def test_the_report_carries_the_fd_interval_when_asked(monkeypatch):
+    """``aggregate`` with ``fd_interval``: each method's FD_ci95 and the paired FD difference to hoigen
+    (the jackknife on the 52-d traj features here; the report's own is on all 1807)."""
+    from types import SimpleNamespace
+
+    from hoigen.eval import fd_interval, protocol
+    from hoigen.eval.reference import FdReference
+
+    labels = track((WALK, 90), (SIT, 60), (WALK, 90))
+    ref, _ = fd.phase_feature_stats([wavy_seq(240, p, labels) for p in (0.0, 1.0, 2.0)], part="traj")
+    monkeypatch.setattr(protocol, "fd_report", lambda seqs, stats, method: {"all/average": 1.0})
+    monkeypatch.setattr(
+        protocol, "fd_jackknife", lambda s, g, r: fd_interval.fd_jackknife(s, g, r, part="traj")
+    )
+    seqs = {
+        m: {"clip": [wavy_seq(240, 0.3 * k + shift, labels) for k in range(4)]}
+        for m, shift in (("hoigen", 0.0), ("other", 0.9))
+    }
+    metrics = {m: {"clip": {"sliding": [0.1, 0.2, 0.3, 0.4]}} for m in seqs}
+    runs = protocol.Runs([SimpleNamespace(name="clip")], metrics, seqs, None)
+    reference = FdReference(ref, ("train",), "test")
+    rep = protocol.aggregate(runs, protocol.EvalOptions(fd_interval=True), reference)
+    for m in seqs:
+        lo, hi = rep["methods"][m]["FD_ci95"]
+        assert lo < rep["methods"][m]["FD_jackknife"]["FD"] < hi
+    d = rep["paired_vs_hoigen"]["other"]["FD"]
+    own = [rep["methods"][m]["FD_jackknife"]["FD"] for m in ("other", "hoigen")]
+    assert d["diff"] == pytest.approx(own[0] - own[1], abs=1e-4) and d["low"] <= d["diff"] <= d["high"]
+    lo, hi = rep["methods"]["other"]["FD_ci95"]
+    assert f"| other | 1.00 | {lo:.2f} to {hi:.2f} | {d['diff']:+.2f} |" in protocol.markdown_table(rep)
+    plain = protocol.aggregate(runs, protocol.EvalOptions(), reference)
+    assert "FD_ci95" not in plain["methods"]["hoigen"] and "FD" not in plain["paired_vs_hoigen"]["other"]
+
+
+def test_jackknife_interval_of_a_mean_is_the_t_interval():
+    from scipy import stats
+
+    from hoigen.eval.fd_interval import jackknife_interval
+
+    x = np.array([3.0, 1.0, 4.0, 1.0, 5.0, 9.0])
+    reps = [(x.sum() - v) / (len(x) - 1) for v in x]  # the mean less one value
+    ci = jackknife_interval(x.mean(), reps)
+    se = x.std(ddof=1) / np.sqrt(len(x))
+    assert ci["se"] == pytest.approx(se)
+    assert ci["high"] - x.mean() == pytest.approx(stats.t.ppf(0.975, len(x) - 1) * se)
+
+
 # ------------------------------------------------------------------------------------ discrete Fréchet
 def frechet_oracle(a, b):
     """Memoised recursion of the definition (Eiter & Mannila)."""

@@ -179,6 +179,7 @@ def _cmd_evaluate(args) -> None:
         clips=tuple(c for c in args.clips.split(",") if c) if args.clips else None,
         train_data=tuple(Path(d) for d in args.train_data) if args.train_data else None,
         progress=not args.quiet,
+        fd_interval=args.fd_interval,
     )
     report = evaluate(
         [Path(d) for d in args.data],
@@ -484,6 +485,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="clips for the FD reference, less the evaluated ones (default: the weights' fd_reference.npz)",
     )
     e.add_argument("--clips", default=None, help="comma-separated clip names, or 'holdout' (default: all)")
+    e.add_argument(
+        "--fd-interval",
+        action="store_true",
+        help="95%% intervals of FD and of its paired differences (jackknife over the sample index; "
+        "about 90 s per method on 2 cores)",
+    )
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(func=_cmd_evaluate)
 

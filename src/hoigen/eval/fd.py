@@ -248,15 +248,44 @@ def phase_feature_stats(
     counts : dict
         key -> number of pooled frames (all keys).
     """
+    (acc,) = grouped_feature_sums(
+        seqs, [0] * len(seqs), weights, interaction_actions, threshold, expand, cap, drop, boundary, part
+    )
+    return accumulator_stats(acc)
+
+
+def accumulator_stats(acc: Mapping[str, GaussianAccumulator]):
+    """(key -> (mu, sigma) of the keys with at least 2 rows, key -> rows) of per-key accumulators."""
+    return {k: v.stats() for k, v in acc.items() if v.n >= 2}, {k: v.n for k, v in acc.items()}
+
+
+def grouped_feature_sums(
+    seqs: Sequence[MotionSequence],
+    groups: Sequence[int],
+    weights: Sequence[np.ndarray] | None = None,
+    interaction_actions: int | Sequence[int | None] | None = None,
+    threshold: float = 0.5,
+    expand: int = 30,
+    cap: int = 60,
+    drop: int = 30,
+    boundary: Literal["repeat", "mirror"] = "repeat",
+    part: Part = "all",
+) -> list[dict[str, GaussianAccumulator]]:
+    """``phase_feature_stats``' pooled sums, kept apart per group: ``groups`` (N,) gives each sequence's
+    group 0..G-1; returns G dicts ``FD_KEYS`` -> ``GaussianAccumulator``, all about one shift (the
+    first sequence's kept-frame mean), so that the sums of groups add and subtract."""
     wl = weights_list(seqs, weights)
-    acc: dict[str, GaussianAccumulator] = {}
-    for seq, w, a in zip(seqs, wl, _actions_list(wl, interaction_actions), strict=True):
+    num_groups = max(groups, default=-1) + 1
+    shift = None
+    out = [{} for _ in range(num_groups)]
+    for seq, w, a, g in zip(seqs, wl, _actions_list(wl, interaction_actions), groups, strict=True):
         f = windowed_features(seq, boundary)[:, FEATURE_SLICES[part]]  # (T, D)
         T = len(f)
         keep = np.zeros(T, bool)
         keep[drop : T - drop] = True
-        if not acc and keep.any():  # one shift for all keys, so that disjoint frame classes can be shared
-            acc = {k: GaussianAccumulator(f[keep].mean(axis=0)) for k in FD_KEYS}
+        if shift is None and keep.any():  # one shift for all keys and groups
+            shift = f[keep].mean(axis=0)
+            out = [{k: GaussianAccumulator(shift) for k in FD_KEYS} for _ in range(num_groups)]
         # 1. key membership per frame (T, K), then each distinct membership once (frames are in 1-3 keys)
         member = np.zeros((T, len(FD_KEYS)), bool)
         member[:, 0] = True
@@ -269,14 +298,26 @@ def phase_feature_stats(
         for c, mask in enumerate(classes):
             if not mask.any():
                 continue
-            x = f[inverse.ravel() == c] - acc["overall"].shift  # (n, D)
+            x = f[inverse.ravel() == c] - shift  # (n, D)
             sums = (len(x), x.sum(axis=0), x.T @ x)
             for k in np.flatnonzero(mask):
-                acc[FD_KEYS[k]].add_centred_sums(*sums)
-    if not acc:
-        acc = {k: GaussianAccumulator() for k in FD_KEYS}
-    counts = {k: v.n for k, v in acc.items()}
-    return {k: v.stats() for k, v in acc.items() if v.n >= 2}, counts
+                out[g][FD_KEYS[k]].add_centred_sums(*sums)
+    if shift is None:
+        out = [{k: GaussianAccumulator() for k in FD_KEYS} for _ in range(num_groups)]
+    return out
+
+
+def average_fd(fd: Mapping[str, float], prefix: str = "") -> float | None:
+    """The reference's "Average" of per-key FDs (``prefix + key``): [approach + leave + (liedown + 5 sit)
+    / 6] / 3 (5 Sit clips and 1 Liedown clip); where the predictions have no liedown or no sit frames,
+    the whole-interaction FD stands in for that term (a method that never lies down must not skip it).
+    None when approach, leave or interaction is missing."""
+    a, lv, inter = (fd.get(prefix + k) for k in ("approach", "leave", "interaction"))
+    if a is None or lv is None or inter is None:
+        return None
+    lie = fd.get(prefix + "interaction_liedown", inter)
+    sit = fd.get(prefix + "interaction_sit", inter)
+    return (a + lv + (lie + 5.0 * sit) / 6.0) / 3.0
 
 
 def fd_report(
@@ -342,11 +383,7 @@ def fd_report(
                     f"got mean shape {m2.shape}"
                 )
             out[f"{part}/{key}"] = frechet_distance(m1[own], s1[own, own], m2, s2, method=method)
-        a, lv, inter = (out.get(f"{part}/{k}") for k in ("approach", "leave", "interaction"))
-        if a is not None and lv is not None and inter is not None:
-            # a method that never lies (or sits) down must not skip that term: the whole-interaction
-            # FD stands in for a missing one
-            lie = out.get(f"{part}/interaction_liedown", inter)
-            sit = out.get(f"{part}/interaction_sit", inter)
-            out[f"{part}/average"] = (a + lv + (lie + 5.0 * sit) / 6.0) / 3.0
+        avg = average_fd(out, f"{part}/")
+        if avg is not None:
+            out[f"{part}/average"] = avg
     return out

@@ -36,6 +36,7 @@ from hoigen.eval.bootstrap import bootstrap_ci, paired_bootstrap_diff
 from hoigen.eval.curves import curve_distances
 from hoigen.eval.diversity import apd_motion, apd_pose, apd_trajectory
 from hoigen.eval.fd import fd_report, phase_feature_stats
+from hoigen.eval.fd_interval import fd_jackknife, paired_jackknife
 from hoigen.eval.gait import ankle_lift_cm, toe_speed_floor
 from hoigen.eval.phases import mid_interaction_frame, success
 from hoigen.eval.reference import SHIPPED_REFERENCE, FdReference, read_reference
@@ -313,6 +314,7 @@ class EvalOptions:
     clips: tuple[str, ...] | None = None
     train_data: tuple[Path, ...] | None = None
     progress: bool = True
+    fd_interval: bool = False  # FD's jackknife interval (``hoigen.eval.fd_interval``), ~90 s per method
 
 
 @dataclass
@@ -370,8 +372,11 @@ def fd_reference(evaluated: set[str], report_dir: Path, options: EvalOptions) ->
     return ref
 
 
-def _method_row(runs: Runs, method: str, seed: int, reference: FdReference) -> dict:
-    """One row of the report: mean and bootstrap 95% CI of each per-clip metric, then FD and FD_1."""
+def _method_row(
+    runs: Runs, method: str, seed: int, reference: FdReference, fd_interval: bool = False
+) -> dict:
+    """One row of the report: mean and bootstrap 95% CI of each per-clip metric, then FD and FD_1 (and,
+    with ``fd_interval``, FD's jackknife interval and replicates: ``FD_ci95``, ``FD_jackknife``)."""
     per = runs.metrics[method]
     row = {}
     for key in PER_CLIP_METRICS:
@@ -391,6 +396,11 @@ def _method_row(runs: Runs, method: str, seed: int, reference: FdReference) -> d
     first = [seqs[0] for seqs in runs.sequences[method].values()]
     fd1 = fd if len(first) == len(every) else fd_report(first, reference.stats, method="eigh")
     row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
+    groups = [g for seqs in runs.sequences[method].values() for g in range(len(seqs))]
+    if fd_interval and max(groups, default=0) >= 2:
+        jk = fd_jackknife(every, groups, reference.stats)
+        row["FD_ci95"] = [round(jk["low"], 4), round(jk["high"], 4)]
+        row["FD_jackknife"] = {"replicates": [round(v, 6) for v in jk["replicates"]], "FD": jk["FD"]}
     if "success" in row:
         row["success"] = round(row["success"] * 100.0, 2)  # percent
     return row
@@ -401,13 +411,19 @@ def aggregate(runs: Runs, options: EvalOptions, reference: FdReference) -> dict:
     the per-clip values, paired differences to hoigen and the protocol's settings and units."""
     weights, methods = runs.weights, list(runs.metrics)
     s = options.sampling
+    rows = {m: _method_row(runs, m, s.seed, reference, options.fd_interval) for m in methods}
+    paired = paired_differences(runs.metrics, methods, s.seed)
+    for m, diffs in paired.items():
+        if "FD_jackknife" in rows[m] and "FD_jackknife" in rows.get("hoigen", {}):
+            fd = paired_jackknife(rows[m]["FD_jackknife"], rows["hoigen"]["FD_jackknife"])
+            diffs["FD"] = {k: round(float(v), 4) for k, v in fd.items()}
     precision = s.precision
     if weights is not None:  # what "auto" resolved to on this device
         precision = ("fp32", "bf16")[use_bf16(s.precision, weights.device)]
     return {
-        "methods": {m: _method_row(runs, m, s.seed, reference) for m in methods},
+        "methods": rows,
         "per_clip": runs.metrics,
-        "paired_vs_hoigen": paired_differences(runs.metrics, methods, s.seed),
+        "paired_vs_hoigen": paired,
         "protocol": {
             "clips": [c.name for c in runs.cases],
             "samples_per_clip": options.samples,
@@ -419,6 +435,9 @@ def aggregate(runs: Runs, options: EvalOptions, reference: FdReference) -> dict:
             "walk_speeds": s.walk_speeds,
             "weights": None if weights is None else str(weights.folder),
             "fd_reference": reference.source,
+            "fd_interval": "jackknife over the sample index (hoigen.eval.fd_interval)"
+            if options.fd_interval
+            else None,
             "units": dict(UNITS),
         },
     }
@@ -526,6 +545,19 @@ def markdown_table(report: dict) -> str:
         + "; ".join(f"{k} {v}" for k, v in p["units"].items())
         + ".",
     ]
+    with_ci = [m for m, row in report["methods"].items() if "FD_ci95" in row]
+    if with_ci:
+        lines += [
+            "",
+            "FD with its 95 % interval (jackknife over the sample index) and, paired, minus hoigen's:",
+            "",
+        ]
+        lines += ["| method | FD | 95 % interval | minus hoigen | 95 % interval |", "|---|---|---|---|---|"]
+        for m in with_ci:
+            row, d = report["methods"][m], report.get("paired_vs_hoigen", {}).get(m, {}).get("FD")
+            lo, hi = row["FD_ci95"]
+            diff = f"{d['diff']:+.2f} | {d['low']:+.2f} to {d['high']:+.2f}" if d else "- | -"
+            lines.append(f"| {m} | {row['FD']:.2f} | {lo:.2f} to {hi:.2f} | {diff} |")
     phases = ("approach", "interaction", "leave", "average")
     if any("FD_detail" in row for row in report["methods"].values()):
         lines += [

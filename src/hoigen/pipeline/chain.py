@@ -37,6 +37,11 @@ STYLE_PIVOT = slice(F.PIVOT * 9 + 4, F.PIVOT * 9 + 9)  # the current action weig
 STYLE_ALL = np.concatenate([np.arange(k * 9 + 4, k * 9 + 9) for k in range(F.NUM_TRAJ_SAMPLES)])
 CONTACTS = slice(117, 122)
 CONTACT_BLUR = 15.0  # frames (``blurred_contacts``)
+# the motion stage's cross-faded windows are low-passed at this cut-off (zero-phase Butterworth, 4th
+# order): 3 DDIM steps leave frame-to-frame jitter (median joint jerk 97 m/s^3 unfiltered, the clips
+# 11); the Gaussian of sigma 2.6 frames used before took it to 8 but also cut the steps' peaks (ankle
+# lift 8.0 cm against the clips' 12.4); at 3 Hz jerk 9.5, ankle lift 9.5 (motion_quality.md section 19)
+MOTION_LOWPASS_HZ = 3.0
 
 
 @dataclass
@@ -425,8 +430,9 @@ def motion_stage(
         wsum[starts[i] + f[ok]] += fade[ok, None]
     result = []
     for i in range(len(tr.roots)):
-        z = traj_ops.smooth_keep_ends(
-            acc[starts[i] : starts[i + 1]] / np.maximum(wsum[starts[i] : starts[i + 1]], 1e-9)
+        z = traj_ops.lowpass_keep_ends(
+            acc[starts[i] : starts[i + 1]] / np.maximum(wsum[starts[i] : starts[i + 1]], 1e-9),
+            MOTION_LOWPASS_HZ,
         )
         n = min(start_blend, len(z))
         ramp = np.linspace(0, 1, n)[:, None]

@@ -5,9 +5,11 @@ Conventions: roots are planar (x, z, fx, fz) 4-vectors, +Y up, metres, 30 fps.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import convolve1d, gaussian_filter1d
 
 from hoigen.geometry import planar
 
@@ -74,11 +76,26 @@ def smooth_trajectory(
     return planar.normalize_root(out)
 
 
-def smooth_keep_ends(x: np.ndarray, sigma: float = 2.6) -> np.ndarray:
-    """Gaussian filter along axis 0 of (T, D), first and last rows kept."""
+@functools.cache
+def lowpass_kernel(hz: float, fps: float = 30.0, order: int = 4, half: int = 45) -> np.ndarray:
+    """Impulse response (2 half + 1,) of a zero-phase Butterworth low-pass of ``order`` run forward
+    and backward (``scipy.signal.filtfilt``'s response, without importing scipy.signal: 0.6 s of a
+    cold start): the inverse FFT of its power response 1 / (1 + (tan(pi f / fps) / tan(pi hz / fps))
+    ^ (2 order)), cut to +-``half`` frames and normalised to sum 1."""
+    n = 1024
+    f = np.fft.rfftfreq(n, d=1.0 / fps)
+    ratio = np.tan(np.pi * np.minimum(f, 0.4999 * fps) / fps) / np.tan(np.pi * hz / fps)
+    h = np.fft.irfft(1.0 / (1.0 + ratio ** (2 * order)), n)
+    k = np.concatenate([h[-half:], h[: half + 1]])
+    return k / k.sum()
+
+
+def lowpass_keep_ends(x: np.ndarray, hz: float, fps: float = 30.0) -> np.ndarray:
+    """``lowpass_kernel(hz, fps)`` along axis 0 of (T, D) (ends extended by repetition), first and last
+    rows kept."""
     if len(x) < 3:
         return x.copy()
-    y = gaussian_filter1d(x.astype(np.float64), sigma, axis=0, mode="nearest")
+    y = convolve1d(x.astype(np.float64), lowpass_kernel(float(hz), float(fps)), axis=0, mode="nearest")
     y[0], y[-1] = x[0], x[-1]
     return y
 

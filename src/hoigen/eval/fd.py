@@ -148,6 +148,29 @@ class GaussianAccumulator:
         return self.shift + m, 0.5 * (sigma + sigma.T)
 
 
+def psd_sqrt(sigma: np.ndarray) -> np.ndarray:
+    """The symmetric square root (D, D) of a covariance (D, D), negative rounding eigenvalues clipped."""
+    w, v = np.linalg.eigh(sigma)
+    return (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
+
+
+def reference_part(
+    mu: np.ndarray, sigma: np.ndarray, part: Part, key: str = ""
+) -> tuple[np.ndarray, np.ndarray]:
+    """A reference Gaussian's ``part`` columns: from 1807-d statistics, or as they are when they hold
+    that part only (ValueError for any other size)."""
+    mu, sigma = np.asarray(mu), np.asarray(sigma)
+    sl = FEATURE_SLICES[part]
+    if mu.shape == (WINDOW_FEATURE_DIM,):
+        return mu[sl], sigma[sl, sl]
+    if mu.shape != (sl.stop - sl.start,):
+        raise ValueError(
+            f"reference {key!r} for {part!r} must be 1807-d or {sl.stop - sl.start}-d, "
+            f"got mean shape {mu.shape}"
+        )
+    return mu, sigma
+
+
 def frechet_distance(
     mu1: np.ndarray,
     sigma1: np.ndarray,
@@ -155,6 +178,7 @@ def frechet_distance(
     sigma2: np.ndarray,
     eps: float = 1e-6,
     method: Literal["sqrtm", "eigh"] = "sqrtm",
+    sqrt1: np.ndarray | None = None,
 ) -> float:
     """Fréchet distance of two Gaussians: ||mu1 - mu2||^2 + Tr(S1 + S2 - 2 (S1 S2)^(1/2)) (method_spec 3.4a).
 
@@ -167,6 +191,8 @@ def frechet_distance(
     Parameters
     ----------
     mu1, mu2 : (D,) means; sigma1, sigma2 : (D, D) covariances, in the features' units.
+    sqrt1 : (D, D) ``psd_sqrt(sigma1)``, where already known (``method="eigh"`` only): one
+        factorisation for many distances to the same Gaussian.
 
     Returns
     -------
@@ -182,8 +208,7 @@ def frechet_distance(
         raise ValueError(f"shape mismatch: {mu1.shape}, {mu2.shape}, {s1.shape}, {s2.shape}")
     diff = mu1 - mu2
     if method == "eigh":
-        w, v = np.linalg.eigh(s1)
-        r1 = (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T  # S1^(1/2)
+        r1 = psd_sqrt(s1) if sqrt1 is None else sqrt1  # S1^(1/2)
         m = r1 @ s2 @ r1
         tr_covmean = float(np.sum(np.sqrt(np.clip(np.linalg.eigvalsh(0.5 * (m + m.T)), 0.0, None))))
     elif method == "sqrtm":
@@ -373,15 +398,8 @@ def fd_report(
         for key in FD_KEYS:
             if key not in pred or key not in ref_mu_sigma_by_key:
                 continue
-            (m1, s1), (m2, s2) = pred[key], ref_mu_sigma_by_key[key]
-            m2, s2 = np.asarray(m2), np.asarray(s2)
-            if m2.shape == (WINDOW_FEATURE_DIM,):
-                m2, s2 = m2[sl], s2[sl, sl]
-            elif m2.shape != (sl.stop - sl.start,):
-                raise ValueError(
-                    f"reference {key!r} for {part!r} must be 1807-d or {sl.stop - sl.start}-d, "
-                    f"got mean shape {m2.shape}"
-                )
+            m1, s1 = pred[key]
+            m2, s2 = reference_part(*ref_mu_sigma_by_key[key], part, key)
             out[f"{part}/{key}"] = frechet_distance(m1[own], s1[own, own], m2, s2, method=method)
         avg = average_fd(out, f"{part}/")
         if avg is not None:

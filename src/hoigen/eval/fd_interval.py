@@ -8,7 +8,7 @@ on the 2-core CPU). The jackknife needs one replicate per group instead:
 - group g = sample g of every clip (10 groups of 7 sequences on the held-out split): a replicate keeps
   every clip, and method A's group g pairs with method B's (the same seeds, hence the same starts and
   goals: the pairing of ``hoigen.eval.protocol.paired_differences``);
-- replicate theta_(g) = the FD of the pooled features less group g (the group sums subtract);
+- replicate theta_(g) = the FD of the pooled features of the other groups (their sums add);
 - SE = sqrt((G - 1) / G * sum_g (theta_(g) - mean theta_(.))^2), interval theta +- t_{G-1, 0.975} SE,
   theta the FD of all groups (the reported one);
 - paired: the same with theta = FD_A - FD_B, replicate by replicate.
@@ -25,14 +25,14 @@ from scipy import stats as scipy_stats
 
 from hoigen.data.sequence import MotionSequence
 from hoigen.eval.fd import (
-    FD_KEYS,
-    FEATURE_SLICES,
-    WINDOW_FEATURE_DIM,
     GaussianAccumulator,
     Part,
     accumulator_stats,
     average_fd,
+    frechet_distance,
     grouped_feature_sums,
+    psd_sqrt,
+    reference_part,
 )
 
 AVERAGE_KEYS = ("approach", "leave", "interaction", "interaction_sit", "interaction_liedown")
@@ -42,58 +42,32 @@ class _Reference:
     """One key's reference Gaussian with its square root, factorised once for all replicates."""
 
     def __init__(self, mu: np.ndarray, sigma: np.ndarray):
-        self.mu = np.asarray(mu, np.float64)
-        sigma = np.asarray(sigma, np.float64)
-        w, v = np.linalg.eigh(sigma)
-        self.root = (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T  # Sigma^(1/2)
-        self.trace = float(np.trace(sigma))
+        self.mu, self.sigma = np.asarray(mu, np.float64), np.asarray(sigma, np.float64)
+        self.root = psd_sqrt(self.sigma)
 
     def distance(self, mu: np.ndarray, sigma: np.ndarray) -> float:
-        """FD of N(mu, sigma) to this Gaussian; Tr((S_ref S)^(1/2)) from the eigenvalues of the
-        symmetric S_ref^(1/2) S S_ref^(1/2) (``frechet_distance(method="eigh")`` with the roles swapped)."""
-        m = self.root @ sigma @ self.root
-        cross = float(np.sum(np.sqrt(np.clip(np.linalg.eigvalsh(0.5 * (m + m.T)), 0.0, None))))
-        d = mu - self.mu
-        return float(d @ d + np.trace(sigma) + self.trace - 2.0 * cross)
+        """FD of N(mu, sigma) to this Gaussian (``frechet_distance(method="eigh")``, the reference first,
+        so that its square root is the one reused)."""
+        return frechet_distance(self.mu, self.sigma, mu, sigma, method="eigh", sqrt1=self.root)
 
 
-def _without(total: Mapping[str, GaussianAccumulator], group: Mapping[str, GaussianAccumulator]):
-    """Per key: the total's sums less the group's (both about the same shift)."""
-    out = {}
-    for k, t in total.items():
-        acc = GaussianAccumulator(t.shift) if t.shift is not None else GaussianAccumulator()
-        if t.shift is not None:
-            g = group[k]
-            acc.add_centred_sums(t.n - g.n, t.s1 - g.s1, t.s2 - g.s2)
-        out[k] = acc
-    return out
-
-
-def _summed(groups: Sequence[Mapping[str, GaussianAccumulator]]) -> dict[str, GaussianAccumulator]:
+def _pooled(groups: Sequence[Mapping[str, GaussianAccumulator]]) -> dict[str, GaussianAccumulator]:
+    """Per key of the "Average": the sums of ``groups`` added (they share one shift)."""
     total = {}
-    for k in FD_KEYS:
-        first = groups[0][k]
-        acc = GaussianAccumulator(first.shift) if first.shift is not None else GaussianAccumulator()
+    for k in AVERAGE_KEYS:
+        acc = GaussianAccumulator(groups[0][k].shift)
         for g in groups:
-            if g[k].shift is not None:
+            if g[k].n:
                 acc.add_centred_sums(g[k].n, g[k].s1, g[k].s2)
         total[k] = acc
     return total
 
 
 def _average(acc: Mapping[str, GaussianAccumulator], refs: Mapping[str, _Reference]) -> float:
-    pooled, _ = accumulator_stats({k: acc[k] for k in AVERAGE_KEYS if k in acc})
+    pooled, _ = accumulator_stats(acc)
     fd = {k: refs[k].distance(*pooled[k]) for k in pooled if k in refs}
     avg = average_fd(fd)
     return float("nan") if avg is None else avg
-
-
-def _reference_part(mu, sigma, part: Part) -> _Reference:
-    mu, sigma = np.asarray(mu), np.asarray(sigma)
-    if part != "all" and mu.shape == (WINDOW_FEATURE_DIM,):  # a 1807-d reference, one part's columns
-        sl = FEATURE_SLICES[part]
-        mu, sigma = mu[sl], sigma[sl, sl]
-    return _Reference(mu, sigma)
 
 
 def fd_jackknife(
@@ -116,11 +90,10 @@ def fd_jackknife(
     num = max(groups, default=-1) + 1
     if num < 3:
         raise ValueError(f"the FD jackknife needs at least 3 groups, got {num}")
-    refs = {k: _reference_part(*reference[k], part) for k in AVERAGE_KEYS if k in reference}
+    refs = {k: _Reference(*reference_part(*reference[k], part, k)) for k in AVERAGE_KEYS if k in reference}
     by_group = grouped_feature_sums(seqs, groups, part=part)
-    total = _summed(by_group)
-    theta = _average(total, refs)
-    reps = np.array([_average(_without(total, g), refs) for g in by_group])
+    theta = _average(_pooled(by_group), refs)
+    reps = np.array([_average(_pooled(by_group[:g] + by_group[g + 1 :]), refs) for g in range(num)])
     return {"FD": theta, "replicates": reps.tolist(), "groups": num} | jackknife_interval(theta, reps, level)
 
 

@@ -396,8 +396,8 @@ def _method_row(
     first = [seqs[0] for seqs in runs.sequences[method].values()]
     fd1 = fd if len(first) == len(every) else fd_report(first, reference.stats, method="eigh")
     row["FD_1"] = round(float(fd1.get("all/average", np.nan)), 4)
-    groups = [g for seqs in runs.sequences[method].values() for g in range(len(seqs))]
-    if fd_interval and max(groups, default=0) >= 2:
+    groups = [g for seqs in runs.sequences[method].values() for g in range(len(seqs))] if fd_interval else []
+    if max(groups, default=0) >= 2:
         jk = fd_jackknife(every, groups, reference.stats)
         row["FD_ci95"] = [round(jk["low"], 4), round(jk["high"], 4)]
         row["FD_jackknife"] = {"replicates": [round(v, 6) for v in jk["replicates"]], "FD": jk["FD"]}

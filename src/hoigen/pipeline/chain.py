@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from scipy.ndimage import gaussian_filter1d
 
 from hoigen.data import features as F
 from hoigen.data import windows as W
@@ -322,8 +323,6 @@ def blurred_contacts(states: np.ndarray) -> np.ndarray:
     with sigma 4-15 (``TrainConfig.state_augment``), and it steps more and slides less on these.
     Held-out: sliding -0.06 cm/frame, ankle lift +0.4 cm (docs/eval/motion_quality.md section 17).
     """
-    from scipy.ndimage import gaussian_filter1d
-
     out = states.copy()
     out[:, CONTACTS] = gaussian_filter1d(states[:, CONTACTS], CONTACT_BLUR, axis=0, mode="nearest")
     return out

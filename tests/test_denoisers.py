@@ -373,3 +373,37 @@ def test_factored_encoder_input_gives_the_same_encoding():
         torch.testing.assert_close(
             enc.forward_factored(basis, matrix, offset), enc(basis @ matrix + offset), rtol=1e-4, atol=1e-4
         )
+
+
+def test_motion_feet_loss_terms_weigh_the_feet_and_the_planted_velocities():
+    """The feet's terms are the L1 of the foot dims and of the planted sides' velocities, added by weight."""
+    from hoigen.models.motion import FOOT_DIMS, FOOT_VELOCITY_DIMS
+
+    model = make_model("motion", dropout=0.0, cond_drop=0.0).train()
+    batch = make_batch("motion")
+    planted = torch.zeros(B, 91, 2)
+    planted[0, :40, 0] = 1.0  # sample 0's left foot down for 40 frames, sample 2's right for 10
+    planted[2, 50:60, 1] = 1.0
+    batch["foot_contact"] = planted
+
+    def run(**weights):
+        g = torch.Generator().manual_seed(3)
+        torch.manual_seed(0)
+        return model.loss(batch, DiffusionScheduler(), g, **weights)
+
+    plain, feet = run(), run(foot_weight=2.0, contact_weight=0.5)
+    assert set(plain) == {"loss", "l1_pose"} and set(feet) == {"loss", "l1_pose", "l1_feet", "l1_planted"}
+    torch.testing.assert_close(plain["l1_pose"], feet["l1_pose"])  # the same draws, the same prediction
+    torch.testing.assert_close(feet["loss"], plain["loss"] + 2.0 * feet["l1_feet"] + 0.5 * feet["l1_planted"])
+    # the terms by hand from the prediction: the same noise and self-conditioning draws again
+    g = torch.Generator().manual_seed(3)
+    torch.manual_seed(0)
+    memory = model.condition_dropout(model.encode_conditions(batch["cond"]), g)
+    pred, target = model.diffusion_prediction(batch["x0"], memory, DiffusionScheduler(), g)
+    diff = (pred - target).abs()
+    torch.testing.assert_close(feet["l1_feet"], diff[..., FOOT_DIMS].mean())
+    left = diff[0, :40][:, FOOT_VELOCITY_DIMS[0]].sum()
+    right = diff[2, 50:60][:, FOOT_VELOCITY_DIMS[1]].sum()
+    torch.testing.assert_close(feet["l1_planted"], (left + right) / (6 * 50))
+    assert FOOT_DIMS.tolist()[:12] == list(range(36, 48))  # left ankle = joint 3
+    assert FOOT_VELOCITY_DIMS[1].tolist() == [93, 94, 95, 105, 106, 107]  # right ankle, right toe

@@ -64,7 +64,13 @@ def _cmd_train(args) -> None:
         objects = Path(args.objects) if args.objects else None
         result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
     else:
-        extra = dict(max_minutes=args.max_minutes, workers=args.workers, state_augment=args.state_augment)
+        extra = dict(
+            max_minutes=args.max_minutes,
+            workers=args.workers,
+            state_augment=args.state_augment,
+            foot_weight=args.foot_weight,
+            contact_weight=args.contact_weight,
+        )
         result = train_stage(args.stage, Path(args.data), Path(args.out), **extra, **kw)
     print(json.dumps(result, indent=1))
 
@@ -384,6 +390,20 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="P",
         help="motion stage: train this share of windows on states as smooth as the trajectory stage's "
         "(default: the preset's, 0.5 for cpu and paper, 0 for tiny)",
+    )
+    t.add_argument(
+        "--foot-weight",
+        type=float,
+        default=None,
+        metavar="W",
+        help="motion stage: weight of an extra L1 on the feet's pose dims (default: the preset's)",
+    )
+    t.add_argument(
+        "--contact-weight",
+        type=float,
+        default=None,
+        metavar="W",
+        help="motion stage: weight of an L1 on the planted feet's velocities (default: the preset's)",
     )
     t.add_argument("--device", default="cpu")
     t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")

@@ -27,6 +27,12 @@ from hoigen.models.blocks import (
 
 NUM_FRAMES = 91
 KEYFRAMES = (15, 75)
+# the feet in the pose features (per joint 12 dims: position, forward, up, velocity): left ankle and
+# toe, right ankle and toe; each side's contact label is its ankle's (data.features.geometric_contacts)
+FOOT_SIDES = ((3, 4), (7, 8))
+FOOT_DIMS = np.array([12 * j + d for side in FOOT_SIDES for j in side for d in range(12)])  # (48,)
+# (2, 6): per side the velocity dims of its ankle and toe
+FOOT_VELOCITY_DIMS = np.array([[12 * j + d for j in side for d in range(9, 12)] for side in FOOT_SIDES])
 CONDITION_KEYS = ("cyl", "state", "frames", "keyframe_pose", "keyframe_rows")  # + the grid (rows or factors)
 
 
@@ -116,13 +122,36 @@ class MotionDenoiser(DenoiserBase):
         return self.head(x_emb, h, temb)  # (B, T, 264)
 
     def loss(
-        self, batch: dict, scheduler: DiffusionScheduler, generator: torch.Generator | None = None
+        self,
+        batch: dict,
+        scheduler: DiffusionScheduler,
+        generator: torch.Generator | None = None,
+        foot_weight: float = 0.0,
+        contact_weight: float = 0.0,
     ) -> dict[str, torch.Tensor]:
-        """L1 on all frames. `batch` = {"x0": (B, 91, 264), "cond": {...}} (contracts.md)."""
+        """L1 on all frames, plus the feet's terms where their weights are set.
+
+        `batch` = {"x0": (B, 91, 264), "cond": {...}, "foot_contact": (B, 91, 2) left / right ankle
+        labels in {0, 1}} (contracts.md). ``foot_weight`` adds the L1 of the 4 foot joints' 48 dims (they
+        are 18 % of the pose but carry the steps); ``contact_weight`` adds the L1 of a side's ankle and
+        toe velocities on the frames where that side's contact label is on (a planted foot stands
+        still, the data's target there is ~0 m/s): the foot-contact loss of MDM on our features.
+        """
         x0 = batch["x0"]
         # 1. Encode once; 2. condition dropout; 3. noising + self-conditioning + prediction.
         memory = self.condition_dropout(self.encode_conditions(batch["cond"]), generator)
         pred, target = self.diffusion_prediction(x0, memory, scheduler, generator)
-        # 4. L1 on all 91 frames.
+        # 4. L1 on all 91 frames, and the feet's terms.
         l1 = masked_l1(pred, target)
-        return {"loss": l1, "l1_pose": l1}
+        out = {"l1_pose": l1}
+        total = l1
+        diff = (pred - target).abs()  # (B, 91, 264)
+        if foot_weight > 0:
+            out["l1_feet"] = diff[..., FOOT_DIMS].mean()
+            total = total + foot_weight * out["l1_feet"]
+        if contact_weight > 0:
+            planted = batch["foot_contact"].to(diff.dtype)  # (B, 91, 2)
+            vel = diff[..., FOOT_VELOCITY_DIMS].mean(-1)  # (B, 91, 2, 6) -> (B, 91, 2)
+            out["l1_planted"] = (vel * planted).sum() / planted.sum().clamp_min(1.0)
+            total = total + contact_weight * out["l1_planted"]
+        return {"loss": total, **out}

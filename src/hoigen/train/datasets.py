@@ -141,7 +141,11 @@ def motion_batch(
     )
     index = ("frames", "keyframe_rows")  # long indices stay long
     cond = {k: v if k in index else np.ascontiguousarray(v, np.float32) for k, v in cond.items()}
-    return {"x0": stats["pose"].to_target(store.pose[frames]).astype(np.float32), "cond": cond}
+    return {
+        "x0": stats["pose"].to_target(store.pose[frames]).astype(np.float32),
+        "cond": cond,
+        "foot_contact": store.contacts[frames][..., [4, 3]].astype(np.float32),  # (B, 91, 2) left, right
+    }
 
 
 def single_stage_batch(store: FeatureStore, stats: Stats, windows: np.ndarray, frames_per_token: int) -> dict:

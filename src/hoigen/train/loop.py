@@ -161,6 +161,8 @@ def train_stage(
     max_minutes: float | None = None,
     workers: int = 0,
     state_augment: float | None = None,
+    foot_weight: float | None = None,
+    contact_weight: float | None = None,
 ) -> dict:
     """Train one stage into ``run_dir/<stage>/``; returns the last logged metrics.
 
@@ -173,7 +175,8 @@ def train_stage(
     ``run_dir/cache``; for goalnet, a furniture folder. ``tensorboard`` also writes the logged
     scalars to ``run_dir/<stage>/tb`` (needs the optional ``tensorboard`` package:
     ``pip install hoigen[tensorboard]``). ``state_augment`` overrides the preset's share of motion
-    windows trained on smoothed states (``TrainConfig.state_augment``).
+    windows trained on smoothed states (``TrainConfig.state_augment``), ``foot_weight`` and
+    ``contact_weight`` the weights of its feet's loss terms.
     """
     from tqdm import tqdm
 
@@ -184,6 +187,12 @@ def train_stage(
         if not 0.0 <= state_augment <= 1.0:
             raise HoigenError(f"--state-augment must be in [0, 1], got {state_augment}")
         tc = replace(tc, state_augment=state_augment)
+    for name, w in (("foot_weight", foot_weight), ("contact_weight", contact_weight)):
+        if w is not None:
+            if not 0.0 <= w <= 100.0:
+                raise HoigenError(f"--{name.replace('_', '-')} must be in [0, 100], got {w}")
+            tc = replace(tc, **{name: w})
+    foot_weights = dict(foot_weight=tc.foot_weight, contact_weight=tc.contact_weight)
     rank, world = _dist_info()
     out = Path(run_dir) / stage
     state = load_train_state(out) if resume else None
@@ -261,7 +270,7 @@ def train_stage(
     )
     for step, (idx, batch_np) in zip(range(start, tc.steps), loader, strict=False):
         batch = to_torch(batch_np, device)
-        losses = stage_loss(stage, model, batch, scheduler, generator, step)
+        losses = stage_loss(stage, model, batch, scheduler, generator, step, foot_weights)
         losses["loss"].backward()
         if world > 1:
             # data parallel: average the gradients over ranks, as DDP does (the stage losses call model

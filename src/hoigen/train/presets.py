@@ -40,6 +40,10 @@ class TrainConfig:
     # motion stage: the share of windows whose state condition is made as smooth as the trajectory
     # stage's output (hoigen.train.datasets.smoothed_states; docs/eval/motion_quality.md section 12)
     state_augment: float = 0.0
+    # motion stage: weights of the feet's loss terms, the feet's L1 and that of the planted feet's
+    # velocities (hoigen.models.motion.MotionDenoiser.loss); 0: the plain L1 of the reference
+    foot_weight: float = 0.0
+    contact_weight: float = 0.0
 
 
 _DENOISERS = {

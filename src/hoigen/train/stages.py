@@ -150,9 +150,14 @@ def _goal_codes(store, stats, frames, vqvae_dir: Path, device) -> np.ndarray:
     return np.concatenate(out).astype(np.int64)
 
 
-def stage_loss(stage: str, model, batch: dict, scheduler, generator, step: int) -> dict[str, torch.Tensor]:
-    """The stage's training loss terms on a batch (``loss`` is the total)."""
-    if stage in ("milestone", "milestone-pose", "trajectory", "motion", "single-stage"):
+def stage_loss(
+    stage: str, model, batch: dict, scheduler, generator, step: int, foot_weights: dict | None = None
+) -> dict[str, torch.Tensor]:
+    """The stage's training loss terms on a batch (``loss`` is the total); ``foot_weights``: the
+    motion stage's ``foot_weight`` and ``contact_weight`` (``TrainConfig``)."""
+    if stage == "motion":
+        return model.loss(batch, scheduler, generator, **(foot_weights or {}))
+    if stage in ("milestone", "milestone-pose", "trajectory", "single-stage"):
         return model.loss(batch, scheduler, generator)
     if stage == "goalpose-vqvae":
         out = model(batch["pose"], batch["contact"])

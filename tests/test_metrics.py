@@ -209,7 +209,7 @@ def wavy_seq(T, phase, labels):
 def test_fd_report_against_its_own_statistics_is_zero():
     labels = track((WALK, 90), (SIT, 60), (WALK, 90))
     seqs = [wavy_seq(240, p, labels) for p in (0.0, 1.0, 2.0)]
-    ref, counts = fd.phase_feature_stats(seqs, part="traj")
+    ref, counts = fd.phase_feature_stats(seqs, pooling=fd.Pooling(part="traj"))
     assert counts["overall"] == 3 * (240 - 60)
     assert counts["approach"] == 3 * 30  # t1 = 90 - 30 (expanded), frames 0..29 dropped
     feats = [fd.windowed_features(q)[:, fd.FEATURE_SLICES["traj"]] for q in seqs]
@@ -231,7 +231,9 @@ def test_fd_jackknife_matches_the_report_and_pairs_by_group():
     from hoigen.eval import fd_interval
 
     labels = track((WALK, 90), (SIT, 60), (WALK, 90))
-    ref, _ = fd.phase_feature_stats([wavy_seq(240, p, labels) for p in (0.0, 1.0, 2.0)], part="traj")
+    ref, _ = fd.phase_feature_stats(
+        [wavy_seq(240, p, labels) for p in (0.0, 1.0, 2.0)], pooling=fd.Pooling(part="traj")
+    )
     seqs = [wavy_seq(240, 0.3 * k, labels) for k in range(8)]
     groups = [k % 4 for k in range(8)]
     jk = fd_interval.fd_jackknife(seqs, groups, ref, part="traj")
@@ -257,7 +259,9 @@ def test_the_report_carries_the_fd_interval_when_asked(monkeypatch):
     from hoigen.eval.reference import FdReference
 
     labels = track((WALK, 90), (SIT, 60), (WALK, 90))
-    ref, _ = fd.phase_feature_stats([wavy_seq(240, p, labels) for p in (0.0, 1.0, 2.0)], part="traj")
+    ref, _ = fd.phase_feature_stats(
+        [wavy_seq(240, p, labels) for p in (0.0, 1.0, 2.0)], pooling=fd.Pooling(part="traj")
+    )
     monkeypatch.setattr(protocol, "fd_report", lambda seqs, stats, method: {"all/average": 1.0})
     monkeypatch.setattr(
         protocol, "fd_jackknife", lambda s, g, r: fd_interval.fd_jackknife(s, g, r, part="traj")

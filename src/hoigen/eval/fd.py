@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -243,6 +244,24 @@ def _actions_list(weights: list[np.ndarray], interaction_actions) -> list[int]:
     ]
 
 
+@dataclass(frozen=True)
+class Pooling:
+    """How a sequence's window features are pooled into the FD keys (method_spec 3.4a): the phases of
+    ``phase_segments(threshold, expand, cap)``, the frames outside [drop, T - drop) discarded, the
+    windows' boundary rule (``windowed_features``) and the columns kept (``part``)."""
+
+    threshold: float = 0.5
+    expand: int = 30
+    cap: int = 60
+    drop: int = 30
+    boundary: Literal["repeat", "mirror"] = "repeat"
+    part: Part = "all"
+
+
+# the reference's settings: predictions (phases capped at 60 frames, the first and last 30 dropped,
+# roots clamped) and the ground truth (capped at 120, nothing dropped, roots mirrored)
+PREDICTION_POOLING = Pooling()
+REFERENCE_POOLING = Pooling(cap=120, drop=0, boundary="mirror")
 FD_KEYS = ("overall", "approach", "interaction", "leave", "interaction_sit", "interaction_liedown")
 
 
@@ -250,20 +269,15 @@ def phase_feature_stats(
     seqs: Sequence[MotionSequence],
     weights: Sequence[np.ndarray] | None = None,
     interaction_actions: int | Sequence[int | None] | None = None,
-    threshold: float = 0.5,
-    expand: int = 30,
-    cap: int = 60,
-    drop: int = 30,
-    boundary: Literal["repeat", "mirror"] = "repeat",
-    part: Part = "all",
+    pooling: Pooling = PREDICTION_POOLING,
 ) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], dict[str, int]]:
     """Gaussian statistics of the pooled 1807-d window features per phase (method_spec 3.4a).
 
     Features are computed on each whole sequence, then frames outside [``drop``, T - ``drop``) are
-    discarded (predictions: 30; ground truth: 0) and the rest pooled into ``FD_KEYS``: "overall" (every
-    kept frame), the three phases of ``phase_segments(threshold, expand, cap)`` (predictions 0.5 / 30 /
-    60, ground truth 0.5 / 30 / 120), and the interaction frames split by the sequence's interaction
-    action ("interaction_sit", "interaction_liedown": the reference's FID_Sit / FID_Liedown).
+    discarded and the rest pooled into ``FD_KEYS``: "overall" (every kept frame), the three phases of
+    ``phase_segments(threshold, expand, cap)``, and the interaction frames split by the sequence's
+    interaction action ("interaction_sit", "interaction_liedown": the reference's FID_Sit /
+    FID_Liedown); the settings are ``pooling``'s (``PREDICTION_POOLING`` or ``REFERENCE_POOLING``), whose
     ``part`` keeps only that part's columns (``FEATURE_SLICES``; cheaper than "all").
 
     Returns
@@ -273,9 +287,7 @@ def phase_feature_stats(
     counts : dict
         key -> number of pooled frames (all keys).
     """
-    (acc,) = grouped_feature_sums(
-        seqs, [0] * len(seqs), weights, interaction_actions, threshold, expand, cap, drop, boundary, part
-    )
+    (acc,) = grouped_feature_sums(seqs, [0] * len(seqs), weights, interaction_actions, pooling)
     return accumulator_stats(acc)
 
 
@@ -289,12 +301,7 @@ def grouped_feature_sums(
     groups: Sequence[int],
     weights: Sequence[np.ndarray] | None = None,
     interaction_actions: int | Sequence[int | None] | None = None,
-    threshold: float = 0.5,
-    expand: int = 30,
-    cap: int = 60,
-    drop: int = 30,
-    boundary: Literal["repeat", "mirror"] = "repeat",
-    part: Part = "all",
+    pooling: Pooling = PREDICTION_POOLING,
 ) -> list[dict[str, GaussianAccumulator]]:
     """``phase_feature_stats``' pooled sums, kept apart per group: ``groups`` (N,) gives each sequence's
     group 0..G-1; returns G dicts ``FD_KEYS`` -> ``GaussianAccumulator``, all about one shift (the
@@ -304,17 +311,17 @@ def grouped_feature_sums(
     shift = None
     out = [{} for _ in range(num_groups)]
     for seq, w, a, g in zip(seqs, wl, _actions_list(wl, interaction_actions), groups, strict=True):
-        f = windowed_features(seq, boundary)[:, FEATURE_SLICES[part]]  # (T, D)
+        f = windowed_features(seq, pooling.boundary)[:, FEATURE_SLICES[pooling.part]]  # (T, D)
         T = len(f)
         keep = np.zeros(T, bool)
-        keep[drop : T - drop] = True
+        keep[pooling.drop : T - pooling.drop] = True
         if shift is None and keep.any():  # one shift for all keys and groups
             shift = f[keep].mean(axis=0)
             out = [{k: GaussianAccumulator(shift) for k in FD_KEYS} for _ in range(num_groups)]
         # 1. key membership per frame (T, K), then each distinct membership once (frames are in 1-3 keys)
         member = np.zeros((T, len(FD_KEYS)), bool)
         member[:, 0] = True
-        seg = phase_segments(w, a, threshold, expand, cap)
+        seg = phase_segments(w, a, pooling.threshold, pooling.expand, pooling.cap)
         for i, p in enumerate(PHASES, start=1):
             member[segment_frames(seg[p]), i] = True
         member[:, FD_KEYS.index("interaction_liedown" if a == LIEDOWN else "interaction_sit")] = member[:, 2]
@@ -351,27 +358,24 @@ def fd_report(
     parts: Sequence[Part] = ("pose", "traj", "all"),
     weights: Sequence[np.ndarray] | None = None,
     interaction_actions: int | Sequence[int | None] | None = None,
-    threshold: float = 0.5,
-    expand: int = 30,
-    cap: int = 60,
-    drop: int = 30,
+    pooling: Pooling = PREDICTION_POOLING,
     method: Literal["sqrtm", "eigh"] = "sqrtm",
 ) -> dict[str, float]:
     """FID-style FD of predicted sequences against reference statistics (method_spec 3.4a).
 
-    The predictions' features are pooled as in ``phase_feature_stats`` (defaults: the reference's
-    prediction settings: phases at 0.5 with 30 frames expansion, cap 60, first and last 30 frames of
-    each sequence dropped, roots clamped). For each key of ``FD_KEYS`` present in both the references and
-    the predictions (>= 2 frames) and each part, FD = ``frechet_distance`` on that part's columns
-    (the marginal of the 1807-d Gaussian: ``mu[sl]``, ``sigma[sl, sl]``).
+    The predictions' features are pooled as in ``phase_feature_stats`` with ``pooling`` (default: the
+    reference's prediction settings; its ``part`` is replaced by what ``parts`` need). For each key of
+    ``FD_KEYS`` present in both the references and the predictions (>= 2 frames) and each part, FD =
+    ``frechet_distance`` on that part's columns (the marginal of the 1807-d Gaussian: ``mu[sl]``,
+    ``sigma[sl, sl]``).
 
     Parameters
     ----------
     pred_seqs : sequence of MotionSequence
     ref_mu_sigma_by_key : mapping
         ``FD_KEYS`` name -> (mu (1807,), sigma (1807, 1807)) of the ground truth, e.g. from
-        ``phase_feature_stats(gt_seqs, cap=120, drop=0, boundary="mirror")``; statistics of one part
-        only (52-d traj or 1755-d pose, ``phase_feature_stats(part=...)``) are accepted for that part.
+        ``phase_feature_stats(gt_seqs, pooling=REFERENCE_POOLING)``; statistics of one part only
+        (52-d traj or 1755-d pose, a ``Pooling`` of that ``part``) are accepted for that part.
     parts : subset of ("pose", "traj", "all").
 
     Returns
@@ -387,9 +391,7 @@ def fd_report(
         if p not in FEATURE_SLICES:
             raise ValueError(f"unknown part {p!r}; expected one of {sorted(FEATURE_SLICES)}")
     pooled: Part = parts[0] if len(set(parts)) == 1 else "all"  # accumulate only the columns needed
-    pred, counts = phase_feature_stats(
-        pred_seqs, weights, interaction_actions, threshold, expand, cap, drop, part=pooled
-    )
+    pred, counts = phase_feature_stats(pred_seqs, weights, interaction_actions, replace(pooling, part=pooled))
     start = FEATURE_SLICES[pooled].start
     out: dict[str, float] = {f"frames/{k}": float(n) for k, n in counts.items()}
     for part in parts:

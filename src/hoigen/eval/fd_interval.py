@@ -27,6 +27,7 @@ from hoigen.data.sequence import MotionSequence
 from hoigen.eval.fd import (
     GaussianAccumulator,
     Part,
+    Pooling,
     accumulator_stats,
     average_fd,
     frechet_distance,
@@ -91,7 +92,7 @@ def fd_jackknife(
     if num < 3:
         raise ValueError(f"the FD jackknife needs at least 3 groups, got {num}")
     refs = {k: _Reference(*reference_part(*reference[k], part, k)) for k in AVERAGE_KEYS if k in reference}
-    by_group = grouped_feature_sums(seqs, groups, part=part)
+    by_group = grouped_feature_sums(seqs, groups, pooling=Pooling(part=part))
     theta = _average(_pooled(by_group), refs)
     reps = np.array([_average(_pooled(by_group[:g] + by_group[g + 1 :]), refs) for g in range(num)])
     return {"FD": theta, "replicates": reps.tolist(), "groups": num} | jackknife_interval(theta, reps, level)

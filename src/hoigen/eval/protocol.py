@@ -35,7 +35,7 @@ from hoigen.eval.body import (
 from hoigen.eval.bootstrap import bootstrap_ci, paired_bootstrap_diff
 from hoigen.eval.curves import curve_distances
 from hoigen.eval.diversity import apd_motion, apd_pose, apd_trajectory
-from hoigen.eval.fd import fd_report, phase_feature_stats
+from hoigen.eval.fd import REFERENCE_POOLING, fd_report, phase_feature_stats
 from hoigen.eval.fd_interval import fd_jackknife, paired_jackknife
 from hoigen.eval.gait import ankle_lift_cm, toe_speed_floor
 from hoigen.eval.phases import mid_interaction_frame, success
@@ -195,7 +195,7 @@ def _cached_run(report_dir: Path, method: str, case: Case, weights, run: dict) -
 def gt_feature_stats(folders: list[Path]) -> tuple[dict, dict]:
     """``phase_feature_stats`` of the clips' own motion with the ground truth's settings (method_spec 3.4a):
     (mu, sigma) and frame count per FD key."""
-    return phase_feature_stats([load_case(f).gt for f in folders], cap=120, drop=0, boundary="mirror")
+    return phase_feature_stats([load_case(f).gt for f in folders], pooling=REFERENCE_POOLING)
 
 
 def reference_stats(train_folders: list[Path], cache: Path) -> dict:

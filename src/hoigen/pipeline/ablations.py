@@ -2,8 +2,9 @@
 
 ``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.chain.Chain``) with the milestones of long legs
 walked in their far part, stray interaction labels walked and walking milestones moved off the
-object (``clean_milestones``), the seated body at its goal's height (``settle_on_goal``), the body
-pushed out of the object (``fit_clear``) and planted feet held (``lock_and_fit``).
+object (``clean_milestones``), the walk given an alternating gait's ankle contacts (``gait_stage``),
+the seated body at its goal's height (``settle_on_goal``), the body pushed out of the object
+(``fit_clear``) and planted feet held (``lock_and_fit``).
 The others replace a stage by a stand-in of the same signature:
 
 - ``no-goalpose``: the goal pose is the standing pose (no goal-pose network);
@@ -18,6 +19,7 @@ The others replace a stage by a stand-in of the same signature:
 - ``no-seat-height``: the seated body left at the motion stage's height (``hoigen.pipeline.seat_height``);
 - ``no-push-out``: joints left where the motion stage put them, inside the object or not;
 - ``no-foot-lock``: the toes left to creep where the motion stage plants them;
+- ``no-gait``: the walk's ankle contacts left as the trajectory stage blurs them (no alternating gait);
 - ``no-label-cleaning``: the milestones' stray Sit / Lie labels kept (``uncleaned_milestones``);
 - ``no-walk-off``: walking milestones left where sampled, over the object or not;
 - ``trajectory-milestone-states``: the trajectory DDPM's roots with the milestones' states
@@ -47,6 +49,7 @@ from hoigen.pipeline.chain import (
     trajectory_milestone_states,
 )
 from hoigen.pipeline.foot_cleanup import lock_and_fit
+from hoigen.pipeline.gait import gait_stage
 from hoigen.pipeline.path_milestones import (
     clean_labels,
     clean_milestones,
@@ -115,7 +118,11 @@ def endpoint_milestone_poses(ctx: Context, tr: Trajectory, leg: Leg) -> list[np.
 
 
 HGHOI = Chain(  # ours
-    milestones=clean_milestones, settle=settle_on_goal, refine=fit_clear, feet=lock_and_fit
+    milestones=clean_milestones,
+    gait=gait_stage,
+    settle=settle_on_goal,
+    refine=fit_clear,
+    feet=lock_and_fit,
 )
 # ours in a scene: paths planned around every object, sampled milestones kept only where clear
 SCENE = replace(HGHOI, milestones=scene_milestones, trajectory=scene_trajectory)
@@ -131,6 +138,7 @@ CHAINS: dict[str, Chain] = {
     "no-seat-height": replace(HGHOI, settle=keep_height),
     "no-push-out": replace(HGHOI, refine=None),
     "no-foot-lock": replace(HGHOI, feet=None),
+    "no-gait": replace(HGHOI, gait=None),
     "trajectory-milestone-states": replace(HGHOI, trajectory=trajectory_milestone_states),
     "no-label-cleaning": replace(HGHOI, milestones=uncleaned_milestones),
     "no-walk-off": replace(HGHOI, milestones=milestones_over_object),

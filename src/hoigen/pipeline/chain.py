@@ -490,7 +490,8 @@ class Chain:
     """The stage callables of one method; a baseline or an ablation replaces some of them.
 
     Signatures: ``goal_pose(ctx, goal_root, goal_height, action) -> (K, 264)``,
-    ``milestones(ctx, leg) -> Milestones``, ``trajectory(ctx, ms) -> Trajectory``,
+    ``milestones(ctx, leg) -> Milestones``, ``trajectory(ctx, ms) -> Trajectory``, ``gait(ctx, tr) ->
+    Trajectory``, where set, then gives the walk its feet's contacts (``hoigen.pipeline.gait``),
     ``milestone_poses(ctx, tr, leg) -> list of (N_k, 264)``, ``motion(ctx, tr, poses, leg) -> list of
     (T_k, 264)``, ``hold(ctx, leg ends, frames) -> list of (roots, poses, states)``.
     ``whole_leg(ctx, leg) -> list of (roots, poses, states)``, where set, replaces the four leg stages
@@ -506,6 +507,7 @@ class Chain:
     goal_pose: Callable = goal_pose_stage
     milestones: Callable = milestone_stage
     trajectory: Callable = trajectory_stage
+    gait: Callable | None = None
     milestone_poses: Callable = milestone_pose_stage
     motion: Callable = motion_stage
     hold: Callable = hold_stage
@@ -542,6 +544,8 @@ def run_leg(chain: Chain, ctx: Context, leg: Leg, timer: StageTimer) -> list[tup
         ms = chain.milestones(ctx, leg)
     with timer("trajectory"):
         tr = chain.trajectory(ctx, ms)
+        if chain.gait is not None:
+            tr = chain.gait(ctx, tr)
     with timer("milestone_poses"):
         mp = chain.milestone_poses(ctx, tr, leg)
     with timer("motion"):

@@ -1,0 +1,73 @@
+"""A walking gait's ankle contacts for the stages after the trajectory (motion_quality.md section 21).
+
+The trajectory DDPM's contacts are blurred (the chain blurs them further, ``chain.blurred_contacts``):
+they say that the feet are down, not which one is. Given those, the motion stage averages the gait's
+phases: both feet near the floor, short steps. On the frames where the root walks, this step
+replaces the two ankle contacts by an alternating pattern: left and right half a stride apart, each
+down for ``DUTY`` of the stride, the stride frequency a function of the root's speed. The numbers
+are the SAMP training clips' (122 walking runs of 1.5 s or more, faster than 0.2 m/s, of the 59
+training clips): stride frequency 0.50 + 0.11 v Hz (median 0.57 Hz at 0.52 m/s), each foot down 55 %
+of the time (median; 46-64 % from the 10th to the 90th percentile, both feet down 14 %). ``DUTY`` is
+0.6: on seven of the training clips (``hoigen evaluate --clips armchair010,chair_mo015,highstool013,
+lie_down_30,reebokstep018,sofa013,table017``) it slid least of 0.55, 0.6 and 0.65. Beyond the
+clips' speeds (at most 0.73 m/s) a stride is at most ``MAX_STRIDE`` metres long, so the frequency
+rises with the speed as in a brisk walk. The phase at the first walking frame is drawn per sample
+from the chain's stream.
+
+States are (T, 122) per frame (``hoigen.data.features``): the contacts are their last 5 columns,
+(pelvis, right wrist, left wrist, right ankle, left ankle).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.ndimage import gaussian_filter1d
+
+from hoigen.data.clips import ACTIONS
+from hoigen.data.features import PIVOT
+from hoigen.pipeline.chain import Context, Trajectory
+
+DUTY = 0.6  # share of a stride a foot is down
+STRIDE_HZ = (0.50, 0.11)  # stride frequency a + b v (v in m/s)
+MAX_STRIDE = 1.5  # metres: at higher speeds the frequency is v / MAX_STRIDE
+WALK_SPEED = 0.2  # m/s: the root walks above this speed (smoothed), labelled Walk
+SPEED_SIGMA = 5.0  # frames: the root speed's smoothing
+BLEND_SIGMA = 3.0  # frames: the gait fades in and out over about 0.1 s
+FPS = 30.0
+RIGHT_ANKLE, LEFT_ANKLE = 117 + 3, 117 + 4  # contact columns of a state
+WALK_WEIGHT = PIVOT * 9 + 4 + ACTIONS.index("Walk")  # the state's Walk weight at its current frame
+
+
+def stride_frequency(speed: np.ndarray) -> np.ndarray:
+    """Strides per second (...,) at root speeds (...,) m/s."""
+    return np.maximum(STRIDE_HZ[0] + STRIDE_HZ[1] * speed, speed / MAX_STRIDE)
+
+
+def gait_contacts(roots: np.ndarray, states: np.ndarray, phase: float) -> np.ndarray:
+    """States (T, 122) whose ankle contacts alternate on the walking frames of roots (T, 4).
+
+    ``phase`` (radians) is the gait's phase when the walk starts; it advances only while walking.
+    The left foot is down while the phase modulo 2 pi is below 2 pi DUTY, the right foot half a
+    stride later; outside the walk (and fading over ``BLEND_SIGMA`` frames) the contacts stay.
+    """
+    step = np.linalg.norm(np.diff(roots[:, :2], axis=0), axis=1) * FPS  # (T - 1,) m/s
+    speed = gaussian_filter1d(np.r_[step[:1], step], SPEED_SIGMA, mode="nearest")  # (T,)
+    walking = (speed > WALK_SPEED) & (states[:, WALK_WEIGHT] > 0.5)
+    weight = gaussian_filter1d(walking.astype(np.float64), BLEND_SIGMA, mode="nearest")  # (T,) in [0, 1]
+    phi = phase + np.cumsum(2.0 * np.pi * stride_frequency(speed) * weight / FPS)  # (T,)
+    down = 2.0 * np.pi * DUTY
+    left = (np.mod(phi, 2.0 * np.pi) < down).astype(np.float64)
+    right = (np.mod(phi + np.pi, 2.0 * np.pi) < down).astype(np.float64)
+    out = states.copy()
+    out[:, LEFT_ANKLE] = weight * left + (1.0 - weight) * states[:, LEFT_ANKLE]
+    out[:, RIGHT_ANKLE] = weight * right + (1.0 - weight) * states[:, RIGHT_ANKLE]
+    return out
+
+
+def gait_stage(ctx: Context, tr: Trajectory) -> Trajectory:
+    """The trajectory with every sample's walk given a gait's contacts, its phase drawn per sample."""
+    g = ctx.sampling.generator
+    phases = 2.0 * np.pi * torch.rand(len(tr.roots), generator=g, device=g.device).cpu().numpy()  # (K,)
+    states = [gait_contacts(r, s, p) for r, s, p in zip(tr.roots, tr.states, phases, strict=True)]
+    return Trajectory(tr.roots, states)

@@ -1,0 +1,68 @@
+"""The walk's alternating ankle contacts (hoigen.pipeline.gait)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from hoigen.pipeline import gait
+from hoigen.pipeline.chain import Trajectory
+
+
+def walk(speed: float, frames: int = 300, stand: int = 0):
+    """Roots (T, 4) standing ``stand`` frames, then walking +x at ``speed``; states (T, 122) labelled
+    Walk throughout, every contact 0.5 (the trajectory stage's blur)."""
+    x = np.r_[np.zeros(stand), np.arange(frames - stand) * speed / gait.FPS]
+    roots = np.c_[x, np.zeros(frames), np.ones(frames), np.zeros(frames)]
+    states = np.zeros((frames, 122))
+    states[:, -5:] = 0.5
+    states[:, gait.WALK_WEIGHT] = 1.0
+    return roots, states
+
+
+def lift_offs(c: np.ndarray) -> int:
+    return int(((c[:-1] > 0.5) & (c[1:] <= 0.5)).sum())
+
+
+def test_a_walk_alternates_its_feet_at_the_strides_frequency():
+    roots, states = walk(0.6)
+    out = gait.gait_contacts(roots, states, phase=0.3)
+    left, right = out[30:-30, gait.LEFT_ANKLE], out[30:-30, gait.RIGHT_ANKLE]  # (240,) away from the ends
+    assert set(np.unique(left)) == {0.0, 1.0}  # sharp, not blurred
+    assert abs(left.mean() - gait.DUTY) < 0.05 and abs(right.mean() - gait.DUTY) < 0.05
+    assert abs(((left + right) == 2).mean() - (2 * gait.DUTY - 1)) < 0.05  # double support
+    assert ((left + right) == 0).sum() == 0  # never both feet up in a walk
+    strides = gait.stride_frequency(np.array(0.6)) * len(left) / gait.FPS
+    assert abs(lift_offs(left) - strides) <= 1 and abs(lift_offs(right) - strides) <= 1
+    np.testing.assert_array_equal(out[:, :-2], states[:, :-2])  # the pelvis and wrists untouched
+
+
+def test_standing_and_seated_frames_keep_their_contacts():
+    roots, states = walk(0.6, stand=120)
+    states[200:, gait.WALK_WEIGHT] = 0.0  # seated from frame 200 while the root still moves
+    out = gait.gait_contacts(roots, states, phase=1.0)
+    np.testing.assert_allclose(out[:100, -2:], 0.5)  # standing still
+    np.testing.assert_allclose(out[215:, -2:], 0.5)  # not labelled Walk
+    assert lift_offs(out[120:200, gait.LEFT_ANKLE]) >= 1
+
+
+def test_faster_walks_take_more_strides_no_longer_than_the_maximum():
+    v = np.array([0.3, 0.52, 1.2, 1.6])
+    f = gait.stride_frequency(v)
+    assert np.all(np.diff(f) > 0)
+    np.testing.assert_allclose(f[1], 0.50 + 0.11 * 0.52)  # the clips' relation at their median speed
+    assert np.all(v / f <= gait.MAX_STRIDE + 1e-9)
+
+
+def test_the_phase_is_drawn_per_sample_from_the_chain_stream():
+    class Ctx:
+        class sampling:
+            generator = torch.Generator().manual_seed(0)
+
+    tr = Trajectory([walk(0.6)[0]] * 3, [walk(0.6)[1]] * 3)
+    a = gait.gait_stage(Ctx, tr)
+    Ctx.sampling.generator = torch.Generator().manual_seed(0)
+    b = gait.gait_stage(Ctx, tr)
+    for x, y in zip(a.states, b.states, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert not np.array_equal(a.states[0][:, gait.LEFT_ANKLE], a.states[1][:, gait.LEFT_ANKLE])

@@ -271,3 +271,19 @@ def test_state_augmentation_is_recorded_and_checked(tiny_cache, tmp_path):
             "motion", tiny_cache, tmp_path / "bad", "tiny", steps=3, progress=False, state_augment=1.5
         )
     assert not (tmp_path / "bad").exists()
+
+
+def test_feet_loss_weights_are_recorded_logged_and_checked(tiny_cache, tmp_path):
+    """--foot-weight / --contact-weight add their logged terms to the motion stage's loss and are
+    written into the checkpoint; a negative weight is refused before anything is written."""
+    run = tmp_path / "feet"
+    weights = dict(foot_weight=2.0, contact_weight=1.0)
+    train_stage("motion", tiny_cache, run, "tiny", steps=3, progress=False, **weights)
+    config = json.loads((run / "motion" / "config.json").read_text())
+    assert config["train_config"]["foot_weight"] == 2.0 and config["train_config"]["contact_weight"] == 1.0
+    last = json.loads((run / "motion" / "metrics.jsonl").read_text().splitlines()[-1])
+    total = last["l1_pose"] + 2.0 * last["l1_feet"] + last["l1_planted"]
+    assert last["loss"] == pytest.approx(total, abs=1e-5)
+    with pytest.raises(HoigenError, match="contact-weight"):
+        train_stage("motion", tiny_cache, tmp_path / "bad", "tiny", steps=3, progress=False, contact_weight=-1)
+    assert not (tmp_path / "bad").exists()

@@ -64,13 +64,8 @@ def _cmd_train(args) -> None:
         objects = Path(args.objects) if args.objects else None
         result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
     else:
-        extra = dict(
-            max_minutes=args.max_minutes,
-            workers=args.workers,
-            state_augment=args.state_augment,
-            foot_weight=args.foot_weight,
-            contact_weight=args.contact_weight,
-        )
+        one_stage = ("max_minutes", "workers", "state_augment", "foot_weight", "contact_weight")
+        extra = {name: getattr(args, name) for name in one_stage}
         result = train_stage(args.stage, Path(args.data), Path(args.out), **extra, **kw)
     print(json.dumps(result, indent=1))
 

@@ -284,6 +284,7 @@ def test_feet_loss_weights_are_recorded_logged_and_checked(tiny_cache, tmp_path)
     last = json.loads((run / "motion" / "metrics.jsonl").read_text().splitlines()[-1])
     total = last["l1_pose"] + 2.0 * last["l1_feet"] + last["l1_planted"]
     assert last["loss"] == pytest.approx(total, abs=1e-5)
+    bad = tmp_path / "bad"
     with pytest.raises(HoigenError, match="contact-weight"):
-        train_stage("motion", tiny_cache, tmp_path / "bad", "tiny", steps=3, progress=False, contact_weight=-1)
-    assert not (tmp_path / "bad").exists()
+        train_stage("motion", tiny_cache, bad, "tiny", steps=3, progress=False, contact_weight=-1.0)
+    assert not bad.exists()

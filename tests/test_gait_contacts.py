@@ -66,3 +66,44 @@ def test_the_phase_is_drawn_per_sample_from_the_chain_stream():
     for x, y in zip(a.states, b.states, strict=True):
         np.testing.assert_array_equal(x, y)
     assert not np.array_equal(a.states[0][:, gait.LEFT_ANKLE], a.states[1][:, gait.LEFT_ANKLE])
+
+
+def test_the_roots_sway_towards_the_stance_as_the_clips_do():
+    """A long left-only stance moves the root SWAY_SIDE along (-fz, fx) and turns it by SWAY_TURN
+    degrees, SWAY_LAG frames late; frames where both feet are down keep their roots."""
+    roots, states = walk(0.0, frames=120)
+    roots[:, 2:] = [0.6, 0.8]  # facing (0.6, 0.8)
+    states[:, -2:] = 1.0  # both feet down
+    states[40:80, gait.RIGHT_ANKLE] = 0.0  # the left foot alone from frame 40 to 79
+    out = gait.stance_sway(roots, states)
+    np.testing.assert_allclose(out[:20], roots[:20], atol=1e-9)  # before the stance (and its blur)
+    np.testing.assert_allclose(out[110:], roots[110:], atol=1e-9)
+    mid = 40 + gait.SWAY_LAG + 20  # well inside the lagged, smoothed stance
+    side = np.array([-0.8, 0.6])
+    np.testing.assert_allclose(out[mid, :2] - roots[mid, :2], gait.SWAY_SIDE * side, atol=1e-6)
+    turn = np.degrees(np.arctan2(0.6 * out[mid, 3] - 0.8 * out[mid, 2], out[mid, 2:] @ [0.6, 0.8]))
+    assert abs(turn - gait.SWAY_TURN) < 1e-6
+    assert np.allclose(np.linalg.norm(out[:, 2:], axis=1), 1.0)  # headings stay unit vectors
+    # the swing side mirrors it
+    states[40:80, gait.RIGHT_ANKLE], states[40:80, gait.LEFT_ANKLE] = 1.0, 0.0
+    back = gait.stance_sway(roots, states)
+    np.testing.assert_allclose(back[mid, :2] - roots[mid, :2], -gait.SWAY_SIDE * side, atol=1e-6)
+
+
+def test_gait_stage_sways_the_roots_and_recomputes_their_state_windows():
+    from hoigen.pipeline.chain import recompute_states
+
+    class Ctx:
+        class sampling:
+            generator = torch.Generator().manual_seed(1)
+
+    roots, states = walk(0.6)
+    tr = Trajectory([roots], [states])
+    plain = gait.gait_stage(Ctx, tr, sway=False)
+    Ctx.sampling.generator = torch.Generator().manual_seed(1)
+    swayed = gait.gait_stage(Ctx, tr)
+    np.testing.assert_array_equal(plain.roots[0], roots)
+    lateral = swayed.roots[0][:, 1] - roots[:, 1]  # walking +x: sideways is z
+    assert 0.01 < np.abs(lateral).max() <= abs(gait.SWAY_SIDE) + 1e-9
+    np.testing.assert_array_equal(swayed.states[0][:, -5:], plain.states[0][:, -5:])  # the same contacts
+    np.testing.assert_allclose(swayed.states[0], recompute_states(swayed.roots[0], plain.states[0]))

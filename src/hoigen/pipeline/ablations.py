@@ -20,6 +20,7 @@ The others replace a stage by a stand-in of the same signature:
 - ``no-push-out``: joints left where the motion stage put them, inside the object or not;
 - ``no-foot-lock``: the toes left to creep where the motion stage plants them;
 - ``no-gait``: the walk's ankle contacts left as the trajectory stage blurs them (no alternating gait);
+- ``no-sway``: the gait's contacts without the roots' sway (``hoigen.pipeline.gait.stance_sway``);
 - ``no-label-cleaning``: the milestones' stray Sit / Lie labels kept (``uncleaned_milestones``);
 - ``no-walk-off``: walking milestones left where sampled, over the object or not;
 - ``trajectory-milestone-states``: the trajectory DDPM's roots with the milestones' states
@@ -31,6 +32,7 @@ Conventions: roots planar (x, z, fx, fz), +Y up, metres, 30 fps.
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
@@ -139,6 +141,7 @@ CHAINS: dict[str, Chain] = {
     "no-push-out": replace(HGHOI, refine=None),
     "no-foot-lock": replace(HGHOI, feet=None),
     "no-gait": replace(HGHOI, gait=None),
+    "no-sway": replace(HGHOI, gait=partial(gait_stage, sway=False)),
     "trajectory-milestone-states": replace(HGHOI, trajectory=trajectory_milestone_states),
     "no-label-cleaning": replace(HGHOI, milestones=uncleaned_milestones),
     "no-walk-off": replace(HGHOI, milestones=milestones_over_object),

@@ -14,6 +14,12 @@ clips' speeds (at most 0.73 m/s) a stride is at most ``MAX_STRIDE`` metres long,
 rises with the speed as in a brisk walk. The phase at the first walking frame is drawn per sample
 from the chain's stream.
 
+The roots then sway with the stance (``stance_sway``), as the training clips' walking roots do:
+their deviation from a 1-s Gaussian average, regressed on the left-minus-right stance 4 frames
+earlier, is -1.35 cm along (-fz, fx) and +1.15 degrees of heading per unit (correlation -0.37 and
++0.25; the roots sway 2.6 cm and 3.8 degrees in all, std). The motion stage reads its steps from the
+roots' sway as well as from the contacts (motion_quality.md section 12).
+
 States are (T, 122) per frame (``hoigen.data.features``): the contacts are their last 5 columns,
 (pelvis, right wrist, left wrist, right ankle, left ankle).
 """
@@ -26,7 +32,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from hoigen.data.clips import ACTIONS
 from hoigen.data.features import PIVOT
-from hoigen.pipeline.chain import Context, Trajectory
+from hoigen.pipeline.chain import Context, Trajectory, recompute_states
 
 DUTY = 0.6  # share of a stride a foot is down
 STRIDE_HZ = (0.50, 0.11)  # stride frequency a + b v (v in m/s)
@@ -37,6 +43,13 @@ BLEND_SIGMA = 3.0  # frames: the gait fades in and out over about 0.1 s
 FPS = 30.0
 RIGHT_ANKLE, LEFT_ANKLE = 117 + 3, 117 + 4  # contact columns of a state
 WALK_WEIGHT = PIVOT * 9 + 4 + ACTIONS.index("Walk")  # the state's Walk weight at its current frame
+# the sway per unit of left-minus-right stance, smoothed (sigma SWAY_SIGMA frames) and SWAY_LAG frames
+# late: the regression's -1.35 cm and +1.15 degrees per unit of the square stance signal, taken up to
+# -2 cm and +1.5 degrees for its smoothed peaks (not tuned)
+SWAY_SIDE = -0.02  # metres along (-fz, fx)
+SWAY_TURN = 1.5  # degrees, from the root's heading towards (-fz, fx)
+SWAY_LAG = 4  # frames
+SWAY_SIGMA = 4.0  # frames
 
 
 def stride_frequency(speed: np.ndarray) -> np.ndarray:
@@ -65,9 +78,28 @@ def gait_contacts(roots: np.ndarray, states: np.ndarray, phase: float) -> np.nda
     return out
 
 
-def gait_stage(ctx: Context, tr: Trajectory) -> Trajectory:
-    """The trajectory with every sample's walk given a gait's contacts, its phase drawn per sample."""
+def stance_sway(roots: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """Roots (T, 4) moved sideways and turned with the stance of the states' ankle contacts (T, 122)."""
+    stance = states[:, LEFT_ANKLE] - states[:, RIGHT_ANKLE]  # (T,) in [-1, 1], 0 where both are down
+    late = np.r_[np.zeros(SWAY_LAG), stance[:-SWAY_LAG]]
+    g = gaussian_filter1d(late, SWAY_SIGMA, mode="nearest")  # (T,)
+    f = roots[:, 2:] / np.linalg.norm(roots[:, 2:], axis=1, keepdims=True)  # (T, 2) heading
+    side = np.c_[-f[:, 1], f[:, 0]]  # (T, 2)
+    a = np.radians(SWAY_TURN) * g
+    out = roots.copy()
+    out[:, :2] += SWAY_SIDE * g[:, None] * side
+    out[:, 2] = np.cos(a) * f[:, 0] - np.sin(a) * f[:, 1]
+    out[:, 3] = np.sin(a) * f[:, 0] + np.cos(a) * f[:, 1]
+    return out
+
+
+def gait_stage(ctx: Context, tr: Trajectory, sway: bool = True) -> Trajectory:
+    """The trajectory with every sample's walk given a gait's contacts, its phase drawn per sample,
+    and (``sway``) its roots swaying with the stance, the state windows recomputed from them."""
     g = ctx.sampling.generator
     phases = 2.0 * np.pi * torch.rand(len(tr.roots), generator=g, device=g.device).cpu().numpy()  # (K,)
     states = [gait_contacts(r, s, p) for r, s, p in zip(tr.roots, tr.states, phases, strict=True)]
-    return Trajectory(tr.roots, states)
+    if not sway:
+        return Trajectory(tr.roots, states)
+    roots = [stance_sway(r, s) for r, s in zip(tr.roots, states, strict=True)]
+    return Trajectory(roots, [recompute_states(r, s) for r, s in zip(roots, states, strict=True)])

@@ -69,10 +69,11 @@ def test_the_phase_is_drawn_per_sample_from_the_chain_stream():
 
 
 def test_the_roots_sway_towards_the_stance_as_the_clips_do():
-    """A long left-only stance moves the root SWAY_SIDE along (-fz, fx) and turns it by SWAY_TURN
-    degrees, SWAY_LAG frames late; frames where both feet are down keep their roots."""
-    roots, states = walk(0.0, frames=120)
-    roots[:, 2:] = [0.6, 0.8]  # facing (0.6, 0.8)
+    """A long left-only stance on a walk moves the root SWAY_SIDE along (-fz, fx) and turns it by
+    SWAY_TURN degrees, SWAY_LAG frames late; frames where both feet are down keep their roots."""
+    t = np.arange(120)[:, None]
+    roots = np.c_[t * 0.02 * np.array([[0.6, 0.8]]), np.tile([0.6, 0.8], (120, 1))]  # 0.6 m/s, heading
+    states = walk(0.6, frames=120)[1]
     states[:, -2:] = 1.0  # both feet down
     states[40:80, gait.RIGHT_ANKLE] = 0.0  # the left foot alone from frame 40 to 79
     out = gait.stance_sway(roots, states)
@@ -88,6 +89,16 @@ def test_the_roots_sway_towards_the_stance_as_the_clips_do():
     states[40:80, gait.RIGHT_ANKLE], states[40:80, gait.LEFT_ANKLE] = 1.0, 0.0
     back = gait.stance_sway(roots, states)
     np.testing.assert_allclose(back[mid, :2] - roots[mid, :2], -gait.SWAY_SIDE * side, atol=1e-6)
+
+
+def test_no_sway_off_the_walk_and_the_legs_ends_stay():
+    roots, states = walk(0.6, frames=120)
+    states[:, gait.LEFT_ANKLE], states[:, gait.RIGHT_ANKLE] = 1.0, 0.0  # the left foot alone throughout
+    out = gait.stance_sway(roots, states)
+    np.testing.assert_array_equal(out[[0, -1]], roots[[0, -1]])  # the leg's start and goal
+    assert np.abs(out[60, :2] - roots[60, :2]).max() > 0.01
+    states[:, gait.WALK_WEIGHT] = 0.0  # seated, the root carried: no sway
+    np.testing.assert_allclose(gait.stance_sway(roots, states), roots, atol=1e-12)
 
 
 def test_gait_stage_sways_the_roots_and_recomputes_their_state_windows():

@@ -50,11 +50,21 @@ SWAY_SIDE = -0.02  # metres along (-fz, fx)
 SWAY_TURN = 1.5  # degrees, from the root's heading towards (-fz, fx)
 SWAY_LAG = 4  # frames
 SWAY_SIGMA = 4.0  # frames
+END_FRAMES = 10  # the sway ramps in and out over the leg's first and last frames
 
 
 def stride_frequency(speed: np.ndarray) -> np.ndarray:
     """Strides per second (...,) at root speeds (...,) m/s."""
     return np.maximum(STRIDE_HZ[0] + STRIDE_HZ[1] * speed, speed / MAX_STRIDE)
+
+
+def walk_weight(roots: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where roots (T, 4) walk: their smoothed speed (T,) m/s and a weight (T,) in [0, 1], 1 on frames
+    faster than ``WALK_SPEED`` labelled Walk, fading over ``BLEND_SIGMA`` frames."""
+    step = np.linalg.norm(np.diff(roots[:, :2], axis=0), axis=1) * FPS  # (T - 1,) m/s
+    speed = gaussian_filter1d(np.r_[step[:1], step], SPEED_SIGMA, mode="nearest")  # (T,)
+    walking = (speed > WALK_SPEED) & (states[:, WALK_WEIGHT] > 0.5)
+    return speed, gaussian_filter1d(walking.astype(np.float64), BLEND_SIGMA, mode="nearest")
 
 
 def gait_contacts(roots: np.ndarray, states: np.ndarray, phase: float) -> np.ndarray:
@@ -64,10 +74,7 @@ def gait_contacts(roots: np.ndarray, states: np.ndarray, phase: float) -> np.nda
     The left foot is down while the phase modulo 2 pi is below 2 pi DUTY, the right foot half a
     stride later; outside the walk (and fading over ``BLEND_SIGMA`` frames) the contacts stay.
     """
-    step = np.linalg.norm(np.diff(roots[:, :2], axis=0), axis=1) * FPS  # (T - 1,) m/s
-    speed = gaussian_filter1d(np.r_[step[:1], step], SPEED_SIGMA, mode="nearest")  # (T,)
-    walking = (speed > WALK_SPEED) & (states[:, WALK_WEIGHT] > 0.5)
-    weight = gaussian_filter1d(walking.astype(np.float64), BLEND_SIGMA, mode="nearest")  # (T,) in [0, 1]
+    speed, weight = walk_weight(roots, states)  # (T,) each
     phi = phase + np.cumsum(2.0 * np.pi * stride_frequency(speed) * weight / FPS)  # (T,)
     down = 2.0 * np.pi * DUTY
     left = (np.mod(phi, 2.0 * np.pi) < down).astype(np.float64)
@@ -79,10 +86,13 @@ def gait_contacts(roots: np.ndarray, states: np.ndarray, phase: float) -> np.nda
 
 
 def stance_sway(roots: np.ndarray, states: np.ndarray) -> np.ndarray:
-    """Roots (T, 4) moved sideways and turned with the stance of the states' ankle contacts (T, 122)."""
+    """Roots (T, 4) moved sideways and turned with the stance of the states' ankle contacts (T, 122)
+    where they walk; the first and last roots (the leg's start and goal) stay where they are."""
     stance = states[:, LEFT_ANKLE] - states[:, RIGHT_ANKLE]  # (T,) in [-1, 1], 0 where both are down
     late = np.r_[np.zeros(SWAY_LAG), stance[:-SWAY_LAG]]
-    g = gaussian_filter1d(late, SWAY_SIGMA, mode="nearest")  # (T,)
+    t = np.arange(len(roots))
+    ends = np.minimum(np.minimum(t, t[::-1]) / END_FRAMES, 1.0)  # (T,) 0 at the first and last frames
+    g = gaussian_filter1d(late, SWAY_SIGMA, mode="nearest") * walk_weight(roots, states)[1] * ends  # (T,)
     f = roots[:, 2:] / np.linalg.norm(roots[:, 2:], axis=1, keepdims=True)  # (T, 2) heading
     side = np.c_[-f[:, 1], f[:, 0]]  # (T, 2)
     a = np.radians(SWAY_TURN) * g

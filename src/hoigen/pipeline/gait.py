@@ -32,7 +32,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from hoigen.data.clips import ACTIONS
 from hoigen.data.features import PIVOT
-from hoigen.pipeline.chain import Context, Trajectory, recompute_states
+from hoigen.pipeline.chain import CONTACTS, Context, Trajectory, recompute_states
 
 DUTY = 0.6  # share of a stride a foot is down
 STRIDE_HZ = (0.50, 0.11)  # stride frequency a + b v (v in m/s)
@@ -41,7 +41,7 @@ WALK_SPEED = 0.2  # m/s: the root walks above this speed (smoothed), labelled Wa
 SPEED_SIGMA = 5.0  # frames: the root speed's smoothing
 BLEND_SIGMA = 3.0  # frames: the gait fades in and out over about 0.1 s
 FPS = 30.0
-RIGHT_ANKLE, LEFT_ANKLE = 117 + 3, 117 + 4  # contact columns of a state
+RIGHT_ANKLE, LEFT_ANKLE = CONTACTS.start + 3, CONTACTS.start + 4  # contact columns of a state
 WALK_WEIGHT = PIVOT * 9 + 4 + ACTIONS.index("Walk")  # the state's Walk weight at its current frame
 # the sway per unit of left-minus-right stance, smoothed (sigma SWAY_SIGMA frames) and SWAY_LAG frames
 # late: the regression's -1.35 cm and +1.15 degrees per unit of the square stance signal, taken up to

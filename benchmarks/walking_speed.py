@@ -21,13 +21,12 @@ import numpy as np
 
 from hoigen.data.clips import WALK, load_clip
 from hoigen.data.features import root_from_joints
+from hoigen.data.windows import FPS
 from hoigen.diffusion import SamplingOptions
 from hoigen.geometry.furniture import chair
 from hoigen.io.mesh import placement_matrix
 from hoigen.pipeline.generate import Request, generate
 from hoigen.pipeline.weights import load_weights
-
-FPS = 30.0
 
 
 def approach_figures(seq) -> dict:

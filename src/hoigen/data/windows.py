@@ -14,7 +14,8 @@ import numpy as np
 
 from hoigen.data.features import interaction_blocks
 
-MILESTONE_SPACING = 60
+FPS = 30.0  # frames per second of every clip, window and generated sequence
+MILESTONE_SPACING = 60  # frames (2 s)
 MAX_MILESTONES = 19  # N <= 19, i.e. at most 18 segments = 1080 frames (20 length classes)
 TRAJ_WINDOW = 61  # frames, milestone to milestone
 MOTION_CONTEXT = 15  # extra frames each side of the 61 for motion infilling

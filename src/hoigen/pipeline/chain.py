@@ -176,7 +176,7 @@ def standing_pose(w: ChainWeights, k: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- milestones
-SEGMENT_SECONDS = W.MILESTONE_SPACING / 30.0  # 2 s between milestones
+SEGMENT_SECONDS = W.MILESTONE_SPACING / W.FPS  # 2 s between milestones
 # beyond the walk: sitting or lying down, getting up, starting and stopping (2 rushed the held-out
 # approaches of 2-4 m, for which the data takes 3-10 milestones: docs/eval/motion_quality.md)
 TRANSITION_SEGMENTS = 5

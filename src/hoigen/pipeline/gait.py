@@ -32,6 +32,8 @@ from scipy.ndimage import gaussian_filter1d
 
 from hoigen.data.clips import ACTIONS
 from hoigen.data.features import PIVOT
+from hoigen.data.windows import FPS
+from hoigen.geometry import planar
 from hoigen.pipeline.chain import CONTACTS, Context, Trajectory, recompute_states
 
 DUTY = 0.6  # share of a stride a foot is down
@@ -40,7 +42,6 @@ MAX_STRIDE = 1.5  # metres: at higher speeds the frequency is v / MAX_STRIDE
 WALK_SPEED = 0.2  # m/s: the root walks above this speed (smoothed), labelled Walk
 SPEED_SIGMA = 5.0  # frames: the root speed's smoothing
 BLEND_SIGMA = 3.0  # frames: the gait fades in and out over about 0.1 s
-FPS = 30.0
 RIGHT_ANKLE, LEFT_ANKLE = CONTACTS.start + 3, CONTACTS.start + 4  # contact columns of a state
 WALK_WEIGHT = PIVOT * 9 + 4 + ACTIONS.index("Walk")  # the state's Walk weight at its current frame
 # the sway per unit of left-minus-right stance, smoothed (sigma SWAY_SIGMA frames) and SWAY_LAG frames
@@ -67,14 +68,14 @@ def walk_weight(roots: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.n
     return speed, gaussian_filter1d(walking.astype(np.float64), BLEND_SIGMA, mode="nearest")
 
 
-def gait_contacts(roots: np.ndarray, states: np.ndarray, phase: float) -> np.ndarray:
-    """States (T, 122) whose ankle contacts alternate on the walking frames of roots (T, 4).
+def gait_contacts(states: np.ndarray, speed: np.ndarray, weight: np.ndarray, phase: float) -> np.ndarray:
+    """States (T, 122) whose ankle contacts alternate where the root walks (``walk_weight``: its
+    smoothed speed (T,) m/s and walking weight (T,)).
 
     ``phase`` (radians) is the gait's phase when the walk starts; it advances only while walking.
     The left foot is down while the phase modulo 2 pi is below 2 pi DUTY, the right foot half a
     stride later; outside the walk (and fading over ``BLEND_SIGMA`` frames) the contacts stay.
     """
-    speed, weight = walk_weight(roots, states)  # (T,) each
     phi = phase + np.cumsum(2.0 * np.pi * stride_frequency(speed) * weight / FPS)  # (T,)
     down = 2.0 * np.pi * DUTY
     left = (np.mod(phi, 2.0 * np.pi) < down).astype(np.float64)
@@ -85,22 +86,20 @@ def gait_contacts(roots: np.ndarray, states: np.ndarray, phase: float) -> np.nda
     return out
 
 
-def stance_sway(roots: np.ndarray, states: np.ndarray) -> np.ndarray:
+def stance_sway(roots: np.ndarray, states: np.ndarray, weight: np.ndarray) -> np.ndarray:
     """Roots (T, 4) moved sideways and turned with the stance of the states' ankle contacts (T, 122)
-    where they walk; the first and last roots (the leg's start and goal) stay where they are."""
+    where they walk (``weight`` (T,), ``walk_weight``); the first and last roots (the leg's start and
+    goal) stay where they are."""
     stance = states[:, LEFT_ANKLE] - states[:, RIGHT_ANKLE]  # (T,) in [-1, 1], 0 where both are down
     late = np.r_[np.zeros(SWAY_LAG), stance[:-SWAY_LAG]]
     t = np.arange(len(roots))
     ends = np.minimum(np.minimum(t, t[::-1]) / END_FRAMES, 1.0)  # (T,) 0 at the first and last frames
-    g = gaussian_filter1d(late, SWAY_SIGMA, mode="nearest") * walk_weight(roots, states)[1] * ends  # (T,)
-    f = roots[:, 2:] / np.linalg.norm(roots[:, 2:], axis=1, keepdims=True)  # (T, 2) heading
-    side = np.c_[-f[:, 1], f[:, 0]]  # (T, 2)
+    g = gaussian_filter1d(late, SWAY_SIGMA, mode="nearest") * weight * ends  # (T,)
+    # in each root's own frame: SWAY_SIDE g along -X, the root's right (-fz, fx), and a turn of
+    # SWAY_TURN g degrees from its heading towards that side
     a = np.radians(SWAY_TURN) * g
-    out = roots.copy()
-    out[:, :2] += SWAY_SIDE * g[:, None] * side
-    out[:, 2] = np.cos(a) * f[:, 0] - np.sin(a) * f[:, 1]
-    out[:, 3] = np.sin(a) * f[:, 0] + np.cos(a) * f[:, 1]
-    return out
+    local = np.c_[-SWAY_SIDE * g, np.zeros_like(g), -np.sin(a), np.cos(a)]  # (T, 4)
+    return planar.compose_root(roots, local)
 
 
 def gait_stage(ctx: Context, tr: Trajectory, sway: bool = True) -> Trajectory:
@@ -108,8 +107,9 @@ def gait_stage(ctx: Context, tr: Trajectory, sway: bool = True) -> Trajectory:
     and (``sway``) its roots swaying with the stance, the state windows recomputed from them."""
     g = ctx.sampling.generator
     phases = 2.0 * np.pi * torch.rand(len(tr.roots), generator=g, device=g.device).cpu().numpy()  # (K,)
-    states = [gait_contacts(r, s, p) for r, s, p in zip(tr.roots, tr.states, phases, strict=True)]
+    walks = [walk_weight(r, s) for r, s in zip(tr.roots, tr.states, strict=True)]  # (speed, weight) each
+    states = [gait_contacts(s, *w, p) for s, w, p in zip(tr.states, walks, phases, strict=True)]
     if not sway:
         return Trajectory(tr.roots, states)
-    roots = [stance_sway(r, s) for r, s in zip(tr.roots, states, strict=True)]
+    roots = [stance_sway(r, s, w[1]) for r, s, w in zip(tr.roots, states, walks, strict=True)]
     return Trajectory(roots, [recompute_states(r, s) for r, s in zip(roots, states, strict=True)])

@@ -18,7 +18,7 @@ import numpy as np
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
-from hoigen.data.windows import MAX_MILESTONES, MILESTONE_SPACING
+from hoigen.data.windows import FPS, MAX_MILESTONES, MILESTONE_SPACING
 from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
@@ -33,7 +33,6 @@ from hoigen.pipeline.skeleton_fit import fit_skeleton, lift_above_floor, unpack_
 from hoigen.pipeline.weights import ChainWeights
 
 ACTION_INDEX = {"sit": SIT, "lie": LIEDOWN}
-FPS = 30.0
 MAX_SAMPLES = 1000
 SCENE_METHODS = ("hoigen", "astar", "no-obstacles")  # no-obstacles: the target sensed alone
 # the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a

@@ -135,7 +135,7 @@ def milestones_along(
     """Milestones (N, 4) and their states (N, 122) every 60 frames at ``SPEED`` along a polyline (P, 2)
     from the root ``start`` (4,) to the root ``end`` (4,); ``resample`` False: at the polyline's own
     points."""
-    pts = _resample(poly, SPEED * W.MILESTONE_SPACING / 30.0) if resample else poly
+    pts = _resample(poly, SPEED * W.MILESTONE_SPACING / W.FPS) if resample else poly
     heading = np.diff(pts, axis=0)
     heading = np.concatenate([heading, heading[-1:]])
     heading /= np.maximum(np.linalg.norm(heading, axis=1, keepdims=True), 1e-9)

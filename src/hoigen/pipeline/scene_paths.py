@@ -160,7 +160,7 @@ def corner_points(poly: np.ndarray, spacing: float) -> np.ndarray:
 
 def walked(poly: np.ndarray, start: np.ndarray, end: np.ndarray, start_action, end_action: int):
     """Milestones and states along a pulled path, a milestone at every corner (``milestones_along``)."""
-    pts = corner_points(poly, SPEED * W.MILESTONE_SPACING / 30.0)
+    pts = corner_points(poly, SPEED * W.MILESTONE_SPACING / W.FPS)
     if len(pts) > W.MAX_MILESTONES:  # a winding path: even spacing, corners may be cut
         return milestones_along(poly, start, end, start_action, end_action)
     return milestones_along(pts, start, end, start_action, end_action, resample=False)

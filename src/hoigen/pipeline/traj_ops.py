@@ -11,6 +11,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import gaussian_filter1d
 
+from hoigen.data.windows import FPS
 from hoigen.geometry import planar
 
 
@@ -77,7 +78,7 @@ def smooth_trajectory(
 
 
 @functools.cache
-def lowpass_kernel(hz: float, fps: float = 30.0, order: int = 4, half: int = 45) -> np.ndarray:
+def lowpass_kernel(hz: float, fps: float = FPS, order: int = 4, half: int = 45) -> np.ndarray:
     """Impulse response (2 half + 1,) of a zero-phase Butterworth low-pass of ``order`` run forward
     and backward (``scipy.signal.filtfilt``'s response, without importing scipy.signal: 0.6 s of a
     cold start): the inverse FFT of its power response 1 / (1 + (tan(pi f / fps) / tan(pi hz / fps))
@@ -90,7 +91,7 @@ def lowpass_kernel(hz: float, fps: float = 30.0, order: int = 4, half: int = 45)
     return k / k.sum()
 
 
-def lowpass_keep_ends(x: np.ndarray, hz: float, fps: float = 30.0) -> np.ndarray:
+def lowpass_keep_ends(x: np.ndarray, hz: float, fps: float = FPS) -> np.ndarray:
     """``lowpass_kernel(hz, fps)`` along axis 0 of (T, D) (ends extended by repetition, as
     ``scipy.ndimage.convolve1d`` mode "nearest"; by FFT, 3x faster than it for 91 taps), first and
     last rows kept."""

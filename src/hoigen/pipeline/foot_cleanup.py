@@ -76,12 +76,15 @@ def held_positions(xz: np.ndarray) -> np.ndarray:
     frames; (n, 2)."""
     from scipy.ndimage import uniform_filter1d
 
-    piece = np.zeros(len(xz), int)
-    first = 0
-    for t in range(len(xz)):
-        if np.linalg.norm(xz[t] - xz[first]) > MAX_DRIFT:
-            first = t
-        piece[t] = piece[t - 1] + (first == t) if t else 0
+    piece = np.zeros(len(xz), int)  # (n,) the piece of each frame
+    first, k = 0, 0
+    while True:  # a piece ends at the first frame farther than MAX_DRIFT from the piece's first frame
+        far = np.flatnonzero(np.linalg.norm(xz[first:] - xz[first], axis=1) > MAX_DRIFT)
+        if not len(far):
+            piece[first:] = k
+            break
+        piece[first : first + far[0]] = k
+        first, k = first + int(far[0]), k + 1
     out = np.empty_like(xz)
     for k in range(piece[-1] + 1):
         out[piece == k] = xz[piece == k].mean(0)

@@ -76,19 +76,16 @@ def held_positions(xz: np.ndarray) -> np.ndarray:
     frames; (n, 2)."""
     from scipy.ndimage import uniform_filter1d
 
-    piece = np.zeros(len(xz), int)  # (n,) the piece of each frame
-    first, k = 0, 0
-    while True:  # a piece ends at the first frame farther than MAX_DRIFT from the piece's first frame
-        far = np.flatnonzero(np.linalg.norm(xz[first:] - xz[first], axis=1) > MAX_DRIFT)
+    starts = [0]  # first frame of each piece; a piece ends at the first frame farther than
+    while True:  # MAX_DRIFT from its own first frame
+        far = np.flatnonzero(np.linalg.norm(xz[starts[-1] :] - xz[starts[-1]], axis=1) > MAX_DRIFT)
         if not len(far):
-            piece[first:] = k
             break
-        piece[first : first + far[0]] = k
-        first, k = first + int(far[0]), k + 1
+        starts.append(starts[-1] + int(far[0]))
     out = np.empty_like(xz)
-    for k in range(piece[-1] + 1):
-        out[piece == k] = xz[piece == k].mean(0)
-    return uniform_filter1d(out, 2 * BLEND + 1, axis=0, mode="nearest") if piece[-1] else out
+    for a, b in zip(starts, starts[1:] + [len(xz)], strict=True):
+        out[a:b] = xz[a:b].mean(0)
+    return uniform_filter1d(out, 2 * BLEND + 1, axis=0, mode="nearest") if len(starts) > 1 else out
 
 
 def _reachable_share(ankle: np.ndarray, hip: np.ndarray, shift: np.ndarray, leg: np.ndarray) -> np.ndarray:

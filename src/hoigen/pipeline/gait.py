@@ -91,7 +91,7 @@ def stance_sway(roots: np.ndarray, states: np.ndarray, weight: np.ndarray) -> np
     where they walk (``weight`` (T,), ``walk_weight``); the first and last roots (the leg's start and
     goal) stay where they are."""
     stance = states[:, LEFT_ANKLE] - states[:, RIGHT_ANKLE]  # (T,) in [-1, 1], 0 where both are down
-    late = np.r_[np.zeros(SWAY_LAG), stance[:-SWAY_LAG]]
+    late = np.r_[np.zeros(SWAY_LAG), stance][: len(stance)]  # (T,) SWAY_LAG frames late
     t = np.arange(len(roots))
     ends = np.minimum(np.minimum(t, t[::-1]) / END_FRAMES, 1.0)  # (T,) 0 at the first and last frames
     g = gaussian_filter1d(late, SWAY_SIGMA, mode="nearest") * weight * ends  # (T,)

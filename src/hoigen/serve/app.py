@@ -134,7 +134,8 @@ class Server:
         """A checked Request from a JSON body, through the CLI's path (``build_request``, then
         ``check_request``), with this server's limits; HoigenError otherwise. The request's mesh
         is the server's object ``fields["object"]``."""
-        from hoigen.pipeline.generate import FPS, LONGEST_LEG_SECONDS, check_request
+        from hoigen.data.windows import FPS
+        from hoigen.pipeline.generate import LONGEST_LEG_SECONDS, check_request
         from hoigen.pipeline.request import build_request
 
         if not isinstance(fields, dict):

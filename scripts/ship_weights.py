@@ -1,12 +1,16 @@
 """Copy a trained run into the package as the shipped weights, in fp16, with a model card.
 
 Usage: python scripts/ship_weights.py RUN_DIR [--out src/hoigen/weights] [--eval REPORT_DIR] [--samp DIR]
+       python scripts/ship_weights.py RUN_DIR --stage milestone [--stage ...] [--out ...]
        python scripts/ship_weights.py --only-fd-reference [--out ...] [--samp DIR]
 Each stage folder gets config.json and model.safetensors (weights fp16, statistics fp32); the
 training state is left behind. fd_reference.npz holds the FD reference statistics of the SAMP
 training split (every clip of --samp but hoigen.data.build.DEFAULT_HOLDOUT, the held-out clips),
 which `hoigen evaluate` uses without --train-data. MODEL_CARD.md records data, licence, steps, final
-losses and date, and the evaluation table when --eval names a report folder.
+losses and date, and the evaluation table when --eval names a report folder. With --stage only those
+stages are replaced (from RUN_DIR/STAGE, or RUN_DIR itself where it is that stage's folder, e.g. a
+learning-curve snapshot); the FD reference and the
+model card are left alone, and the card row to put in is printed.
 """
 
 import argparse
@@ -40,6 +44,36 @@ def ship_fd_reference(samp: Path, out: Path) -> int:
     return len(train)
 
 
+def ship_stage(stage: str, src: Path, dst: Path) -> str:
+    """Copy one trained stage ``src`` to ``dst`` in fp16 (statistics fp32); returns its model-card row.
+
+    Losses come from ``src/metrics.jsonl`` when the run has one (a learning-curve snapshot does not;
+    its row then says so)."""
+    tensors = load_file(str(src / "model.safetensors"))
+    half_ok = {k: v.is_floating_point() and not k.startswith("stats.") for k, v in tensors.items()}
+    half = {k: (v.half() if half_ok[k] else v) for k, v in tensors.items()}
+    dst.mkdir(parents=True, exist_ok=True)
+    tmp = dst / "model.safetensors.tmp"
+    save_file(half, str(tmp), metadata={"dtype": "float16 weights, float32 statistics"})
+    tmp.replace(dst / "model.safetensors")
+    shutil.copy(src / "config.json", dst / "config.json")
+    cfg = json.loads((src / "config.json").read_text())
+    m = final_metrics(src) if (src / "metrics.jsonl").exists() else {}
+    losses = ", ".join(f"{k} {v:.4f}" for k, v in m.items() if k.startswith(("loss", "l1", "ce")))
+    size = (dst / "model.safetensors").stat().st_size / 1e6
+    return (
+        f"| {stage} | {cfg['model_class']} | {cfg['step']} | {cfg['train_config']['batch_size']} | "
+        f"{losses or '(not logged)'} | {size:.1f} MB |"
+    )
+
+
+def stage_source(run: Path, stage: str) -> Path:
+    """RUN/STAGE, or RUN itself where it is one stage's folder (a learning-curve snapshot)."""
+    if (run / "config.json").exists() and json.loads((run / "config.json").read_text())["stage"] == stage:
+        return run
+    return run / stage
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("run", type=Path, nargs="?", help="the trained run (not with --only-fd-reference)")
@@ -47,39 +81,25 @@ def main():
     p.add_argument("--eval", type=Path, default=None)
     p.add_argument("--samp", type=Path, default=REPO.parent / "shared/data/samp", help="SAMP clips")
     p.add_argument("--only-fd-reference", action="store_true", help="(re)write fd_reference.npz only")
+    p.add_argument("--stage", action="append", choices=STAGES, help="replace only this stage (repeatable)")
     a = p.parse_args()
     if (a.run is None) != a.only_fd_reference:
         p.error("give RUN_DIR or --only-fd-reference")
     a.out.mkdir(parents=True, exist_ok=True)
+    if a.stage:
+        for stage in a.stage:
+            print(ship_stage(stage, stage_source(a.run, stage), a.out / stage))
+        return
     n_ref = ship_fd_reference(a.samp, a.out)
     if a.only_fd_reference:
         print(f"wrote {a.out / 'fd_reference.npz'} ({n_ref} training clips)")
         return
     rows = []
     for stage in STAGES:
-        src = a.run / stage
-        if not (src / "model.safetensors").exists():
+        if not (a.run / stage / "model.safetensors").exists():
             print(f"skip {stage}: not trained")
             continue
-        dst = a.out / stage
-        dst.mkdir(exist_ok=True)
-        tensors = load_file(str(src / "model.safetensors"))
-        half = {
-            k: (v.half() if v.is_floating_point() and not k.startswith("stats.") else v)
-            for k, v in tensors.items()
-        }
-        save_file(
-            half, str(dst / "model.safetensors"), metadata={"dtype": "float16 weights, float32 statistics"}
-        )
-        shutil.copy(src / "config.json", dst / "config.json")
-        cfg = json.loads((src / "config.json").read_text())
-        m = final_metrics(src)
-        losses = ", ".join(f"{k} {v:.4f}" for k, v in m.items() if k.startswith(("loss", "l1", "ce")))
-        size = (dst / "model.safetensors").stat().st_size / 1e6
-        rows.append(
-            f"| {stage} | {cfg['model_class']} | {cfg['step']} | {cfg['train_config']['batch_size']} | "
-            f"{losses} | {size:.1f} MB |"
-        )
+        rows.append(ship_stage(stage, a.run / stage, a.out / stage))
     skeleton = a.run / "skeleton.npz"
     if skeleton.exists():
         shutil.copy(skeleton, a.out / "skeleton.npz")

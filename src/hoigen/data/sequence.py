@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hoigen.data.skeleton import BODY_JOINTS, BODY_PARENTS
+from hoigen.data.windows import FPS
 
 
 @dataclass
@@ -36,7 +37,7 @@ class MotionSequence:
     labels: np.ndarray
     contacts: np.ndarray
     offsets: np.ndarray
-    fps: float = 30.0
+    fps: float = FPS
     phases: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     @property

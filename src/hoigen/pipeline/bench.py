@@ -42,6 +42,7 @@ def machine() -> str:
 
 
 def _request(samples: int, options: SamplingOptions):
+    from hoigen.data.windows import FPS
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
     from hoigen.pipeline.generate import Request
@@ -54,7 +55,7 @@ def _request(samples: int, options: SamplingOptions):
         start=(0.4, 3.0, 190.0),
         end=(2.5, 2.5, 60.0),
         samples=samples,
-        hold_seconds=HOLD_FRAMES / 30.0,
+        hold_seconds=HOLD_FRAMES / FPS,
         milestones=(APPROACH_N, LEAVE_N),
         sampling=options,
     )

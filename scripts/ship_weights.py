@@ -9,8 +9,8 @@ training split (every clip of --samp but hoigen.data.build.DEFAULT_HOLDOUT, the 
 which `hoigen evaluate` uses without --train-data. MODEL_CARD.md records data, licence, steps, final
 losses and date, and the evaluation table when --eval names a report folder. With --stage only those
 stages are replaced (from RUN_DIR/STAGE, or RUN_DIR itself where it is that stage's folder, e.g. a
-learning-curve snapshot); the FD reference and the
-model card are left alone, and the card row to put in is printed.
+learning-curve snapshot); the FD reference and the model card are left alone, and the card row to
+put in is printed.
 """
 
 import argparse
@@ -20,12 +20,13 @@ import shutil
 from pathlib import Path
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file, save
 
 from hoigen.data.build import DEFAULT_HOLDOUT
 from hoigen.data.clips import find_clips
 from hoigen.eval.protocol import gt_feature_stats
 from hoigen.eval.reference import write_reference
+from hoigen.io.atomic import atomic_write
 from hoigen.train import STAGES
 
 REPO = Path(__file__).resolve().parents[1]
@@ -50,14 +51,16 @@ def ship_stage(stage: str, src: Path, dst: Path) -> str:
     Losses come from ``src/metrics.jsonl`` when the run has one (a learning-curve snapshot does not;
     its row then says so)."""
     tensors = load_file(str(src / "model.safetensors"))
-    half_ok = {k: v.is_floating_point() and not k.startswith("stats.") for k, v in tensors.items()}
-    half = {k: (v.half() if half_ok[k] else v) for k, v in tensors.items()}
+    half = {
+        k: v.half() if v.is_floating_point() and not k.startswith("stats.") else v for k, v in tensors.items()
+    }
+    config = (src / "config.json").read_text()
     dst.mkdir(parents=True, exist_ok=True)
-    tmp = dst / "model.safetensors.tmp"
-    save_file(half, str(tmp), metadata={"dtype": "float16 weights, float32 statistics"})
-    tmp.replace(dst / "model.safetensors")
-    shutil.copy(src / "config.json", dst / "config.json")
-    cfg = json.loads((src / "config.json").read_text())
+    with atomic_write(dst / "model.safetensors") as f:
+        f.write(save(half, metadata={"dtype": "float16 weights, float32 statistics"}))
+    with atomic_write(dst / "config.json", "w") as f:
+        f.write(config)
+    cfg = json.loads(config)
     m = final_metrics(src) if (src / "metrics.jsonl").exists() else {}
     losses = ", ".join(f"{k} {v:.4f}" for k, v in m.items() if k.startswith(("loss", "l1", "ce")))
     size = (dst / "model.safetensors").stat().st_size / 1e6

@@ -569,8 +569,8 @@ def test_a_scene_in_chromium(live_server):
         page.fill("#placement", "2.5, -0.5, 0, 1")
         page.dispatch_event("#placement", "change")
         # the bed leaves the chair first (it was added over it): a click there too early hits the bed
-        apart = "(() => { const a = hoigenPage.screen('chair'), b = hoigenPage.screen('bed');"
-        page.wait_for_function(apart + " return Math.hypot(a.x - b.x, a.y - b.y) > 50; })()", timeout=20_000)
+        apart = "(([a, b]) => Math.hypot(a.x - b.x, a.y - b.y) > 50)(['chair', 'bed'].map(hoigenPage.screen))"
+        page.wait_for_function(apart, timeout=20_000)
         chair = page.evaluate("hoigenPage.screen('chair')")  # a click on the chair selects it
         page.mouse.click(chair["x"], chair["y"])
         assert page.input_value("#objects .object.sel .object-name") == "chair"

@@ -323,3 +323,18 @@ def test_the_hold_is_generated_and_joins_without_a_jump(tiny_weights):
     j0, j1 = still.phases["interaction"]
     body = still.positions[j0 + 1 : j1 + 1] - still.positions[j0 + 1 : j1 + 1, :1]  # pelvis-relative
     assert np.abs(np.diff(body, axis=0)).max() < 1e-9  # a statue (the floor lift may move it as a whole)
+
+
+def test_labels_vote_out_a_stray_frame_but_keep_a_real_segment():
+    from hoigen.pipeline import chain
+    from hoigen.pipeline.generate import _labels
+
+    walk, sit = 1, 3
+    truth = np.array([walk] * 12 + [sit] * 20 + [walk] * 12)
+    noisy = truth.copy()
+    noisy[[4, 40]] = sit  # one stray Sit frame in each walk (the room-41 failure)
+    noisy[20] = walk  # and one stray Walk frame inside the sit
+    states = np.zeros((len(noisy), chain.STYLE_PIVOT.stop))
+    states[np.arange(len(noisy)), chain.STYLE_PIVOT.start + noisy] = 0.9
+    assert np.array_equal(_labels(states, 0), noisy)
+    assert np.array_equal(_labels(states), truth)

@@ -34,6 +34,7 @@ from hoigen.pipeline.weights import ChainWeights
 
 ACTION_INDEX = {"sit": SIT, "lie": LIEDOWN}
 MAX_SAMPLES = 1000
+LABEL_HALF_WINDOW = 3  # frames each side of the labels' vote (0.1 s at 30 fps, as the data's contacts)
 SCENE_METHODS = ("hoigen", "astar", "no-obstacles")  # no-obstacles: the target sensed alone
 # the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a
 # person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
@@ -194,8 +195,24 @@ def targets(req: Request, prepared: Prepared) -> list[Target]:
     return out
 
 
-def _labels(states: np.ndarray) -> np.ndarray:
-    return np.clip(states[:, chain.STYLE_PIVOT], 0, 1).argmax(1)
+def _labels(states: np.ndarray, half_window: int = LABEL_HALF_WINDOW) -> np.ndarray:
+    """(T,) int action labels of the states (T, C): the per-frame argmax of the style channels, then the
+    most frequent label within +-``half_window`` frames (a tie keeps the frame's own). Why: a single
+    frame's argmax flickers where two styles cross, and one stray Sit frame in a final stand moved the
+    evaluation's mid-interaction frame onto the walk (scenes room 41: pelvis 0.7 cm from its goal,
+    scored 62 cm off and failed)."""
+    style = np.clip(states[:, chain.STYLE_PIVOT], 0, 1)  # (T, 5)
+    raw = style.argmax(1)  # (T,)
+    if half_window <= 0 or len(raw) == 0:
+        return raw
+    onehot = np.eye(style.shape[1])[raw]  # (T, 5)
+    padded = np.pad(onehot, ((half_window + 1, half_window), (0, 0)), mode="edge")
+    padded[0] = 0.0  # the cumulative sum's zero row
+    c = np.cumsum(padded, axis=0)
+    k = 2 * half_window + 1
+    votes = c[k:] - c[:-k]  # (T, 5) each frame's window counts
+    votes[np.arange(len(raw)), raw] += 0.5
+    return votes.argmax(1)
 
 
 def to_sequence(

@@ -82,7 +82,10 @@ def _cpu() -> dict:
     # no dropout: a budget this small is far from overfitting; condition dropout stays (for guidance)
     mid = dict(d_model=128, num_layers=3, num_heads=4, ffn_dim=512, dropout=0.0)
     return {
-        "milestone": (MilestoneConfig(**mid), TrainConfig(8000, 64, 3e-4, ema_decay=0.999, ckpt_every=500)),
+        "milestone": (  # 16,000: the best point of its learning curve (motion_quality.md section 26)
+            MilestoneConfig(**mid),
+            TrainConfig(16000, 64, 3e-4, ema_decay=0.999, ckpt_every=500),
+        ),
         "milestone-pose": (
             MilestonePoseConfig(**mid),
             TrainConfig(6000, 64, 3e-4, ema_decay=0.999, ckpt_every=500),

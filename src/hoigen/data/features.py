@@ -180,14 +180,20 @@ def goal_token(start: np.ndarray, goal: np.ndarray, goal_action: np.ndarray) -> 
     return np.concatenate([planar.relative_root(start, goal), goal_action], axis=-1)
 
 
+def window_sums(x: np.ndarray, half_window: int) -> np.ndarray:
+    """Per column, the sum over frames t-half_window..t+half_window, the ends repeated: (T, C) -> (T, C)
+    float64 (the votes of ``_majority`` and of the generated labels, ``hoigen.pipeline.generate``)."""
+    k = 2 * half_window + 1
+    padded = np.pad(x.astype(np.float64), ((half_window, half_window), (0, 0)), mode="edge")
+    c = np.cumsum(np.pad(padded, ((1, 0), (0, 0))), axis=0)
+    return c[k:] - c[:-k]
+
+
 def _majority(binary: np.ndarray, half_window: int) -> np.ndarray:
     """Majority vote over +-half_window frames per column: (T, C) 0/1 -> (T, C) 0/1."""
     if half_window <= 0:
         return binary
-    k = 2 * half_window + 1
-    padded = np.pad(binary.astype(np.float64), ((half_window, half_window), (0, 0)), mode="edge")
-    c = np.cumsum(np.pad(padded, ((1, 0), (0, 0))), axis=0)
-    return ((c[k:] - c[:-k]) / k > 0.5).astype(np.float32)
+    return (window_sums(binary, half_window) / (2 * half_window + 1) > 0.5).astype(np.float32)
 
 
 def geometric_contacts(

@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
+from hoigen.data.features import window_sums
 from hoigen.data.sequence import MotionSequence
 from hoigen.data.windows import FPS, MAX_MILESTONES, MILESTONE_SPACING
 from hoigen.diffusion import SamplingOptions
@@ -205,12 +206,7 @@ def _labels(states: np.ndarray, half_window: int = LABEL_HALF_WINDOW) -> np.ndar
     raw = style.argmax(1)  # (T,)
     if half_window <= 0 or len(raw) == 0:
         return raw
-    onehot = np.eye(style.shape[1])[raw]  # (T, 5)
-    padded = np.pad(onehot, ((half_window + 1, half_window), (0, 0)), mode="edge")
-    padded[0] = 0.0  # the cumulative sum's zero row
-    c = np.cumsum(padded, axis=0)
-    k = 2 * half_window + 1
-    votes = c[k:] - c[:-k]  # (T, 5) each frame's window counts
+    votes = window_sums(np.eye(style.shape[1])[raw], half_window)  # (T, 5) each label's count
     votes[np.arange(len(raw)), raw] += 0.5
     return votes.argmax(1)
 

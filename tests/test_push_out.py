@@ -59,6 +59,51 @@ def test_a_brief_dip_is_pushed_out_without_a_jump():
     assert steps.max() < 0.03  # 0.9 m/s: no frame pops
 
 
+# a step on the floor: 0.4 x 0.2 x 0.6 m, its top at y = 0.2
+STEP = ObjectField(box((0.4, 0.2, 0.6), (0.0, 0.1, 0.0)), resolution=0.02, margin=0.2)
+
+
+def leg_in_the_step(t_len: int) -> np.ndarray:
+    """(T, 22, 3) the left foot inside the step, its ankle and toe nearest the step's underside."""
+    p = body_far_away(t_len)
+    p[:, sk.LEFT_HIP] = [0.1, 0.9, 0.0]
+    p[:, sk.LEFT_KNEE] = [0.1, 0.5, 0.0]
+    p[:, sk.LEFT_ANKLE] = [0.1, 0.08, 0.0]
+    p[:, sk.LEFT_FOOT] = [0.1, 0.03, 0.12]
+    return p
+
+
+def test_a_foot_inside_a_step_leaves_up_or_sideways_not_through_the_floor():
+    """The nearest face of a toe 3 cm above the floor inside a step is the step's underside; the floor
+    is solid, so the toe leaves through a side (before, it was pushed 5-11 cm under the floor)."""
+    p = leg_in_the_step(30)
+    assert STEP.signed_distance(p[:, [sk.LEFT_ANKLE, sk.LEFT_FOOT]]).min() > 0.02
+    out, moved = po.push_out(p, STEP)
+    assert moved
+    assert out[..., 1].min() >= po.FLOOR - 1e-9
+    assert np.all(out[:, sk.LEFT_FOOT, 1] >= p[:, sk.LEFT_FOOT, 1] - 1e-9)  # never down
+    assert STEP.signed_distance(out[:, [sk.LEFT_ANKLE, sk.LEFT_FOOT]]).max() <= po.TOLERANCE
+
+
+def test_a_pushed_leg_is_bent_to_its_pushed_ankle_with_its_bone_lengths():
+    """After a fit, the leg whose joints the push moved has its ankle where the push put it (within its
+    reach), the knee bent by IK; the other leg is untouched."""
+    before = leg_in_the_step(5)
+    pushed = before.copy()
+    pushed[:, [sk.LEFT_KNEE, sk.LEFT_ANKLE, sk.LEFT_FOOT]] += [0.1, 0.0, 0.0]
+    fitted = pushed.copy()
+    fitted[:, sk.LEFT_ANKLE] += [0.0, -0.05, 0.0]  # the fit sank the ankle ...
+    fitted[:, sk.LEFT_FOOT] += [0.0, -0.05, 0.0]  # ... and the toe with it
+    out = po._bend_pushed_legs(fitted, pushed, before)
+    np.testing.assert_allclose(out[:, sk.LEFT_ANKLE], pushed[:, sk.LEFT_ANKLE], atol=1e-9)
+    for a, b in ((sk.LEFT_HIP, sk.LEFT_KNEE), (sk.LEFT_KNEE, sk.LEFT_ANKLE), (sk.LEFT_ANKLE, sk.LEFT_FOOT)):
+        np.testing.assert_allclose(
+            np.linalg.norm(out[:, b] - out[:, a], axis=-1),
+            np.linalg.norm(fitted[:, b] - fitted[:, a], axis=-1),
+        )
+    np.testing.assert_array_equal(out[:, sk.RIGHT_KNEE], fitted[:, sk.RIGHT_KNEE])
+
+
 def test_depth_near_reads_the_field_only_near_the_objects():
     """Where the field is read it is the field's; elsewhere -inf, and a scene takes the largest."""
     from hoigen.geometry.scene_field import SceneField

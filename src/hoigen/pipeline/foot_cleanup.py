@@ -97,6 +97,20 @@ def _reachable_share(ankle: np.ndarray, hip: np.ndarray, shift: np.ndarray, leg:
     return np.clip((-ds + np.sqrt(disc)) / ss, 0.0, 1.0)
 
 
+def shift_ankle(
+    positions: np.ndarray, frames: np.ndarray, leg: tuple[int, int, int, int], shift: np.ndarray
+) -> None:
+    """Move one leg's ankle and toe by ``shift`` (F, 3) on ``frames`` (F,) of ``positions`` (T, 22, 3),
+    in place: as far as the leg reaches from its hip, the knee bent by two-bone IK; bone lengths kept."""
+    hip, knee, ankle, toe = leg
+    hp, kn, an = positions[frames, hip], positions[frames, knee], positions[frames, ankle]
+    reach = 0.999 * (np.linalg.norm(kn - hp, axis=-1) + np.linalg.norm(an - kn, axis=-1))
+    new_ankle = an + _reachable_share(an, hp, shift, reach)[:, None] * shift
+    positions[frames, knee] = two_bone_ik(hp, kn, an, new_ankle)
+    positions[frames, toe] += new_ankle - an
+    positions[frames, ankle] = new_ankle
+
+
 def lock_feet(positions: np.ndarray, fps: float) -> np.ndarray:
     """Positions (T, 22, 3) with planted toes held (see the module docstring); bone lengths kept."""
     out = np.array(positions, dtype=np.float64)
@@ -123,14 +137,9 @@ def lock_feet(positions: np.ndarray, fps: float) -> np.ndarray:
         sel = weight > 0  # the other frames keep their joints exactly
         if not np.any(sel):
             continue
-        hp, kn, an = out[sel, hip], out[sel, knee], out[sel, ankle]
         shift = np.zeros((int(sel.sum()), 3))
         shift[:, [0, 2]] = weight[sel, None] * (target[sel] - xz[sel])
-        leg = 0.999 * (np.linalg.norm(kn - hp, axis=-1) + np.linalg.norm(an - kn, axis=-1))
-        new_ankle = an + _reachable_share(an, hp, shift, leg)[:, None] * shift
-        out[sel, knee] = two_bone_ik(hp, kn, an, new_ankle)
-        out[sel, toe] += new_ankle - an
-        out[sel, ankle] = new_ankle
+        shift_ankle(out, np.flatnonzero(sel), (hip, knee, ankle, toe), shift)
     return out
 
 

@@ -12,7 +12,17 @@ vectors, so no frame jumps: normalising a smoothed direction flipped it where ne
 pointed apart) and applied in ``ROUNDS`` rounds, because a smoothed move is smaller than a brief
 deep one. The model's motion stays the prior: the body moves only near where it is inside. The
 skeleton fit that follows (``fit_skeleton``: bone lengths of the data, the hips hung from the pelvis
-rotation) puts some joints back inside, so ``fit_clear`` alternates push and fit ``FITS`` times.
+rotation) puts some joints back inside, so ``fit_clear`` alternates push and fit ``FITS`` times,
+starting from the fitted skeleton (the body that will be shown).
+
+The floor is solid too (thirteenth session, docs/eval/motion_quality.md section 28). A foot inside a
+low object on the floor (a step, a bed's base) is nearest the object's underside, and pushing it
+down put toes 5-11 cm under the floor; ``lift_above_floor`` then raised the whole body, the standing
+foot floated and slid. So: an exit downward that would end less than ``UNDERSIDE_ROOM`` above the
+floor is replaced by the shortest exit up or sideways (``_side_exits``); no push takes a joint lower
+than ``FLOOR`` (or lower than it was); and where the push moved a leg, the fitted leg is bent by
+two-bone IK so that its ankle is where the push put it (the fit alone turns a pushed shin about
+the knee and sinks the ankle).
 Conventions: world metres, +Y up; SDF positive inside (``hoigen.geometry.object_field``).
 """
 
@@ -21,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data.skeleton import BODY_BONES as BONES
+from hoigen.pipeline.foot_cleanup import LEGS, shift_ankle
+from hoigen.pipeline.skeleton_fit import FLOOR, fit_skeleton
 
 TOLERANCE = 0.01  # m inside that is left alone (a pelvis pressing into a cushion)
 CLEARANCE = 0.005  # m outside where a pushed joint ends
@@ -30,6 +42,9 @@ MAX_PUSH = 0.10  # m: a joint moved farther is not a contact to clean up but a m
 BONE_FRACTIONS = (0.25, 0.5, 0.75)  # the bone points the penetration metric tests (hoigen.eval.body)
 STEP = 0.01  # m: central differences of the field
 BOX_PAD = 0.05  # m around each object's box where its field is read (trilinear reach: under a voxel)
+UNDERSIDE_ROOM = 0.10  # m above the floor: less room under an object than a limb needs
+SIDE_DIRECTIONS = np.array([[0, 1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]], float)  # up, 4 sides
+SIDE_MARCH = np.arange(0.01, 0.301, 0.01)  # m: where the side exits are tried
 
 
 def _normals(field, points: np.ndarray) -> np.ndarray:
@@ -69,6 +84,29 @@ def _point_sources() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 POINT_PARENT, POINT_CHILD, POINT_FRACTION, JOINT_ASKS = _point_sources()
 
 
+def _side_exits(field, points: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """(P, 3) the shortest moves taking points (P, 3) ``CLEARANCE`` outside the field, among straight
+    up, the four horizontal axes and the horizontal part of ``normal`` (P, 3), tried every centimetre
+    up to 30 cm (``SIDE_MARCH``); zero for a point with no exit that near."""
+    flat = normal * [1.0, 0.0, 1.0]
+    flat /= np.maximum(np.linalg.norm(flat, axis=-1, keepdims=True), 1e-9)
+    dirs = np.concatenate(
+        [np.broadcast_to(SIDE_DIRECTIONS, (len(points), 5, 3)), flat[:, None]], 1
+    )  # (P, 6, 3)
+    out = np.zeros_like(points)
+    todo = np.ones(len(points), bool)
+    for s in SIDE_MARCH:
+        q = points[todo, None] + s * dirs[todo]  # (R, 6, 3)
+        out_now = field.depth_near(q.reshape(-1, 1, 3), BOX_PAD).reshape(len(q), -1) < -CLEARANCE
+        hit = out_now.any(1)
+        rows = np.flatnonzero(todo)[hit]
+        out[rows] = s * dirs[rows, np.argmax(out_now[hit], 1)]
+        todo[rows] = False
+        if not todo.any():
+            break
+    return out
+
+
 def body_moves(field, p: np.ndarray) -> np.ndarray:
     """(T, 22, 3) joint moves clearing the joints (T, 22, 3) and the bones' interior points.
 
@@ -86,7 +124,13 @@ def body_moves(field, p: np.ndarray) -> np.ndarray:
         return np.zeros_like(p)
     flat = points.reshape(-1, 3)
     move = np.zeros((len(flat) + 1, 3))  # the last row: the padding point, never moved
-    move[:-1][deep] = (depth[deep] + CLEARANCE)[:, None] * _normals(field, flat[deep])
+    inside = flat[deep]  # (D, 3)
+    normal = _normals(field, inside)
+    exit_ = (depth[deep] + CLEARANCE)[:, None] * normal  # (D, 3)
+    under = (normal[:, 1] < -0.5) & (inside[:, 1] + exit_[:, 1] < UNDERSIDE_ROOM)  # down into the floor
+    if under.any():
+        exit_[under] = _side_exits(field, inside[under], normal[under])
+    move[:-1][deep] = exit_
     t_len, n_points = points.shape[:2]
     out = np.zeros_like(p)
     hot = np.flatnonzero(deep.reshape(t_len, n_points).any(1))  # (H,) frames with a point inside
@@ -104,6 +148,7 @@ def push_out(positions: np.ndarray, field) -> tuple[np.ndarray, bool]:
     from scipy.ndimage import gaussian_filter1d
 
     p = np.array(positions, dtype=np.float64)
+    lowest = np.minimum(p[..., 1], FLOOR)  # (T, 22): no push takes a joint below the floor
     moved = False
     for _ in range(ROUNDS):
         move = body_moves(field, p)
@@ -114,18 +159,33 @@ def push_out(positions: np.ndarray, field) -> tuple[np.ndarray, bool]:
         d = p - positions  # (T, 22, 3) so far, each joint's at most MAX_PUSH
         n = np.linalg.norm(d, axis=-1, keepdims=True)
         p = positions + d * np.minimum(1.0, MAX_PUSH / np.maximum(n, 1e-12))
+        p[..., 1] = np.maximum(p[..., 1], lowest)
     return p, moved
 
 
-def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray, field):
-    """``fit_skeleton`` of the joints pushed out of ``field``, alternated ``FITS`` times: world
-    positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
-    from hoigen.pipeline.skeleton_fit import fit_skeleton
+def _bend_pushed_legs(fitted: np.ndarray, pushed: np.ndarray, before: np.ndarray) -> np.ndarray:
+    """The fitted joints (T, 22, 3) with each leg that the push moved (``before`` -> ``pushed``, both
+    (T, 22, 3)) bent by two-bone IK so that its ankle is where the push put it."""
+    out = fitted.copy()
+    for leg in LEGS:
+        _, knee, ankle, toe = leg
+        frames = np.flatnonzero(
+            np.any(pushed[:, [knee, ankle, toe]] != before[:, [knee, ankle, toe]], axis=(1, 2))
+        )
+        if len(frames):
+            shift_ankle(out, frames, leg, pushed[frames, ankle] - out[frames, ankle])
+    return out
 
-    pos, rot = positions, rotations
-    for k in range(FITS):
+
+def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray, field):
+    """``fit_skeleton`` of the joints, then push and fit alternated up to ``FITS`` times (each fit's
+    pushed legs bent to their pushed ankles): world positions (T, 22, 3) and rotations (T, 22, 3, 3)
+    of a rigid skeleton."""
+    pos, rot = fit_skeleton(positions, rotations, offsets)
+    for _ in range(FITS):
         pushed, moved = push_out(pos, field)
-        if k and not moved:  # the fitted joints are all outside: another fit would return them
+        if not moved:  # the fitted joints are all outside
             break
-        pos, rot = fit_skeleton(pushed, rot, offsets)
+        fitted, rot = fit_skeleton(pushed, rot, offsets)
+        pos, rot = fit_skeleton(_bend_pushed_legs(fitted, pushed, pos), rot, offsets)
     return pos, rot

@@ -17,6 +17,8 @@ from hoigen.data import skeleton as sk
 from hoigen.geometry import planar
 from hoigen.geometry.rotations import forward_up_to_mat
 
+FLOOR = -0.02  # m: the lowest a joint may be (a standing SAMP foot joint sits 1-2 cm below y = 0)
+
 # the child whose bone direction fixes each joint's swing (-1: leaf, keep the predicted rotation)
 MAIN_CHILD = {
     sk.PELVIS: sk.SPINE1,
@@ -113,12 +115,12 @@ def fit_skeleton(
     return world_pos, rot
 
 
-def lift_above_floor(positions: np.ndarray, floor: float = -0.02, window: int = 9) -> np.ndarray:
+def lift_above_floor(positions: np.ndarray, floor: float = FLOOR, window: int = 9) -> np.ndarray:
     """Raise frames whose lowest joint is below ``floor`` (T, 22, 3) -> (T, 22, 3).
 
     The lift per frame is max(0, floor - lowest joint height), spread by a ``window``-frame maximum
-    and a Gaussian (sigma 2 frames) so that it never jerks. The default allows the 1-2 cm that the
-    SAMP foot joints sit below y = 0 when standing.
+    and a Gaussian (sigma 2 frames) so that it never jerks. The default (``FLOOR``) allows the 1-2 cm
+    that the SAMP foot joints sit below y = 0 when standing.
     """
     from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 

@@ -126,11 +126,11 @@ def body_moves(field, p: np.ndarray) -> np.ndarray:
     move = np.zeros((len(flat) + 1, 3))  # the last row: the padding point, never moved
     inside = flat[deep]  # (D, 3)
     normal = _normals(field, inside)
-    exit_ = (depth[deep] + CLEARANCE)[:, None] * normal  # (D, 3)
-    under = (normal[:, 1] < -0.5) & (inside[:, 1] + exit_[:, 1] < UNDERSIDE_ROOM)  # down into the floor
+    exit_moves = (depth[deep] + CLEARANCE)[:, None] * normal  # (D, 3)
+    under = (normal[:, 1] < -0.5) & (inside[:, 1] + exit_moves[:, 1] < UNDERSIDE_ROOM)  # down into the floor
     if under.any():
-        exit_[under] = _side_exits(field, inside[under], normal[under])
-    move[:-1][deep] = exit_
+        exit_moves[under] = _side_exits(field, inside[under], normal[under])
+    move[:-1][deep] = exit_moves
     t_len, n_points = points.shape[:2]
     out = np.zeros_like(p)
     hot = np.flatnonzero(deep.reshape(t_len, n_points).any(1))  # (H,) frames with a point inside

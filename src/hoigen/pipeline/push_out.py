@@ -44,7 +44,7 @@ STEP = 0.01  # m: central differences of the field
 BOX_PAD = 0.05  # m around each object's box where its field is read (trilinear reach: under a voxel)
 UNDERSIDE_ROOM = 0.10  # m above the floor: less room under an object than a limb needs
 SIDE_DIRECTIONS = np.array([[0, 1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]], float)  # up, 4 sides
-SIDE_MARCH = np.arange(0.01, 0.301, 0.01)  # m: where the side exits are tried
+SIDE_MARCH = np.arange(0.01, MAX_PUSH + 1e-9, 0.01)  # m: the side exits tried, no farther than a push
 
 
 def _normals(field, points: np.ndarray) -> np.ndarray:
@@ -52,8 +52,8 @@ def _normals(field, points: np.ndarray) -> np.ndarray:
     (read near the objects only: a point inside one is within ``STEP`` of its box)."""
     grad = np.stack(
         [
-            field.depth_near((points + STEP * e)[:, None], BOX_PAD)[:, 0]
-            - field.depth_near((points - STEP * e)[:, None], BOX_PAD)[:, 0]
+            field.depth_near((points + STEP * e)[None], BOX_PAD)[0]
+            - field.depth_near((points - STEP * e)[None], BOX_PAD)[0]
             for e in np.eye(3)
         ],
         axis=-1,
@@ -87,23 +87,20 @@ POINT_PARENT, POINT_CHILD, POINT_FRACTION, JOINT_ASKS = _point_sources()
 def _side_exits(field, points: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """(P, 3) the shortest moves taking points (P, 3) ``CLEARANCE`` outside the field, among straight
     up, the four horizontal axes and the horizontal part of ``normal`` (P, 3), tried every centimetre
-    up to 30 cm (``SIDE_MARCH``); zero for a point with no exit that near."""
+    up to ``MAX_PUSH`` (``SIDE_MARCH``; a tie goes to the first of those directions); zero for a point
+    with no exit that near."""
     flat = normal * [1.0, 0.0, 1.0]
     flat /= np.maximum(np.linalg.norm(flat, axis=-1, keepdims=True), 1e-9)
-    dirs = np.concatenate(
-        [np.broadcast_to(SIDE_DIRECTIONS, (len(points), 5, 3)), flat[:, None]], 1
-    )  # (P, 6, 3)
-    out = np.zeros_like(points)
-    todo = np.ones(len(points), bool)
-    for s in SIDE_MARCH:
-        q = points[todo, None] + s * dirs[todo]  # (R, 6, 3)
-        out_now = field.depth_near(q.reshape(-1, 1, 3), BOX_PAD).reshape(len(q), -1) < -CLEARANCE
-        hit = out_now.any(1)
-        rows = np.flatnonzero(todo)[hit]
-        out[rows] = s * dirs[rows, np.argmax(out_now[hit], 1)]
-        todo[rows] = False
-        if not todo.any():
-            break
+    sides = np.broadcast_to(SIDE_DIRECTIONS, (len(points), 5, 3))
+    dirs = np.concatenate([sides, flat[:, None]], 1)  # (P, 6, 3)
+    tries = points[:, None, None] + SIDE_MARCH[None, :, None, None] * dirs[:, None]  # (P, S, 6, 3)
+    outside = field.depth_near(tries.reshape(1, -1, 3), BOX_PAD).reshape(tries.shape[:3]) < -CLEARANCE
+    found = outside.any(2)  # (P, S)
+    step = np.argmax(found, 1)  # (P,) the first distance with an exit
+    rows = np.arange(len(points))
+    way = np.argmax(outside[rows, step], 1)  # (P,) the first direction out at that distance
+    out = SIDE_MARCH[step, None] * dirs[rows, way]
+    out[~found.any(1)] = 0.0
     return out
 
 

@@ -351,7 +351,7 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
     feet = method.feet if req.foot_cleanup else None
     with timer("skeleton"), ThreadPoolExecutor(min(k, os.cpu_count() or 1)) as pool:
         # the samples' skeletons are independent numpy work that releases the GIL for most of its
-        # time: a batch of 10 took 0.19 s instead of 0.26 on the 2-core CPU, with the same result
+        # time: a batch of 10 took 0.19 s instead of 0.29 on the 2-core CPU, with the same result
         sequences = list(pool.map(lambda i: to_sequence(w, *features[i], phases[i], fit, feet), range(k)))
     timer.seconds["total"] = time.perf_counter() - t_total + (prepared.seconds if given else 0.0)
     seconds = {k_: round(v, 4) for k_, v in timer.seconds.items()}

@@ -43,6 +43,7 @@ BONE_FRACTIONS = (0.25, 0.5, 0.75)  # the bone points the penetration metric tes
 STEP = 0.01  # m: central differences of the field
 BOX_PAD = 0.05  # m around each object's box where its field is read (trilinear reach: under a voxel)
 UNDERSIDE_ROOM = 0.10  # m above the floor: less room under an object than a limb needs
+DOWNWARD = -0.5  # an exit whose direction has a y below this goes down (60 degrees or more)
 SIDE_DIRECTIONS = np.array([[0, 1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]], float)  # up, 4 sides
 SIDE_MARCH = np.arange(0.01, MAX_PUSH + 1e-9, 0.01)  # m: the side exits tried, no farther than a push
 
@@ -124,7 +125,7 @@ def body_moves(field, p: np.ndarray) -> np.ndarray:
     inside = flat[deep]  # (D, 3)
     normal = _normals(field, inside)
     exit_moves = (depth[deep] + CLEARANCE)[:, None] * normal  # (D, 3)
-    under = (normal[:, 1] < -0.5) & (inside[:, 1] + exit_moves[:, 1] < UNDERSIDE_ROOM)  # down into the floor
+    under = (normal[:, 1] < DOWNWARD) & (inside[:, 1] + exit_moves[:, 1] < UNDERSIDE_ROOM)  # into the floor
     if under.any():
         exit_moves[under] = _side_exits(field, inside[under], normal[under])
     move[:-1][deep] = exit_moves

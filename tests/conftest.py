@@ -8,6 +8,11 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")  # diffusers is a test oracle only: never reach a hub
+# pytest-xdist workers share the cores: each takes its share of threads, set before torch loads (two
+# workers of 2 threads each ran the fast set in 62 s on the 2-core machine, of 1 thread each in 55 s)
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+if _WORKERS > 1:
+    os.environ.setdefault("OMP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // _WORKERS)))
 
 REPO = Path(__file__).resolve().parents[1]
 

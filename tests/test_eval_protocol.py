@@ -25,6 +25,7 @@ def one_clip(samp_dir, tmp_path_factory):
     return d
 
 
+@pytest.mark.slow  # 3-6 s: runs in CI's slow set
 def test_gt_row_and_report_files(one_clip, tmp_path, monkeypatch):
     """The report's plumbing, FD stubbed: the real FD takes a minute of 1807-d eigendecompositions (below)."""
     calls = []

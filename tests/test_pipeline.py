@@ -218,6 +218,7 @@ def test_bad_requests(tiny_weights, change, match):
         generate(chair_request(**change), w)
 
 
+@pytest.mark.slow  # 3-6 s: runs in CI's slow set
 def test_missing_weights_and_nothing_written(tmp_path):
     obj = tmp_path / "chair.obj"
     write_mesh(furniture.chair()[0], obj)

@@ -225,6 +225,7 @@ def _steps(seq):
     return np.linalg.norm(np.diff(seq.positions, axis=0), axis=2).max(1)  # (T - 1,) largest joint step
 
 
+@pytest.mark.slow  # 3-7 s: runs in CI's slow set
 def test_a_two_task_chain_is_one_continuous_motion_clear_of_the_other_objects(tmp_path, capsys):
     """Shipped weights, few denoising steps: sit on the chair, lie on the bed, walk to the end."""
     out = tmp_path / "out"

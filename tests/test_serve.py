@@ -293,6 +293,7 @@ def test_a_scene_request_plays_every_task_in_one_motion(client):
     assert drawn >= len(bundled["chair"].vertices) + len(bundled["bed"].vertices) - 16  # both, as one mesh
 
 
+@pytest.mark.slow  # 3-6 s: runs in CI's slow set
 def test_the_bundled_room_is_a_scene_of_the_bundled_objects(client):
     from hoigen.io.scene import read_scene
     from hoigen.serve.scenes import ROOM

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 from safetensors.torch import load_file, save_file
 
@@ -20,6 +21,7 @@ def _stage_folder(path: Path, stage: str, step: int) -> None:
     (path / "config.json").write_text(json.dumps(cfg))
 
 
+@pytest.mark.slow  # 3-7 s: runs in CI's slow set
 def test_one_stage_from_a_snapshot_folder(tmp_path):
     snap = tmp_path / "milestone_curve" / "step_29000"
     _stage_folder(snap, "milestone", 29000)

@@ -82,6 +82,7 @@ def test_resume_after_kill_continues_the_same_curve(tiny_cache, tmp_path):
         torch.testing.assert_close(va, vb, rtol=1e-5, atol=1e-6, msg=ka)
 
 
+@pytest.mark.slow  # 3-7 s: runs in CI's slow set
 def test_the_training_state_names_its_ema_weights_and_resumes_the_same_ema(tiny_cache, tmp_path):
     """The EMA weights are model.safetensors: train_state.pt refers to them instead of holding a
     second copy; a resumed run ends with the EMA of an uninterrupted one, and a state that holds

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,8 @@ from hoigen.data.clips import WALK, load_clip
 from hoigen.data.features import root_from_joints
 from hoigen.data.windows import FPS
 from hoigen.diffusion import SamplingOptions
+from hoigen.eval.body import foot_sliding
+from hoigen.eval.gait import ankle_lift_cm
 from hoigen.geometry.furniture import chair
 from hoigen.io.mesh import placement_matrix
 from hoigen.pipeline.generate import Request, generate
@@ -30,7 +33,15 @@ from hoigen.pipeline.weights import load_weights
 
 
 def approach_figures(seq) -> dict:
-    return path_figures(seq.root[:, :2], np.asarray(seq.labels), *seq.phases["approach"])
+    """``path_figures`` of a generated approach, with its feet: foot sliding over the approach (the
+    report's lower-foot metric, cm/frame) and the ankle lift of its walk frames (cm)."""
+    a0, a1 = seq.phases["approach"]
+    approach = replace(seq, phases={"approach": (a0, a1)})  # walk frames of the approach only
+    return {
+        **path_figures(seq.root[:, :2], np.asarray(seq.labels), a0, a1),
+        "sliding": foot_sliding(seq, (a0, a1)),
+        "ankle_lift": ankle_lift_cm(approach),
+    }
 
 
 def path_figures(xz: np.ndarray, labels: np.ndarray, a0: int, a1: int) -> dict:
@@ -75,7 +86,7 @@ def main() -> None:
     mesh, _ = chair()
     print(f"machine: {platform.processor() or platform.machine()}; {a.samples} samples per row, medians")
     head = (("start m", 8), ("walk_speeds", 12), ("approach s", 10))
-    head += (("path m", 7), ("walk m/s", 8), ("peak 1s", 8))
+    head += (("path m", 7), ("walk m/s", 8), ("peak 1s", 8), ("sliding", 8), ("ankle cm", 8))
     print(" ".join(f"{name:>{width}s}" for name, width in head))
     if a.data is not None:
         rows = data_approaches(a.data)
@@ -100,7 +111,8 @@ def main() -> None:
             label = "none" if speeds is None else f"{speeds[0]}-{speeds[1]}"
             print(
                 f"{d:8.1f} {label:>12s} {med['seconds']:10.1f} {med['path_m']:7.2f} "
-                f"{med['walk_speed']:8.2f} {med['peak_1s']:8.2f}"
+                f"{med['walk_speed']:8.2f} {med['peak_1s']:8.2f} {med['sliding']:8.3f} "
+                f"{med['ankle_lift']:8.2f}"
             )
 
 

@@ -289,3 +289,57 @@ def test_feet_loss_weights_are_recorded_logged_and_checked(tiny_cache, tmp_path)
     with pytest.raises(HoigenError, match="contact-weight"):
         train_stage("motion", tiny_cache, bad, "tiny", steps=3, progress=False, contact_weight=-1.0)
     assert not bad.exists()
+
+
+def test_state_augmentation_starts_at_its_step(tiny_cache):
+    """With ``state_augment_from`` the motion batches before that step read the data's states and the
+    ones from it the smoothed states: a 12-step run switching at 2 has the plain run's first two
+    batches and the augmented run's later ones."""
+    from dataclasses import replace
+
+    from hoigen.train.loop import StepBatches
+    from hoigen.train.presets import preset
+    from hoigen.train.stages import stage_data
+
+    _, tc = preset("tiny", "motion", 4)
+    data = stage_data("motion", tiny_cache, tiny_cache, state_augment=1.0)
+    plain = StepBatches(data, tc, 0, 1, 0)
+    switched = StepBatches(data, replace(tc, state_augment=1.0, state_augment_from=2), 0, 1, 0)
+    augmented = StepBatches(data, replace(tc, state_augment=1.0), 0, 1, 0)
+    resumed = StepBatches(data, replace(tc, state_augment=1.0, state_augment_from=2), 0, 1, 1)
+
+    def state(batches, k):
+        return batches[k][1]["cond"]["state"]
+
+    plain.data = replace(data, batch=data.plain_batch)  # the state_augment = 0 batches
+    for k in (0, 1):
+        np.testing.assert_array_equal(state(switched, k), state(plain, k))
+    for k in (2, 3):
+        np.testing.assert_array_equal(state(switched, k), state(augmented, k))
+        assert not np.array_equal(state(switched, k), state(plain, k))
+    np.testing.assert_array_equal(state(resumed, 0), state(switched, 1))  # a resume keeps the switch
+    np.testing.assert_array_equal(state(resumed, 1), state(switched, 2))
+
+
+def test_one_run_with_the_switch_equals_plain_steps_resumed_with_augmentation(tiny_cache, tmp_path):
+    """The shipped motion recipe as one run (``state_augment_from``) gives the weights of the way it
+    was first made: plain steps, then ``--resume --state-augment`` for the rest."""
+    torch.set_num_threads(1)
+    one, two = tmp_path / "one", tmp_path / "two"
+    kw = dict(progress=False, state_augment=1.0)
+    train_stage("motion", tiny_cache, one, "tiny", steps=6, state_augment_from=3, **kw)
+    train_stage("motion", tiny_cache, two, "tiny", steps=3, progress=False)
+    train_stage("motion", tiny_cache, two, "tiny", steps=6, resume=True, **kw)
+    assert json.loads((one / "motion" / "config.json").read_text())["train_config"]["state_augment_from"] == 3
+    ma, _, _ = load_checkpoint(one / "motion")
+    mb, _, _ = load_checkpoint(two / "motion")
+    for (ka, va), (_, vb) in zip(ma.state_dict().items(), mb.state_dict().items(), strict=True):
+        torch.testing.assert_close(va, vb, rtol=1e-5, atol=1e-6, msg=ka)
+    plain = tmp_path / "plain"  # and the switch matters: all six steps plain is another run
+    train_stage("motion", tiny_cache, plain, "tiny", steps=6, progress=False)
+    mp, _, _ = load_checkpoint(plain / "motion")
+    pairs = zip(ma.state_dict().values(), mp.state_dict().values(), strict=True)
+    assert not all(torch.equal(a, b) for a, b in pairs)
+    with pytest.raises(HoigenError, match="state-augment-from"):
+        train_stage("motion", tiny_cache, tmp_path / "bad", "tiny", steps=3, state_augment_from=-1, **kw)
+    assert not (tmp_path / "bad").exists()

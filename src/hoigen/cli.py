@@ -64,7 +64,9 @@ def _cmd_train(args) -> None:
         objects = Path(args.objects) if args.objects else None
         result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
     else:
-        one_stage = ("max_minutes", "workers", "state_augment", "foot_weight", "contact_weight")
+        one_stage = (
+            "max_minutes", "workers", "state_augment", "state_augment_from", "foot_weight", "contact_weight"
+        )  # fmt: skip
         extra = {name: getattr(args, name) for name in one_stage}
         result = train_stage(args.stage, Path(args.data), Path(args.out), **extra, **kw)
     print(json.dumps(result, indent=1))
@@ -385,6 +387,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="P",
         help="motion stage: train this share of windows on states as smooth as the trajectory stage's "
         "(default: the preset's, 0.5 for cpu and paper, 0 for tiny)",
+    )
+    t.add_argument(
+        "--state-augment-from",
+        type=int,
+        default=None,
+        metavar="STEP",
+        help="motion stage: the first step that trains on the smoothed states (default: the preset's, "
+        "12000 of 20000 for cpu, 0 for paper)",
     )
     t.add_argument(
         "--foot-weight",

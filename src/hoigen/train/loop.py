@@ -83,10 +83,10 @@ class StepBatches(torch.utils.data.Dataset):
 
     def __getitem__(self, k: int):
         tc = self.tc
-        idx = batch_indices(tc.seed, self.start + k, self.data.num_samples, tc.batch_size)[
-            self.rank :: self.world
-        ]
-        return idx, self.data.batch(idx)
+        step = self.start + k
+        idx = batch_indices(tc.seed, step, self.data.num_samples, tc.batch_size)[self.rank :: self.world]
+        plain = self.data.plain_batch is not None and step < tc.state_augment_from
+        return idx, (self.data.plain_batch if plain else self.data.batch)(idx)
 
 
 def _as_is(item):
@@ -161,6 +161,7 @@ def train_stage(
     max_minutes: float | None = None,
     workers: int = 0,
     state_augment: float | None = None,
+    state_augment_from: int | None = None,
     foot_weight: float | None = None,
     contact_weight: float | None = None,
 ) -> dict:
@@ -175,7 +176,8 @@ def train_stage(
     ``run_dir/cache``; for goalnet, a furniture folder. ``tensorboard`` also writes the logged
     scalars to ``run_dir/<stage>/tb`` (needs the optional ``tensorboard`` package:
     ``pip install hoigen[tensorboard]``). ``state_augment`` overrides the preset's share of motion
-    windows trained on smoothed states (``TrainConfig.state_augment``), ``foot_weight`` and
+    windows trained on smoothed states (``TrainConfig.state_augment``), ``state_augment_from`` the
+    first step that trains on them (``TrainConfig.state_augment_from``), ``foot_weight`` and
     ``contact_weight`` the weights of its feet's loss terms.
     """
     from tqdm import tqdm
@@ -187,6 +189,10 @@ def train_stage(
         if not 0.0 <= state_augment <= 1.0:
             raise HoigenError(f"--state-augment must be in [0, 1], got {state_augment}")
         tc = replace(tc, state_augment=state_augment)
+    if state_augment_from is not None:
+        if state_augment_from < 0:
+            raise HoigenError(f"--state-augment-from must be a step >= 0, got {state_augment_from}")
+        tc = replace(tc, state_augment_from=state_augment_from)
     for name, w in (("foot_weight", foot_weight), ("contact_weight", contact_weight)):
         if w is not None:
             if not 0.0 <= w <= 100.0:

@@ -2,7 +2,10 @@
 
 Each preset maps a stage name to (model config, TrainConfig). ``paper`` has the published sizes
 (d 256, 4 layers, batch 256) with steps = the reference's epochs x (samples / batch) on the
-SAMP clips here; ``cpu`` is sized so that the whole chain trains in about two hours on two cores.
+SAMP clips here; ``cpu`` holds the recipes of the shipped weights, each stage's step count the one
+its held-out learning curve chose (docs/eval/motion_quality.md sections 7, 13, 25 and 26); the
+motion stage's 20,000 steps alone take about 3.2 hours on one thread (56 windows a second in its
+committed curve's log, checkpoints/learning_curve/motion/metrics.jsonl).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ class TrainConfig:
     # motion stage: the share of windows whose state condition is made as smooth as the trajectory
     # stage's output (hoigen.train.datasets.smoothed_states; docs/eval/motion_quality.md section 12)
     state_augment: float = 0.0
+    state_augment_from: int = 0  # the first step that augments (before it: the data's states only)
     # motion stage: weights of the feet's loss terms, the feet's L1 and that of the planted feet's
     # velocities (hoigen.models.motion.MotionDenoiser.loss); 0: the plain L1 of the reference
     foot_weight: float = 0.0
@@ -77,8 +81,8 @@ def _tiny() -> dict:
 
 
 def _cpu() -> dict:
-    # sized for two single-threaded processes on the 2-core machine, about an hour each
-    # (scripts/train_cpu_weights.sh): 1-thread throughput measured by benchmarks/train_throughput.py
+    # for two single-threaded processes on the 2-core machine (scripts/train_cpu_weights.sh):
+    # 1-thread throughput measured by benchmarks/train_throughput.py
     # no dropout: a budget this small is far from overfitting; condition dropout stays (for guidance)
     mid = dict(d_model=128, num_layers=3, num_heads=4, ffn_dim=512, dropout=0.0)
     return {
@@ -91,9 +95,11 @@ def _cpu() -> dict:
             TrainConfig(6000, 64, 3e-4, ema_decay=0.999, ckpt_every=500),
         ),
         "trajectory": (TrajectoryConfig(**mid), TrainConfig(3500, 64, 3e-4, ema_decay=0.999, ckpt_every=250)),
-        "motion": (
-            MotionConfig(**mid),
-            TrainConfig(5000, 32, 3e-4, ema_decay=0.999, ckpt_every=500, state_augment=0.5),
+        "motion": (  # the shipped recipe: 12,000 steps on the data's states, then 8,000 augmented
+            MotionConfig(**mid),  # (its learning curve, motion_quality.md sections 7, 12 and 13)
+            TrainConfig(
+                20000, 32, 3e-4, ema_decay=0.999, ckpt_every=500, state_augment=0.5, state_augment_from=12000
+            ),
         ),
         "goalpose-vqvae": (
             PartVQVAEConfig(dropout=0.0),

@@ -28,6 +28,9 @@ class StageData:
     batch: Callable[[np.ndarray], dict]  # sample indices (B,) -> nested dict of torch tensors
     stats: Stats  # the statistics the model needs at sampling time (saved in its checkpoint)
     info: dict
+    # the motion stage's batches without its smoothed-state share, for the steps before
+    # ``TrainConfig.state_augment_from``; None for the other stages (and where nothing is augmented)
+    plain_batch: Callable[[np.ndarray], dict] | None = None
 
 
 def to_torch(batch, device) -> dict:
@@ -88,6 +91,7 @@ def stage_data(
             lambda i: D.motion_batch(store, stats, w[i, 0], w[i, 1], state_augment),
             stats.subset(["pose", "state", "object_grid", "cylinder"]),
             info,
+            (lambda i: D.motion_batch(store, stats, w[i, 0], w[i, 1])) if state_augment > 0 else None,
         )
     if stage == "single-stage":
         from hoigen.models.single_stage import FRAMES_PER_TOKEN

@@ -121,3 +121,38 @@ def test_depth_near_reads_the_field_only_near_the_objects():
     np.testing.assert_array_equal(
         scene.depth_near(pts, po.BOX_PAD), np.maximum(near, other.depth_near(pts, po.BOX_PAD))
     )
+
+
+def test_each_round_reads_only_the_frames_that_changed_and_pushes_the_same(monkeypatch):
+    """The push keeps the move of a frame whose joints did not change since it was read (a move is a
+    function of its frame alone): the same joints to the bit as reading every frame every round."""
+    from scipy.ndimage import gaussian_filter1d
+
+    t = np.arange(120)
+    p = body_far_away(120)
+    depth = 0.06 * np.exp(-0.5 * ((t - 60) / 3.0) ** 2)
+    p[:, sk.RIGHT_WRIST] = np.stack([0.01 * t - 0.6, 0.5 - depth, np.zeros(120)], 1)
+    p[:, sk.RIGHT_ELBOW] = p[:, sk.RIGHT_WRIST] + [0.0, 0.25, 0.0]
+
+    def every_frame(positions):  # push_out as it was, every frame read every round
+        q = positions.copy()
+        lowest = np.minimum(q[..., 1], po.FLOOR)
+        for _ in range(po.ROUNDS):
+            move = po.body_moves(MATTRESS, q)
+            if not np.any(move):
+                break
+            q += gaussian_filter1d(move, po.SIGMA, axis=0, mode="nearest")
+            d = q - positions
+            n = np.linalg.norm(d, axis=-1, keepdims=True)
+            q = positions + d * np.minimum(1.0, po.MAX_PUSH / np.maximum(n, 1e-12))
+            q[..., 1] = np.maximum(q[..., 1], lowest)
+        return q
+
+    expected = every_frame(p)
+    read = []
+    body_moves = po.body_moves
+    monkeypatch.setattr(po, "body_moves", lambda field, q: read.append(len(q)) or body_moves(field, q))
+    out, moved = po.push_out(p, MATTRESS)
+    assert moved
+    np.testing.assert_array_equal(out, expected)
+    assert read[0] == 120 and max(read[1:]) < 60  # after the first round: the frames near the dip

@@ -148,8 +148,14 @@ def push_out(positions: np.ndarray, field) -> tuple[np.ndarray, bool]:
     p = np.array(positions, dtype=np.float64)
     lowest = np.minimum(p[..., 1], FLOOR)  # (T, 22): no push takes a joint below the floor
     moved = False
+    # body_moves is a function of each frame's joints alone: a frame whose joints did not change
+    # since the last round keeps its move (after the first round, most frames are far from any object)
+    move, read = np.zeros_like(p), np.full_like(p, np.nan)  # (T, 22, 3) each; NaN: never read
     for _ in range(ROUNDS):
-        move = body_moves(field, p)
+        changed = np.flatnonzero(np.any(p != read, axis=(1, 2)))  # (C,) frames to read again
+        if len(changed):
+            move[changed] = body_moves(field, p[changed])
+            read[changed] = p[changed]
         if not np.any(move):
             break
         moved = True

@@ -118,6 +118,7 @@ def test_codebook_usage_on_a_hand_built_case():
     assert usage["contact"] == pytest.approx({"fraction": 1.0, "perplexity": 8.0})
 
 
+@pytest.mark.slow  # 3 s: runs in CI's slow set
 def test_overfits_a_fixed_batch():
     torch.manual_seed(0)
     m = PartVQVAE(TINY)

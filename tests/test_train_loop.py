@@ -303,7 +303,7 @@ def test_state_augmentation_starts_at_its_step(tiny_cache):
 
     _, tc = preset("tiny", "motion", 4)
     data = stage_data("motion", tiny_cache, tiny_cache, state_augment=1.0)
-    plain = StepBatches(data, tc, 0, 1, 0)
+    plain = StepBatches(replace(data, batch=data.plain_batch), tc, 0, 1, 0)  # state_augment = 0
     switched = StepBatches(data, replace(tc, state_augment=1.0, state_augment_from=2), 0, 1, 0)
     augmented = StepBatches(data, replace(tc, state_augment=1.0), 0, 1, 0)
     resumed = StepBatches(data, replace(tc, state_augment=1.0, state_augment_from=2), 0, 1, 1)
@@ -311,7 +311,6 @@ def test_state_augmentation_starts_at_its_step(tiny_cache):
     def state(batches, k):
         return batches[k][1]["cond"]["state"]
 
-    plain.data = replace(data, batch=data.plain_batch)  # the state_augment = 0 batches
     for k in (0, 1):
         np.testing.assert_array_equal(state(switched, k), state(plain, k))
     for k in (2, 3):
@@ -321,6 +320,7 @@ def test_state_augmentation_starts_at_its_step(tiny_cache):
     np.testing.assert_array_equal(state(resumed, 1), state(switched, 2))
 
 
+@pytest.mark.slow  # three tiny trainings: runs in CI's slow set
 def test_one_run_with_the_switch_equals_plain_steps_resumed_with_augmentation(tiny_cache, tmp_path):
     """The shipped motion recipe as one run (``state_augment_from``) gives the weights of the way it
     was first made: plain steps, then ``--resume --state-augment`` for the rest."""

@@ -28,7 +28,8 @@ from hoigen.eval.body import foot_sliding
 from hoigen.eval.gait import ankle_lift_cm
 from hoigen.geometry.furniture import chair
 from hoigen.io.mesh import placement_matrix
-from hoigen.pipeline.generate import Request, generate
+from hoigen.pipeline.generate import generate
+from hoigen.pipeline.request import new_request, one_object
 from hoigen.pipeline.weights import load_weights
 
 
@@ -99,9 +100,8 @@ def main() -> None:
         print(f"(data: {len(rows)} clip approaches; each column's own min / median / max)")
     for d in (float(x) for x in a.distances.split(",")):
         for speeds in (None, (0.8, 1.6)):
-            req = Request(
-                mesh=mesh,
-                placement=placement_matrix(0.0, 0.0, 0.0),
+            req = new_request(
+                one_object(mesh, placement_matrix(0.0, 0.0, 0.0), "sit", None),
                 start=(0.0, d, 180.0),
                 samples=a.samples,
                 sampling=SamplingOptions(seed=1, walk_speeds=speeds),

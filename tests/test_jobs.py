@@ -14,6 +14,7 @@ from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
 from hoigen.io.mesh import write_mesh
 from hoigen.pipeline.jobs import read_jobs, run_jobs
+from hoigen.pipeline.request import build_request, request_options
 
 
 @pytest.fixture()
@@ -32,10 +33,10 @@ def jobs_file(tmp_path):
 def test_reads_defaults_and_paths(jobs_file):
     jobs = read_jobs(jobs_file)
     assert [j.id for j in jobs] == ["a", "job_00002", "c"]
-    o = jobs[1].options
-    assert o["sampling"].seed == 2 and o["samples"] == 1 and o["end"] is None and o["action"] == "sit"
-    assert o["sampling"].steps == 2 and o["sampling"].milestone_guidance == 0.5  # the sampling default
-    assert jobs[0].object == jobs_file.parent / "chair.obj"
+    req = build_request(jobs[1].fields, jobs[1].where, jobs_file.parent)
+    assert req.sampling.seed == 2 and req.samples == 1 and req.end is None and req.tasks == (("sit", None),)
+    assert req.sampling.steps == 2 and req.sampling.milestone_guidance == 0.5  # the sampling default
+    assert req.scene.path == str(jobs_file.parent / "chair.obj")
 
 
 def test_jobs_take_every_option_of_the_command_line(tmp_path):
@@ -49,7 +50,8 @@ def test_jobs_take_every_option_of_the_command_line(tmp_path):
     }  # fmt: skip
     path = tmp_path / "jobs.jsonl"
     path.write_text(json.dumps(line) + "\n")
-    o = read_jobs(path)[0].options
+    fields = read_jobs(path)[0].fields
+    o = request_options({k: v for k, v in fields.items() if k != "object"})
     assert o["sampling"].precision == "fp32" and o["sampling"].milestone_guidance == 1.0
     assert o["goal_source"] == "geometric" and o["foot_cleanup"] is True and o["hold_seconds"] == 1.5
     assert o["goal"] == (0.0, 0.5, 0.0, 180.0)

@@ -14,8 +14,9 @@ from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
 from hoigen.io.mesh import placement_matrix, write_mesh
-from hoigen.pipeline.generate import Request, generate
+from hoigen.pipeline.generate import generate
 from hoigen.pipeline.outputs import write_result
+from hoigen.pipeline.request import new_request, one_object
 from hoigen.pipeline.weights import load_weights
 
 
@@ -37,11 +38,12 @@ def chair_request(**kw):
         if k in kw:
             sampling[k] = kw.pop(k)
     base.update(kw)
-    req = Request(**base, sampling=SamplingOptions(**sampling))
+    placement = base.pop("placement")
     if "goal" not in kw:  # the chair's own annotated goal, placed like the chair
-        p = req.placement @ np.array([*g["pelvis_position"], 1.0])
-        req.goal = (p[0], p[1], p[2], yaw + 30.0)
-    return req
+        p = placement @ np.array([*g["pelvis_position"], 1.0])
+        base["goal"] = (p[0], p[1], p[2], yaw + 30.0)
+    scene = one_object(base.pop("mesh"), placement, base.pop("action"), None)
+    return new_request(scene, **base, sampling=SamplingOptions(**sampling))
 
 
 def test_chain_shapes_frames_and_phases(tiny_weights):

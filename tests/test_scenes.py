@@ -18,7 +18,8 @@ from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.io.mesh import placement_matrix, write_mesh
 from hoigen.io.scene import read_scene
-from hoigen.pipeline.scene import build_scene, check_point, check_tasks, goal_admissible
+from hoigen.pipeline.request import new_request
+from hoigen.pipeline.scene import build_scene, check_point, goal_admissible
 
 ROOM = Path(str(files("hoigen") / "assets" / "room" / "room.json"))
 
@@ -186,11 +187,12 @@ def test_geometry_checks_of_a_scene(tmp_path):
         {"name": "bed", "kind": "bed", "placement": [3, 0, 0]},
     ]
     walls = [[-2, -3, 5, -3], [5, -3, 5, 3], [5, 3, -2, 3], [-2, 3, -2, -3]]
-    scene = build_scene(read_scene(write_scene(tmp_path / "ok", two, walls=walls)))
+    sf = read_scene(write_scene(tmp_path / "ok", two, walls=walls))
+    scene = build_scene(sf)
     with pytest.raises(HoigenError, match="names no object of the scene .*chair, bed"):
-        check_tasks(scene, [("sit", "desk")])
-    with pytest.raises(HoigenError, match="names a wall"):
-        check_tasks(scene, [("sit", "wall_0")])
+        new_request(sf, [("sit", "desk")])
+    with pytest.raises(HoigenError, match="names no object of the scene"):
+        new_request(sf, [("sit", "wall_0")])
     with pytest.raises(HoigenError, match="start point .* inside or against 'bed'"):
         check_point(scene, "start", (3.0, 0.0, 0.0))
     with pytest.raises(HoigenError, match="end point .* outside the walls"):
@@ -292,7 +294,7 @@ def test_a_jobs_line_takes_a_scene_and_its_tasks(tmp_path, tiny_weights):
     with pytest.raises(HoigenError, match=r"jobs.jsonl:2.*names no object"):
         run_jobs(jobs, tmp_path / "out", tiny_weights, "cpu", progress=False)
     jobs.write_text(json.dumps(line) + "\n")
-    assert read_jobs(jobs)[0].object is None
+    assert read_jobs(jobs)[0].fields["scene"] == scene.name
     run_jobs(jobs, tmp_path / "out", tiny_weights, "cpu", progress=False)
     summary = json.loads((tmp_path / "out" / "room" / "summary.json").read_text())
     assert [t["object"] for t in summary["tasks"]] == ["chair", "sofa"]

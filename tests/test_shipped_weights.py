@@ -16,21 +16,20 @@ def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
     from hoigen.eval.body import pe_re
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
-    from hoigen.pipeline.generate import Request, generate
+    from hoigen.pipeline.generate import generate
+    from hoigen.pipeline.request import new_request, one_object
     from hoigen.pipeline.weights import load_weights
 
     mesh, goals = chair()
-    req = Request(
-        mesh=mesh,
-        placement=placement_matrix(0.0, 0.0, 0.0),
-        action="sit",
+    req = new_request(
+        one_object(mesh, placement_matrix(0.0, 0.0, 0.0), "sit", None),
         start=(0.4, 3.0, 190.0),
         end=(2.5, 2.5, 60.0),
         samples=2,
         sampling=SamplingOptions(seed=0, steps=20),
     )
     res = generate(req, load_weights())
-    for seq, goal in zip(res.sequences, res.goals, strict=True):
+    for seq, goal in zip(res.sequences, res.task_goals[0], strict=True):
         assert np.all(np.isfinite(seq.positions)) and np.all(np.isfinite(seq.rotations))
         # the end of the approach (seated, before getting up): the pelvis is over the goal
         t = seq.phases["approach"][1]
@@ -48,14 +47,15 @@ def test_the_demo_walk_plants_its_toes():
     from hoigen.eval.gait import toe_speed_floor
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
-    from hoigen.pipeline.generate import Request, generate
+    from hoigen.pipeline.generate import generate
+    from hoigen.pipeline.request import new_request, one_object
     from hoigen.pipeline.weights import load_weights
 
     weights = load_weights()
 
     def run(**kw):
-        req = Request(
-            mesh=chair()[0], placement=placement_matrix(0.0, 0.0, 0.0), action="sit", start=(0.4, 3.0, 190.0),
+        req = new_request(
+            one_object(chair()[0], placement_matrix(0.0, 0.0, 0.0), "sit", None), start=(0.4, 3.0, 190.0),
             end=(2.5, 2.5, 60.0), samples=2, sampling=SamplingOptions(seed=0), **kw,
         )  # fmt: skip
         return generate(req, weights).sequences

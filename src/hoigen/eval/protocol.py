@@ -157,12 +157,11 @@ def run_method(
     """The K sequences of one method on one clip (``goal_from_clip``: at the clip's own goal)."""
     if method == "gt":
         return [case.gt]
-    from hoigen.pipeline.generate import Request, generate
+    from hoigen.pipeline.generate import generate
+    from hoigen.pipeline.request import new_request, one_object
 
-    req = Request(
-        mesh=case.mesh_local,
-        placement=case.placement,
-        action=case.action,
+    req = new_request(
+        one_object(case.mesh_local, case.placement, case.action, case.name),
         start=case.start,
         end=case.end,
         start_pose=case.start_pose,
@@ -170,7 +169,6 @@ def run_method(
         sampling=sampling,
         goal=clip_goal(case) if goal_from_clip else None,
         method=method,
-        mesh_path=case.name,
     )
     return generate(req, weights).sequences
 

@@ -34,8 +34,9 @@ from hoigen.eval.body import foot_sliding, locomotion_frames, pe_re, penetration
 from hoigen.eval.bootstrap import bootstrap_ci, paired_bootstrap_diff
 from hoigen.eval.phases import success
 from hoigen.io.scene import SceneFile, SceneObject
+from hoigen.pipeline.ablations import ROOM_CHAINS
 
-SCENE_METHODS = ("hoigen", "astar", "no-obstacles")
+SCENE_METHODS = tuple(ROOM_CHAINS)
 METRICS = ("nontarget_penetration", "success", "path_ratio", "sliding", "seconds")
 GAP = 0.15  # m between footprints
 SUCCESS_CM = 30.0
@@ -198,14 +199,15 @@ def run_scenes(
 ) -> dict:
     """Per method, per room: the metrics averaged over the room's samples; ``kept`` (method -> list)
     collects the first six rooms' sequences."""
-    from hoigen.pipeline.generate import Request, generate, prepare
+    from hoigen.pipeline.generate import generate, prepare
+    from hoigen.pipeline.request import new_request
 
     out = {m: {k: [] for k in METRICS} for m in methods}
     for i, room in enumerate(rooms_):
         prepared = None
         for m in methods:
-            req = Request(
-                scene=room.scene, tasks=((room.action, room.target),), start=room.start, end=room.end,
+            req = new_request(
+                room.scene, ((room.action, room.target),), start=room.start, end=room.end,
                 samples=samples, method=m, sampling=SamplingOptions(seed=seed + i),
             )  # fmt: skip
             prepared = prepared or prepare(req)
@@ -214,7 +216,7 @@ def run_scenes(
             per = (time.perf_counter() - t0) / samples
             rows = [
                 sample_metrics(s, prepared.scene, room, g, per)
-                for s, g in zip(res.sequences, res.goals, strict=True)
+                for s, g in zip(res.sequences, res.task_goals[0], strict=True)
             ]
             for k in METRICS:
                 out[m][k].append(float(np.nanmean([r[k] for r in rows])))

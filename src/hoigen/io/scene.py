@@ -32,7 +32,7 @@ MAX_OBJECTS = 64
 
 @dataclass
 class SceneObject:
-    name: str
+    name: str | None  # None: the one object of a single-mesh request
     mesh: object  # trimesh.Trimesh in the object's own frame
     placement: np.ndarray  # (4, 4) object -> world
     mesh_path: str  # where it came from, for error messages
@@ -49,6 +49,9 @@ class SceneFile:
     tasks: list[tuple[str, str]] = field(default_factory=list)  # (action, object name)
     start: tuple[float, float, float] | None = None
     end: tuple[float, float, float] | None = None
+    # one mesh sensed alone (``hoigen generate --object``, the evaluation's clips): the single-object
+    # chains, its field built fresh, every seat admissible; False: a room planned around its objects
+    alone: bool = False
 
 
 def parse_task(text, where) -> tuple[str, str]:

@@ -147,3 +147,11 @@ CHAINS: dict[str, Chain] = {
     "no-walk-off": replace(HGHOI, milestones=milestones_over_object),
     "hoigen-paths": SCENE,  # the scene chain on one object: no path across it, beds from the side
 }
+# the methods of a room (hoigen.eval.scenes): ours keeps clear of the other objects; no-obstacles
+# senses the target alone
+ROOM_CHAINS: dict[str, Chain] = {"hoigen": SCENE, "astar": CHAINS["astar"], "no-obstacles": HGHOI}
+
+
+def chains_for(scene) -> dict[str, Chain]:
+    """The methods a request on ``scene`` (a ``SceneFile``) may name: one object's or a room's."""
+    return CHAINS if scene.alone else ROOM_CHAINS

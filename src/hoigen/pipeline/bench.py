@@ -45,13 +45,11 @@ def _request(samples: int, options: SamplingOptions):
     from hoigen.data.windows import FPS
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
-    from hoigen.pipeline.generate import Request
+    from hoigen.pipeline.request import new_request, one_object
 
     mesh, _ = chair()
-    return Request(
-        mesh=mesh,
-        placement=placement_matrix(0.0, 0.0, 0.0),
-        action="sit",
+    return new_request(
+        one_object(mesh, placement_matrix(0.0, 0.0, 0.0), "sit", None),
         start=(0.4, 3.0, 190.0),
         end=(2.5, 2.5, 60.0),
         samples=samples,
@@ -113,7 +111,8 @@ def run_scene_bench(weights_dir: Path | None, options: SamplingOptions | None = 
     from importlib.resources import files
 
     from hoigen.io.scene import read_scene
-    from hoigen.pipeline.generate import Request, generate, prepare
+    from hoigen.pipeline.generate import generate, prepare
+    from hoigen.pipeline.request import new_request
     from hoigen.pipeline.weights import load_weights
 
     options = options or SamplingOptions()
@@ -123,8 +122,8 @@ def run_scene_bench(weights_dir: Path | None, options: SamplingOptions | None = 
     for r in range(runs + 1):  # run 0 warms up (and fills the field cache)
         t0 = time.perf_counter()
         sf = read_scene(str(path))
-        req = Request(scene=sf, tasks=SCENE_TASKS, start=sf.start, end=sf.end, samples=1,
-                      sampling=replace(options, seed=r))  # fmt: skip
+        req = new_request(sf, SCENE_TASKS, start=sf.start, end=sf.end, samples=1,
+                          sampling=replace(options, seed=r))  # fmt: skip
         res = generate(req, w, prepare(req))
         res.seconds["total"] = time.perf_counter() - t0
         if r:

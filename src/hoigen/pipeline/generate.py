@@ -14,67 +14,35 @@ import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
-from typing import Literal
 
 import numpy as np
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.features import window_sums
 from hoigen.data.sequence import MotionSequence
-from hoigen.data.windows import FPS, MAX_MILESTONES, MILESTONE_SPACING
-from hoigen.diffusion import SamplingOptions
+from hoigen.data.windows import FPS
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
-from hoigen.io.scene import SceneFile
 from hoigen.pipeline import chain
-from hoigen.pipeline.ablations import CHAINS
-from hoigen.pipeline.goal import GOAL_SOURCES, ChosenGoal, GoalSource, choose_goals
-from hoigen.pipeline.scene import MAP_MARGIN, Scene, build_scene, check_point, check_tasks, goal_admissible
+from hoigen.pipeline.ablations import chains_for
+from hoigen.pipeline.goal import ChosenGoal, choose_goals
+from hoigen.pipeline.request import Request, placed
+from hoigen.pipeline.scene import MAP_MARGIN, Scene, build_scene, check_point, goal_admissible
 from hoigen.pipeline.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 from hoigen.pipeline.weights import ChainWeights
 
 ACTION_INDEX = {"sit": SIT, "lie": LIEDOWN}
-MAX_SAMPLES = 1000
 LABEL_HALF_WINDOW = 3  # frames each side of the labels' vote (0.1 s at 30 fps, as the data's contacts)
-SCENE_METHODS = ("hoigen", "astar", "no-obstacles")  # no-obstacles: the target sensed alone
-# the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a
-# person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
-MAX_WALK_METRES = 30.0
-LONGEST_LEG_SECONDS = (MAX_MILESTONES - 1) * MILESTONE_SPACING / FPS  # 36 s
-
-
-@dataclass
-class Request:
-    """One generation job. Positions in metres on the floor, yaw in degrees (see the module header)."""
-
-    mesh: object = None  # trimesh.Trimesh in the object's own frame (None with a scene)
-    placement: np.ndarray | None = None  # (4, 4) object -> world
-    action: Literal["sit", "lie"] = "sit"
-    start: tuple[float, float, float] = (0.0, 3.0, 180.0)
-    end: tuple[float, float, float] | None = None
-    start_pose: np.ndarray | None = None  # (264,) pose features in the start root frame; default standing
-    samples: int = 3
-    goal_source: GoalSource = "auto"
-    goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
-    hold_seconds: float = 3.0
-    method: str = "hoigen"  # a chain of hoigen.pipeline.ablations.CHAINS (the evaluation's baselines)
-    milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
-    foot_cleanup: bool = True  # hold planted feet, where the method does (hoigen.pipeline.foot_cleanup)
-    sampling: SamplingOptions = field(default_factory=SamplingOptions)
-    mesh_path: str | None = None  # for error messages
-    scene: SceneFile | None = None  # several objects and walls instead of ``mesh`` (hoigen.io.scene)
-    tasks: tuple[tuple[str, str], ...] = ()  # with a scene: (action, object name) in order
 
 
 @dataclass
 class Result:
     sequences: list[MotionSequence]
-    goals: list[ChosenGoal]  # per sample, of the first task
+    task_goals: list[list[ChosenGoal]]  # per task, per sample
     mesh_world: object  # the object, or every object and wall of a scene
     seconds: dict[str, float] = field(default_factory=dict)
-    task_goals: list[list[ChosenGoal]] = field(default_factory=list)  # per task, per sample
 
 
 def root_from_xz_yaw_deg(xzy) -> np.ndarray:
@@ -82,86 +50,52 @@ def root_from_xz_yaw_deg(xzy) -> np.ndarray:
     return planar.root_from_xz_yaw(x, z, np.radians(yaw))
 
 
-def check_choices(action: str, goal_source: str) -> None:
-    if action not in ACTION_INDEX:
-        raise HoigenError(f"unknown action {action!r}: choose sit or lie")
-    if goal_source not in GOAL_SOURCES:
-        raise HoigenError(f"unknown goal source {goal_source!r}: choose {', '.join(GOAL_SOURCES)}")
-
-
-def check_request(req: Request) -> object:
-    """The checks that need neither weights nor the object's field; returns the placed mesh (None
-    with a scene: ``prepare`` places its objects)."""
-    check_choices(req.action, req.goal_source)
-    if not 1 <= req.samples <= MAX_SAMPLES:
-        raise HoigenError(f"samples must be between 1 and {MAX_SAMPLES}, got {req.samples}")
-    methods = SCENE_METHODS if req.scene is not None else CHAINS
-    if req.method not in methods:
-        raise HoigenError(f"unknown method {req.method!r}; choose from {', '.join(methods)}")
-    if not 0.0 <= req.hold_seconds <= 60.0:
-        raise HoigenError(f"the hold must be 0-60 s, got {req.hold_seconds}")
-    if req.scene is not None:
-        for action, _ in req.tasks:
-            check_choices(action, req.goal_source)
-        bounds = np.array([[-np.inf] * 3, [np.inf] * 3])  # checked per object by build_scene
-        centre = np.mean([o.placement[[0, 2], 3] for o in req.scene.objects], axis=0)
-        mesh_world = None
-    else:
-        mesh_world = req.mesh.copy()
-        mesh_world.apply_transform(req.placement)
-        bounds = np.asarray(mesh_world.bounds)  # (2, 3)
-        size = bounds[1] - bounds[0]
-        if not 0.2 <= float(np.linalg.norm(size)) <= 12.0:
-            raise HoigenError(
-                f"object is {size.round(2).tolist()} m: absurdly {'small' if size.max() < 1 else 'large'}"
-                " (wrong units or scale?)",
-                req.mesh_path,
-            )
-        centre = 0.5 * (bounds[0] + bounds[1])[[0, 2]]
-    for name, xzy in (("start", req.start), ("end", req.end)):
-        if xzy is not None and np.linalg.norm(np.asarray(xzy[:2], float) - centre) > MAX_WALK_METRES:
-            raise HoigenError(
-                f"the {name} point ({xzy[0]:.2f}, {xzy[1]:.2f}) is "
-                f"{np.linalg.norm(np.asarray(xzy[:2], float) - centre):.1f} m from the object; the longest "
-                f"walk the model makes is {MAX_WALK_METRES:.0f} m ({LONGEST_LEG_SECONDS:.0f} s)"
-            )
-    return mesh_world
-
-
 @dataclass
 class Prepared:
-    """What ``prepare`` leaves for ``generate``: the placed mesh, its object field, the seconds taken
-    (with a scene: every object and wall as one mesh, the scene's field, and the ``Scene``)."""
+    """What ``prepare`` leaves for ``generate``: the placed mesh (a room's objects and walls as one),
+    its ``Scene`` (fields and floor map), the seconds taken."""
 
     mesh_world: object
-    field: ObjectField
+    scene: Scene
     seconds: float
-    scene: Scene | None = None
+
+    @property
+    def field(self):
+        """What the chain senses by default: the one object's field, or the room's."""
+        return self.scene.field.fields[0] if self.scene.alone else self.scene.field
 
 
 def prepare(req: Request, field: ObjectField | None = None) -> Prepared:
-    """Every check that needs no weights, cheapest first, so that they run before loading them;
-    builds the object's field (the sensing), which ``generate`` then uses.
+    """The checks that need geometry but no weights (the rest ran when the request was made), so
+    that they run before loading them; builds the objects' fields (the sensing), which ``generate``
+    then uses.
 
-    ``field``: the field of this same mesh and placement, built before (``hoigen serve`` keeps them:
-    building one is ~50 ms for a chair, more for a large mesh).
+    ``field``: the one object's field of this same mesh and placement, built before (``hoigen
+    serve`` keeps them: building one is ~50 ms for a chair, more for a large mesh).
     """
     t0 = time.perf_counter()
-    mesh_world = check_request(req)
     ends = [(name, xzy) for name, xzy in (("start", req.start), ("end", req.end)) if xzy is not None]
-    if req.scene is not None:
+    if not req.scene.alone:
         sc = build_scene(req.scene, points=[xzy[:2] for _, xzy in ends])
-        check_tasks(sc, req.tasks)
         for name, xzy in ends:
             check_point(sc, name, xzy)
-        return Prepared(sc.union_mesh(), sc.field, time.perf_counter() - t0, sc)
-    field_ = ObjectField(mesh_world, req.placement) if field is None else field
+        return Prepared(sc.union_mesh(), sc, time.perf_counter() - t0)
+    (obj,) = req.scene.objects
+    mesh_world = placed(obj)
+    field_ = ObjectField(mesh_world, obj.placement) if field is None else field
     for name, xzy in ends:
         x, z = float(xzy[0]), float(xzy[1])
         column = np.stack([np.full(12, x), np.linspace(0.1, 1.7, 12), np.full(12, z)], axis=1)
         if field_.distance(column).min() < 0.15:
             raise HoigenError(f"the {name} point ({x:.2f}, {z:.2f}) is inside or against the object")
-    return Prepared(mesh_world, field_, time.perf_counter() - t0)
+    # sensed alone, with a floor map for the chains that plan on it
+    xz = np.concatenate(
+        [np.asarray(mesh_world.bounds)[:, [0, 2]], *[np.asarray(e[:2], float)[None] for _, e in ends]]
+    )
+    floor = FloorMap([field_], xz.min(0) - MAP_MARGIN, xz.max(0) + MAP_MARGIN)
+    sensed = SceneField([field_], ["object"], 0, floor)
+    sc = Scene(obj.mesh_path, [None], [mesh_world], [obj.mesh_path], [], sensed, floor, alone=True)
+    return Prepared(mesh_world, sc, time.perf_counter() - t0)
 
 
 @dataclass
@@ -169,29 +103,22 @@ class Target:
     """One task of a generation: what to do on which object, and what the chain senses meanwhile."""
 
     action: str
-    name: str | None  # the object's name in a scene
+    name: str | None  # the object's name in a scene (None: the one object)
     mesh_world: object  # the target alone (the goal finder's input)
     goal_field: ObjectField  # the target alone
     field: object  # what the chain senses: the target, or the scene targeting it
     mesh_path: str | None
-    admissible: object = None  # goal -> bool (a scene's reachable, unblocked seats), None: all
+    admissible: object = None  # goal -> bool (a room's reachable, unblocked seats), None: all
 
 
 def targets(req: Request, prepared: Prepared) -> list[Target]:
-    """The tasks of ``req`` in order (one for a single object)."""
+    """The tasks of ``req`` in order."""
     sc = prepared.scene
-    if sc is None:  # one object: sensed alone, with a floor map for the chains that plan on it
-        f = prepared.field
-        ends = [np.asarray(e[:2], float) for e in (req.start, req.end) if e is not None]
-        xz = np.concatenate([np.asarray(prepared.mesh_world.bounds)[:, [0, 2]], *[e[None] for e in ends]])
-        floor = FloorMap([f], xz.min(0) - MAP_MARGIN, xz.max(0) + MAP_MARGIN)
-        sensed = SceneField([f], ["object"], 0, floor)
-        return [Target(req.action, None, prepared.mesh_world, f, sensed, req.mesh_path)]
     out = []
     for action, name in req.tasks:
         j = sc.index(name)
-        sensed = sc.field.fields[j] if req.method == "no-obstacles" else sc.field.targeting(name)
-        admissible = goal_admissible(sc, j, np.asarray(req.start[:2], float), action)
+        sensed = sc.field.fields[j] if req.method == "no-obstacles" else sc.field.targeting(sc.field.names[j])
+        admissible = None if sc.alone else goal_admissible(sc, j, np.asarray(req.start[:2], float), action)
         out.append(
             Target(action, name, sc.meshes[j], sc.field.fields[j], sensed, sc.mesh_paths[j], admissible)
         )
@@ -355,13 +282,9 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
         sequences = list(pool.map(lambda i: to_sequence(w, *features[i], phases[i], fit, feet), range(k)))
     timer.seconds["total"] = time.perf_counter() - t_total + (prepared.seconds if given else 0.0)
     seconds = {k_: round(v, 4) for k_, v in timer.seconds.items()}
-    return Result(sequences, task_goals[0], prepared.mesh_world, seconds, task_goals)
+    return Result(sequences, task_goals, prepared.mesh_world, seconds)
 
 
 def _chain(req: Request) -> chain.Chain:
-    """The method's chain; in a scene ours keeps clear of the other objects (``SCENE``)."""
-    from hoigen.pipeline.ablations import HGHOI, SCENE
-
-    if req.scene is None:
-        return CHAINS[req.method]
-    return {"hoigen": SCENE, "no-obstacles": HGHOI}.get(req.method) or CHAINS[req.method]
+    """The method's chain; in a room ours keeps clear of the other objects (``ROOM_CHAINS``)."""
+    return chains_for(req.scene)[req.method]

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hoigen.errors import HoigenError
-from hoigen.pipeline.request import FIELDS, request_options
+from hoigen.pipeline.request import FIELDS, check_choices, parse_tasks, request_options
 
 KEYS = {"id", *FIELDS}
 
@@ -36,17 +36,16 @@ KEYS = {"id", *FIELDS}
 @dataclass(frozen=True)
 class Job:
     id: str
-    object: Path | None  # None for a scene job
-    options: dict  # the Request's arguments but the mesh (hoigen.pipeline.request.request_options)
+    fields: dict  # the request's fields (hoigen.pipeline.request), paths relative to the JSONL file
     where: str  # FILE:LINE, for error messages
-    fields: dict | None = None  # a scene job's fields, for build_request (paths resolved when it runs)
 
 
 def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     """One JSONL line (``number`` counts from 1) -> Job; ``where`` names the file and line in errors.
 
-    Every field is parsed and checked here (``request_options``), so a bad line fails before any
-    model loads; the mesh is read when the job runs.
+    The fields are parsed here (``request_options``, ``parse_tasks``), so a bad line fails before
+    any model loads; the mesh or scene file is read, and the request made and checked, when the jobs
+    run (``run_jobs``, still before the weights load).
     """
     try:
         d = json.loads(line)
@@ -64,21 +63,15 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     if not job_id or "/" in job_id or "\\" in job_id or job_id.startswith("."):
         raise HoigenError(f"id {job_id!r} is not a plain folder name", where)
     fields = {"samples": 1, "seed": number, **d}
-    if scene:
-        from hoigen.io.scene import parse_task
-
-        if d.get("object") is not None:
-            raise HoigenError("give an object or a scene, not both", where)
-        tasks = d.get("tasks") or []
-        if not isinstance(tasks, list):
-            raise HoigenError(f"tasks must be a list such as ['sit:desk', 'lie:bed'], got {tasks!r}", where)
-        for t in tasks:
-            parse_task(t, where)
-        plain = {k: v for k, v in fields.items() if k not in ("scene", "tasks")}
-        return Job(job_id, None, request_options(plain, where, folder), where, fields)
-    obj = Path(fields.pop("object"))
-    options = request_options(fields, where, folder)
-    return Job(job_id, obj if obj.is_absolute() else (folder / obj).resolve(), options, where)
+    if scene and d.get("object") is not None:
+        raise HoigenError("give an object or a scene, not both", where)
+    parse_tasks(d.get("tasks"), where)
+    try:
+        check_choices(d.get("action") or "sit", d.get("goal_source") or "auto")
+    except HoigenError as e:
+        raise HoigenError(str(e), where) from None
+    request_options({k: v for k, v in fields.items() if k not in ("object", "scene", "tasks")}, where, folder)
+    return Job(job_id, fields, where)
 
 
 def read_jobs(path: str | Path) -> list[Job]:
@@ -126,8 +119,7 @@ def run_jobs(
     """
     from tqdm import tqdm
 
-    from hoigen.io.mesh import load_mesh
-    from hoigen.pipeline.generate import Request, check_request, generate
+    from hoigen.pipeline.generate import generate
     from hoigen.pipeline.outputs import write_result
     from hoigen.pipeline.request import build_request
     from hoigen.pipeline.weights import load_weights, resolve_device
@@ -135,22 +127,13 @@ def run_jobs(
     jobs = read_jobs(jobs_path)
     rank, world = shard_info()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     mine = jobs[rank::world]
     todo = [j for j in mine if not (out / j.id / "summary.json").exists()]
     meshes: dict[Path, object] = {}
-    requests = []
-    for j in todo:  # every request checked before the weights load (those needing a field: in generate)
-        if j.fields is not None:  # a scene: its file read (and checked) here
-            requests.append(build_request(j.fields, j.where, Path(jobs_path).parent))
-        else:
-            if j.object not in meshes:
-                meshes[j.object] = load_mesh(j.object)
-            requests.append(Request(mesh=meshes[j.object], mesh_path=str(j.object), **j.options))
-        try:
-            check_request(requests[-1])
-        except HoigenError as e:
-            raise HoigenError(str(e), j.where) from None
+    # every request made and checked before the weights load and the output folder appears (those
+    # checks that need a field: in generate)
+    requests = [build_request(j.fields, j.where, Path(jobs_path).parent, meshes=meshes) for j in todo]
+    out.mkdir(parents=True, exist_ok=True)
     body = None
     if smplx_model is not None:
         from hoigen.export.smplx_mesh import load_smplx_body

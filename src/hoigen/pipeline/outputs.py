@@ -22,18 +22,27 @@ import numpy as np
 from hoigen.data.clips import ACTIONS
 from hoigen.errors import HoigenError
 from hoigen.io.mesh import write_mesh
-from hoigen.pipeline.generate import Request, Result
+from hoigen.pipeline.generate import Result
+from hoigen.pipeline.request import Request
 
 if TYPE_CHECKING:
     from hoigen.export.smplx_mesh import SmplxBody
 
 
 def request_record(req: Request) -> dict:
-    """Every option of ``req`` (``dataclasses.asdict``) as JSON values; the mesh by its path."""
-    record = {f.name: getattr(req, f.name) for f in fields(req) if f.name != "mesh"}
+    """Every option of ``req`` as JSON values, under the names summary.json has always shown: a one
+    object's placement (4, 4) and action, the scene file's path and tasks for a room."""
+    sf = req.scene
+    room = not sf.alone
+    # a room's objects carry their own placements: the record shows the identity it always did
+    record = {"placement": np.eye(4) if room else sf.objects[0].placement, "action": req.tasks[0][0]}
+    record.update({f.name: getattr(req, f.name) for f in fields(req) if f.name not in ("scene", "tasks")})
     record["sampling"] = asdict(req.sampling)
-    record["scene"] = None if req.scene is None else req.scene.path
-    record["tasks"] = [f"{a}:{n}" for a, n in req.tasks]
+    record.update(
+        mesh_path=sf.path,
+        scene=sf.path if room else None,
+        tasks=[f"{a}:{n}" for a, n in req.tasks] if room else [],
+    )
     for k, v in record.items():
         if isinstance(v, np.ndarray):
             record[k] = np.round(v, 6).tolist()  # the placement matrix, a start pose
@@ -49,17 +58,16 @@ def _goal_record(g) -> dict:
 
 
 def summary_dict(req: Request, res: Result) -> dict:
-    tasks = [(req.action, None)] if req.scene is None else list(req.tasks)
     return {
         "samples": len(res.sequences),
         "frames": [s.num_frames for s in res.sequences],
         "fps": res.sequences[0].fps,
         "phases": [{k: list(v) for k, v in s.phases.items()} for s in res.sequences],
-        "goal": [_goal_record(g) for g in res.goals],
-        "action": req.action if req.scene is None else req.tasks[0][0],
+        "goal": [_goal_record(g) for g in res.task_goals[0]],
+        "action": req.tasks[0][0],
         "tasks": [
             {"action": a, "object": n, "goal": [_goal_record(g) for g in goals]}
-            for (a, n), goals in zip(tasks, res.task_goals or [res.goals], strict=True)
+            for (a, n), goals in zip(req.tasks, res.task_goals, strict=True)
         ],
         "start": list(req.start),
         "end": None if req.end is None else list(req.end),
@@ -137,7 +145,7 @@ def write_result(
         write_mesh(res.mesh_world, tmp / "object.obj")
         (tmp / "summary.json").write_text(json.dumps(summary_dict(req, res), indent=1))
         if viewer:
-            what = req.action if req.scene is None else ", ".join(f"{a} on {n}" for a, n in req.tasks)
+            what = ", ".join(a if n is None else f"{a} on {n}" for a, n in req.tasks)
             write_viewer(tmp / "viewer.html", res.sequences, res.mesh_world, title=f"hoigen: {what}")
         # 1. The earlier run steps aside (a rename cannot replace a non-empty folder) ...
         if real.exists():

@@ -30,14 +30,20 @@ Numbers come as ``"x,z,yaw"`` text (command line) or lists (JSON); relative path
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from dataclasses import fields as dataclass_fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hoigen.data.windows import FPS, MAX_MILESTONES, MILESTONE_SPACING
 from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
-from hoigen.pipeline.generate import Request, check_choices
+from hoigen.io.scene import SceneFile, SceneObject
+
+if TYPE_CHECKING:
+    from hoigen.pipeline.goal import GoalSource
 
 SAMPLING_FIELDS = tuple(
     f.name for f in dataclass_fields(SamplingOptions) if f.name != "eta"
@@ -46,6 +52,60 @@ FIELDS = (
     "object", "scene", "tasks", "placement", "action", "start", "end", "start_pose", "goal", "goal_source",
     "samples", "hold_seconds", "foot_cleanup", *SAMPLING_FIELDS,
 )  # fmt: skip
+ACTIONS = ("sit", "lie")
+MAX_SAMPLES = 1000
+MAX_HOLD_SECONDS = 60.0
+# the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a
+# person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
+MAX_WALK_METRES = 30.0
+LONGEST_LEG_SECONDS = (MAX_MILESTONES - 1) * MILESTONE_SPACING / FPS  # 36 s
+
+
+@dataclass
+class Request:
+    """One generation job: tasks on the objects of a scene (one object is a scene of one, ``alone``).
+    Positions in metres on the floor, yaw in degrees (see ``hoigen.pipeline.generate``). Made only by
+    ``new_request`` (checked there)."""
+
+    scene: SceneFile  # the objects and walls (hoigen.io.scene); ``one_object`` for a single mesh
+    tasks: tuple[tuple[str, str | None], ...]  # (action, object name) in order
+    start: tuple[float, float, float] = (0.0, 3.0, 180.0)
+    end: tuple[float, float, float] | None = None
+    start_pose: np.ndarray | None = None  # (264,) pose features in the start root frame; default standing
+    samples: int = 3
+    goal_source: GoalSource = "auto"
+    goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
+    hold_seconds: float = 3.0
+    method: str = "hoigen"  # a chain of hoigen.pipeline.ablations.chains_for(scene) (the baselines)
+    milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
+    foot_cleanup: bool = True  # hold planted feet, where the method does (hoigen.pipeline.foot_cleanup)
+    sampling: SamplingOptions = field(default_factory=SamplingOptions)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What a request may ask; ``hoigen serve`` passes its own (None: no limit beyond the rules)."""
+
+    samples: int | None = None
+    steps: int | None = None
+    tasks: int | None = None
+    frames: int | None = None  # the most a one-object sample can reach (walks and the hold)
+    total_frames: int | None = None  # the most all samples of a request can reach together
+
+
+def one_object(mesh, placement: np.ndarray, action: str, mesh_path: str | None) -> SceneFile:
+    """The scene of a single mesh (trimesh in its own frame) placed by ``placement`` (4, 4): one
+    unnamed object, sensed alone, with one task."""
+    obj = SceneObject(None, mesh, np.asarray(placement), mesh_path)
+    return SceneFile(mesh_path, [obj], tasks=[(action, None)], alone=True)
+
+
+def new_request(scene: SceneFile, tasks=None, limits: Limits | None = None, where=None, **options) -> Request:
+    """The one way to make a ``Request``: on ``scene`` (``tasks``: the scene file's by default), with
+    the other fields of ``Request`` as ``options``; checked (``check``) with ``limits``."""
+    req = Request(scene, tuple(scene.tasks if tasks is None else tasks), **options)
+    check(req, limits or Limits(), where)
+    return req
 
 
 def numbers(value, sizes: tuple[int, ...], what: str, where: str | None = None) -> tuple[float, ...]:
@@ -106,18 +166,15 @@ def sampling_options(fields: dict, where: str | None = None) -> SamplingOptions:
 
 
 def request_options(fields: dict, where: str | None = None, base: Path | None = None) -> dict:
-    """The ``Request`` arguments of ``fields`` but the mesh, parsed and checked (no file but a start
-    pose BVH is read)."""
+    """The ``Request`` arguments of ``fields`` but the scene and tasks, parsed (no file but a start
+    pose BVH is read), with the one object's ``placement`` (4, 4) and ``action``; the rules that
+    need no file are ``check``'s."""
     from hoigen.io.mesh import placement_matrix
 
     unknown = sorted(set(fields) - set(FIELDS))
     if unknown:
         raise HoigenError(f"unknown fields {', '.join(unknown)} (known: {', '.join(FIELDS)})", where)
     get = {k: v for k, v in fields.items() if v is not None}.get
-    try:
-        check_choices(get("action", "sit"), get("goal_source", "auto"))
-    except HoigenError as e:
-        raise HoigenError(str(e), where) from None
     placement = numbers(get("placement", "0,0,0"), (3, 4), "placement", where)
     if len(placement) == 4 and not 0.0 < placement[3] <= 100.0:
         raise HoigenError(f"the placement's scale must be in (0, 100], got {placement[3]}", where)
@@ -137,6 +194,15 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
     )
 
 
+def parse_tasks(tasks, where) -> tuple[tuple[str, str], ...]:
+    """A scene request's ``tasks`` field (None or a list of ``ACTION:OBJECT``) -> (action, name) pairs."""
+    from hoigen.io.scene import parse_task
+
+    if tasks is not None and not isinstance(tasks, list | tuple):
+        raise HoigenError(f"tasks must be a list such as ['sit:desk', 'lie:bed'], got {tasks!r}", where)
+    return tuple(parse_task(t, where) for t in tasks or ())
+
+
 def build_request(
     fields: dict,
     where: str | None = None,
@@ -144,59 +210,141 @@ def build_request(
     mesh=None,
     meshes: dict | None = None,
     scene=None,
+    limits: Limits | None = None,
 ) -> Request:
     """A checked ``Request`` from plain fields (see the module docstring).
 
     ``mesh``: (trimesh, name) given instead of the ``object`` field (the demo's bundled chair);
     ``meshes``: a cache path -> mesh shared by the jobs of one file; ``scene``: a ``SceneFile``
-    given instead of the ``scene`` field's file (``hoigen serve`` builds its scenes in memory).
+    given instead of the ``scene`` field's file (``hoigen serve`` builds its scenes in memory);
+    ``limits``: ``check``'s (``hoigen serve``'s own).
     """
     from hoigen.io.mesh import load_mesh
+    from hoigen.io.scene import read_scene
 
     options = request_options({k: v for k, v in fields.items() if k not in ("scene", "tasks")}, where, base)
-    if scene is not None or fields.get("scene") is not None:
-        return _scene_request(fields, options, where, base, scene)
-    if fields.get("tasks"):
-        raise HoigenError("tasks need a scene (--scene SCENE)", where)
-    if mesh is None:
-        if not isinstance(fields.get("object"), str | Path):
-            raise HoigenError("an object mesh path is needed", where)
-        path = _path(fields["object"], base)
-        cache = {} if meshes is None else meshes
-        if path not in cache:
-            cache[path] = load_mesh(path)
-        mesh = (cache[path], str(path))
-    return Request(mesh=mesh[0], mesh_path=mesh[1], **options)
-
-
-def _scene_request(fields: dict, options: dict, where, base: Path | None, sf=None) -> Request:
-    """A ``Request`` on a scene file (or the ``SceneFile`` ``sf``): its tasks and start / end unless
-    the fields give them."""
-    from hoigen.io.scene import parse_task, read_scene
-
+    placement, action = options.pop("placement"), options.pop("action")
+    tasks = parse_tasks(fields.get("tasks"), where)
+    if scene is None and fields.get("scene") is None:
+        if tasks:
+            raise HoigenError("tasks need a scene (--scene SCENE)", where)
+        if mesh is None:
+            if not isinstance(fields.get("object"), str | Path):
+                raise HoigenError("an object mesh path is needed", where)
+            path = _path(fields["object"], base)
+            cache = {} if meshes is None else meshes
+            if path not in cache:
+                cache[path] = load_mesh(path)
+            mesh = (cache[path], str(path))
+        return new_request(one_object(mesh[0], placement, action, mesh[1]), None, limits, where, **options)
     if fields.get("object") is not None:
         raise HoigenError("give an object or a scene, not both", where)
-    if sf is None:
+    if scene is None:
         if not isinstance(fields["scene"], str | Path):
             raise HoigenError(f"the scene must be a file path, got {fields['scene']!r}", where)
-        sf = read_scene(_path(fields["scene"], base))
-    tasks = fields.get("tasks")
-    if tasks is not None and not isinstance(tasks, list | tuple):
-        raise HoigenError(f"tasks must be a list such as ['sit:desk', 'lie:bed'], got {tasks!r}", where)
-    options["tasks"] = tuple(parse_task(t, where) for t in tasks) if tasks else tuple(sf.tasks)
+        scene = read_scene(_path(fields["scene"], base))
+    for end in ("start", "end"):  # the scene file's unless the fields give them
+        if fields.get(end) is None and getattr(scene, end) is not None:
+            options[end] = getattr(scene, end)
+    return new_request(scene, tasks or None, limits, where, **options)
+
+
+def check(req: Request, limits: Limits | None = None, where=None) -> None:
+    """Every rule of a request that needs neither weights nor an object's field, in one place; those
+    that need geometry are ``hoigen.pipeline.generate.prepare``'s. ``where`` names the request (a
+    jobs file's line) in the message."""
+    try:
+        _check_limits(req, limits or Limits())
+        _check_rules(req, where)
+    except HoigenError as e:
+        raise HoigenError(str(e), where) if where is not None and e.path != Path(where) else e from None
+
+
+def _check_limits(req: Request, lim: Limits) -> None:
+    """The limits of a server beyond the rules (none by default)."""
+    tasks = len(req.tasks)
+    if lim.tasks is not None and tasks > lim.tasks:
+        raise HoigenError(f"tasks: this server takes at most {lim.tasks}, got {tasks}")
+    if lim.samples is not None and req.samples > lim.samples:
+        raise HoigenError(f"samples: this server makes at most {lim.samples}, got {req.samples}")
+    if lim.steps is not None and req.sampling.steps > lim.steps:
+        raise HoigenError(f"steps: this server takes at most {lim.steps}, got {req.sampling.steps}")
+    # the most frames a sample can reach: every walk (one per task, and the leave) as long as the
+    # milestone stage makes one, and every hold
+    walks = tasks + (req.end is not None)
+    reach = round((walks * LONGEST_LEG_SECONDS + tasks * req.hold_seconds) * FPS) + 1
+    if lim.frames is not None and req.scene.alone and reach > lim.frames:
+        longest = (lim.frames - 1) / FPS - walks * LONGEST_LEG_SECONDS
+        raise HoigenError(
+            f"hold_seconds: {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s and a "
+            f"{req.hold_seconds:g} s hold can reach {reach} frames, past this server's {lim.frames}: "
+            f"hold at most {longest:.0f} s"
+        )
+    if lim.total_frames is not None and req.samples * reach > lim.total_frames:
+        raise HoigenError(
+            f"samples: {req.samples} sample(s) of {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s "
+            f"and {tasks} hold(s) of {req.hold_seconds:g} s can reach {req.samples * reach:,} frames in "
+            f"all, past this server's {lim.total_frames:,}: fewer samples, tasks or seconds of hold"
+        )
+
+
+def check_choices(action: str, goal_source: str) -> None:
+    from hoigen.pipeline.goal import GOAL_SOURCES
+
+    if action not in ACTIONS:
+        raise HoigenError(f"unknown action {action!r}: choose sit or lie")
+    if goal_source not in GOAL_SOURCES:
+        raise HoigenError(f"unknown goal source {goal_source!r}: choose {', '.join(GOAL_SOURCES)}")
+
+
+def _check_rules(req: Request, where) -> None:
+    from hoigen.pipeline.ablations import chains_for
+    from hoigen.pipeline.scene import check_object_size
+
+    sf = req.scene
+    for action, _ in req.tasks:
+        check_choices(action, req.goal_source)
+    if not 1 <= req.samples <= MAX_SAMPLES:
+        raise HoigenError(f"samples must be between 1 and {MAX_SAMPLES}, got {req.samples}")
+    methods = chains_for(sf)
+    if req.method not in methods:
+        raise HoigenError(f"unknown method {req.method!r}; choose from {', '.join(methods)}")
+    if not 0.0 <= req.hold_seconds <= MAX_HOLD_SECONDS:
+        raise HoigenError(f"the hold must be 0-60 s, got {req.hold_seconds}")
+    if sf.alone:
+        (obj,) = sf.objects
+        bounds = check_object_size(placed(obj), obj.mesh_path)  # (2, 3)
+        centre = 0.5 * (bounds[0] + bounds[1])[[0, 2]]
+    else:
+        _check_tasks(sf, req.tasks, where)
+        centre = np.mean([o.placement[[0, 2], 3] for o in sf.objects], axis=0)
+    for name, xzy in (("start", req.start), ("end", req.end)):
+        if xzy is not None and np.linalg.norm(np.asarray(xzy[:2], float) - centre) > MAX_WALK_METRES:
+            raise HoigenError(
+                f"the {name} point ({xzy[0]:.2f}, {xzy[1]:.2f}) is "
+                f"{np.linalg.norm(np.asarray(xzy[:2], float) - centre):.1f} m from the object; the longest "
+                f"walk the model makes is {MAX_WALK_METRES:.0f} m ({LONGEST_LEG_SECONDS:.0f} s)"
+            )
+
+
+def _check_tasks(sf: SceneFile, tasks, where) -> None:
+    """Every task names an object of the scene that is not a wall."""
     targets = [o.name for o in sf.objects if not o.wall]
-    for action, name in options["tasks"]:  # checked here, before any model loads (build_scene: again)
+    for action, name in tasks:
         if name not in targets:
             known = ", ".join(targets)
             scene = "the scene" + (f" {sf.path}" if where else "")  # without where, sf.path leads
             raise HoigenError(
                 f"task {action}:{name} names no object of {scene} (objects: {known})", where or sf.path
             )
-    if not options["tasks"]:
+    if not tasks:
         raise HoigenError(
             "the scene has no tasks: give --task ACTION:OBJECT (e.g. sit:chair)", where or sf.path
         )
-    for end in ("start", "end"):
-        if fields.get(end) is None and getattr(sf, end) is not None:
-            options[end] = getattr(sf, end)
-    return Request(scene=sf, mesh_path=sf.path, **options)
+
+
+def placed(obj: SceneObject):
+    """The object's mesh in the world (a copy)."""
+    mesh = obj.mesh.copy()
+    mesh.apply_transform(obj.placement)
+    return mesh

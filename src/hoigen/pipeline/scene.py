@@ -42,6 +42,7 @@ class Scene:
     walls: list[str]  # the names that are walls
     field: SceneField  # targeting the first object until told otherwise
     floor: FloorMap
+    alone: bool = False  # one object sensed alone (``hoigen.io.scene.SceneFile.alone``)
 
     def index(self, name: str) -> int:
         return self.names.index(name)
@@ -71,14 +72,7 @@ def _placed(sf: SceneFile) -> list[tuple[str, object, np.ndarray, str, bool]]:
     for o in sf.objects:
         mesh = o.mesh.copy()
         mesh.apply_transform(o.placement)
-        bounds = np.asarray(mesh.bounds)
-        size = float(np.linalg.norm(bounds[1] - bounds[0]))
-        if not 0.2 <= size <= (40.0 if o.wall else 12.0):
-            raise HoigenError(
-                f"object {o.name!r} is {np.round(bounds[1] - bounds[0], 2).tolist()} m: absurd (wrong units "
-                "or scale?)",
-                sf.path,
-            )
+        check_object_size(mesh, sf.path, o.name, 40.0 if o.wall else 12.0)
         out.append((o.name, mesh, o.placement, o.mesh_path, o.wall))
     for j, (x0, z0, x1, z1) in enumerate(sf.walls):
         length = float(np.hypot(x1 - x0, z1 - z0))
@@ -89,6 +83,24 @@ def _placed(sf: SceneFile) -> list[tuple[str, object, np.ndarray, str, bool]]:
     if len(set(names)) != len(names):
         raise HoigenError("object names must differ from the walls' names (wall_0, wall_1, ...)", sf.path)
     return out
+
+
+def check_object_size(mesh_world, where, name: str | None = None, largest: float = 12.0) -> np.ndarray:
+    """Refuse a placed mesh whose bounding box diagonal is outside 0.2 m - ``largest`` (wrong units or
+    scale); returns its bounds (2, 3). ``name``: the object's in a scene (None: the one object)."""
+    bounds = np.asarray(mesh_world.bounds)  # (2, 3)
+    size = bounds[1] - bounds[0]
+    if not 0.2 <= float(np.linalg.norm(size)) <= largest:
+        if name is None:
+            raise HoigenError(
+                f"object is {size.round(2).tolist()} m: absurdly {'small' if size.max() < 1 else 'large'}"
+                " (wrong units or scale?)",
+                where,
+            )
+        raise HoigenError(
+            f"object {name!r} is {np.round(size, 2).tolist()} m: absurd (wrong units or scale?)", where
+        )
+    return bounds
 
 
 def _check_overlaps(names, meshes, fields, walls: set, path) -> None:
@@ -136,20 +148,6 @@ def build_scene(sf: SceneFile, points: list | tuple = ()) -> Scene:
     walls = [n for n, *_, w in placed if w]
     paths = [p for *_, p, _ in placed]
     return Scene(sf.path, names, meshes, paths, walls, SceneField(fields, names, 0, floor), floor)
-
-
-def check_tasks(scene: Scene, tasks) -> None:
-    """Every task names an object of the scene that is not a wall."""
-    if not tasks:
-        raise HoigenError("the scene has no tasks: give --task ACTION:OBJECT (e.g. sit:chair)", scene.path)
-    for action, name in tasks:
-        if name not in scene.names:
-            known = ", ".join(n for n in scene.names if n not in scene.walls)
-            raise HoigenError(
-                f"task {action}:{name} names no object of the scene (objects: {known})", scene.path
-            )
-        if name in scene.walls:
-            raise HoigenError(f"task {action}:{name} names a wall", scene.path)
 
 
 def check_point(scene: Scene, what: str, xzy) -> None:

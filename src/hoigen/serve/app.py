@@ -131,11 +131,10 @@ class Server:
         )
 
     def build(self, fields):
-        """A checked Request from a JSON body, through the CLI's path (``build_request``, then
-        ``check_request``), with this server's limits; HoigenError otherwise. The request's mesh
+        """A checked Request from a JSON body, through the CLI's path (``build_request``, whose
+        ``check`` takes this server's limits); HoigenError otherwise. The request's mesh
         is the server's object ``fields["object"]``."""
-        from hoigen.data.windows import FPS
-        from hoigen.pipeline.generate import LONGEST_LEG_SECONDS, check_request
+        from hoigen.pipeline.request import Limits as RequestLimits
         from hoigen.pipeline.request import build_request
 
         if not isinstance(fields, dict):
@@ -144,40 +143,14 @@ class Server:
             if fields.get(name) is not None:
                 raise HoigenError(f"{name}: the server takes no {what} (hoigen generate does)")
         lim = self.limits
+        limits = RequestLimits(lim.samples, lim.steps, lim.tasks, lim.frames, lim.total_frames)
         if fields.get("scene") is not None:
             for name, why in NOT_WITH_SCENE.items():
                 if fields.get(name) is not None:
                     raise HoigenError(f"{name}: not with a scene ({why})")
             sf = scene_file(fields["scene"], self.mesh, lim.scene_objects, lim.scene_walls, lim.scene_faces)
-            req = build_request(fields, scene=sf)
-            if len(req.tasks) > lim.tasks:
-                raise HoigenError(f"tasks: this server takes at most {lim.tasks}, got {len(req.tasks)}")
-        else:
-            req = build_request(fields, mesh=self.mesh(fields.get("object")))
-        if req.samples > lim.samples:
-            raise HoigenError(f"samples: this server makes at most {lim.samples}, got {req.samples}")
-        if req.sampling.steps > lim.steps:
-            raise HoigenError(f"steps: this server takes at most {lim.steps}, got {req.sampling.steps}")
-        # the most frames a sample can reach: every walk (one per task, and the leave) as long as
-        # the milestone stage makes one, and every hold
-        tasks = len(req.tasks) if req.scene is not None else 1
-        walks = tasks + (req.end is not None)
-        reach = round((walks * LONGEST_LEG_SECONDS + tasks * req.hold_seconds) * FPS) + 1
-        if req.scene is None and reach > lim.frames:
-            longest = (lim.frames - 1) / FPS - walks * LONGEST_LEG_SECONDS
-            raise HoigenError(
-                f"hold_seconds: {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s and a "
-                f"{req.hold_seconds:g} s hold can reach {reach} frames, past this server's {lim.frames}: "
-                f"hold at most {longest:.0f} s"
-            )
-        if req.samples * reach > lim.total_frames:
-            raise HoigenError(
-                f"samples: {req.samples} sample(s) of {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s "
-                f"and {tasks} hold(s) of {req.hold_seconds:g} s can reach {req.samples * reach:,} frames in "
-                f"all, past this server's {lim.total_frames:,}: fewer samples, tasks or seconds of hold"
-            )
-        check_request(req)
-        return req
+            return build_request(fields, scene=sf, limits=limits)
+        return build_request(fields, mesh=self.mesh(fields.get("object")), limits=limits)
 
     def generate(self, req, oid: str, t0: float) -> bytes:
         """Generate (in the generation thread) on the object ``oid``, keep the result, answer the
@@ -185,11 +158,9 @@ class Server:
         from hoigen.pipeline.generate import generate, prepare
         from hoigen.viz.viewer import viewer_data
 
-        tasks = list(req.tasks) if req.scene is not None else [(req.action, None)]
-
         queued = time.perf_counter() - t0
-        if req.scene is None:
-            key = (oid, req.placement.tobytes())
+        if req.scene.alone:
+            key = (oid, req.scene.objects[0].placement.tobytes())
             prepared = prepare(req, self.fields.get(key))
             self.fields[key] = prepared.field
             self.fields.move_to_end(key)
@@ -204,10 +175,10 @@ class Server:
         data.update(
             id=rid,
             frames=[s.num_frames for s in res.sequences],
-            goals=[_goal(g) for g in res.goals],
+            goals=[_goal(g) for g in res.task_goals[0]],
             tasks=[
                 {"action": a, "object": n, "goals": [_goal(g) for g in goals]}
-                for (a, n), goals in zip(tasks, res.task_goals or [res.goals], strict=True)
+                for (a, n), goals in zip(req.tasks, res.task_goals, strict=True)
             ],
             seconds=res.seconds,
             queued_s=round(queued, 4),

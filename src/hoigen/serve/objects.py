@@ -1,7 +1,7 @@
 """The objects a request can name: the bundled furniture, and meshes uploaded to the server.
 
 An upload is read exactly as ``hoigen generate --object`` reads a file (``hoigen.io.mesh.load_mesh``)
-and then checked as a request's object is (``check_request``, unplaced), so that a mesh the CLI
+and then checked as a request's object is (``check_object_size``, unplaced), so that a mesh the CLI
 would refuse is refused at upload with the same one-line message, naming the user's file name
 instead of the server's temporary path.
 """
@@ -11,8 +11,6 @@ from __future__ import annotations
 import re
 import shutil
 from pathlib import Path
-
-import numpy as np
 
 from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
@@ -59,7 +57,7 @@ def read_upload(path: Path, name: str, max_faces: int):
     names ``name``.
     """
     from hoigen.io.mesh import load_mesh
-    from hoigen.pipeline.generate import Request, check_request
+    from hoigen.pipeline.scene import check_object_size
 
     shown = display_name(name)
     try:
@@ -72,7 +70,7 @@ def read_upload(path: Path, name: str, max_faces: int):
                 f"the mesh has {len(mesh.faces):,} faces; this server takes at most {max_faces:,}", shown
             )
         # the size check of a request, before anyone places it: wrong units are refused here
-        check_request(Request(mesh=mesh, placement=np.eye(4), start=None, mesh_path=shown))
+        check_object_size(mesh, shown)
     except BaseException:
         shutil.rmtree(path.parent, ignore_errors=True)
         raise

@@ -28,9 +28,9 @@ from hoigen.eval.body import foot_sliding
 from hoigen.eval.gait import ankle_lift_cm
 from hoigen.geometry.furniture import chair
 from hoigen.io.mesh import placement_matrix
+from hoigen.models.weights import load_weights
 from hoigen.pipeline.generate import generate
 from hoigen.pipeline.request import new_request, one_object
-from hoigen.pipeline.weights import load_weights
 
 
 def approach_figures(seq) -> dict:

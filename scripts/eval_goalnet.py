@@ -17,8 +17,8 @@ import torch
 from hoigen.data.goals import is_heldout
 from hoigen.geometry.object_field import ObjectField
 from hoigen.io.mesh import load_mesh
-from hoigen.pipeline.goal import geometric_goals, goalnet_goals, plausible
-from hoigen.pipeline.weights import load_weights
+from hoigen.models.weights import load_weights
+from hoigen.pipeline.engine.goal import geometric_goals, goalnet_goals, plausible
 
 
 def errors(goals, annotated):

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from hoigen.diffusion import SamplingOptions
-from hoigen.pipeline.bench import FRAMES, _request
+from hoigen.eval.bench import FRAMES, _request
+from hoigen.models.weights import load_weights
 from hoigen.pipeline.generate import generate
-from hoigen.pipeline.weights import load_weights
 
 
 def test_the_bench_request_has_its_frames(tiny_weights):

@@ -1,7 +1,7 @@
 """Training and sampling condition alike: one real window of the sofa clip through both paths.
 
 The training path is the stage batch of the feature cache (``hoigen.train.datasets``); the sampling
-path is the chain's stage function (``hoigen.pipeline.chain``), which senses the object around the
+path is the chain's stage function (``hoigen.pipeline.engine.chain``), which senses the object around the
 roots itself. Its call of the sampler is intercepted, so what is compared is exactly the condition
 tensors the denoiser would get.
 """
@@ -19,8 +19,8 @@ from hoigen.data.stats import Stats
 from hoigen.data.store import FeatureStore
 from hoigen.diffusion import SamplingOptions
 from hoigen.geometry.object_field import ObjectField
-from hoigen.pipeline import chain
-from hoigen.pipeline.weights import load_weights
+from hoigen.models.weights import load_weights
+from hoigen.pipeline.engine import chain
 from hoigen.train import datasets as D
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 
 from hoigen.data import skeleton as sk
-from hoigen.pipeline import foot_cleanup as fc
-from hoigen.pipeline.foot_cleanup import contact_runs, lock_feet, two_bone_ik
+from hoigen.pipeline.body import foot_cleanup as fc
+from hoigen.pipeline.body.foot_cleanup import contact_runs, lock_feet, two_bone_ik
 
 FPS = 30.0
 TOE = np.array([0.0, -0.08, 0.12])  # toe from ankle

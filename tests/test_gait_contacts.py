@@ -1,4 +1,4 @@
-"""The walk's alternating ankle contacts (hoigen.pipeline.gait)."""
+"""The walk's alternating ankle contacts (hoigen.pipeline.engine.gait)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import torch
 
 from hoigen.data.windows import FPS
-from hoigen.pipeline import gait
-from hoigen.pipeline.chain import Trajectory
+from hoigen.pipeline.engine import gait
+from hoigen.pipeline.engine.chain import Trajectory
 
 
 def walk(speed: float, frames: int = 300, stand: int = 0):
@@ -111,7 +111,7 @@ def test_no_sway_off_the_walk_and_the_legs_ends_stay():
 
 
 def test_gait_stage_sways_the_roots_and_recomputes_their_state_windows():
-    from hoigen.pipeline.chain import recompute_states
+    from hoigen.pipeline.engine.chain import recompute_states
 
     class Ctx:
         class sampling:

@@ -58,7 +58,7 @@ def test_a_long_narrow_step_is_sat_on_across():
     """An aerobic step 1.06 m long, 0.4 m wide, top at 0.3 m on two end risers: along its length the
     shins have nowhere to hang (the feet end in the riser), so the offered goals face across it, as the
     SAMP clips sit on such a step; the bench of 1.2 x 0.45 m is left its long-side goals."""
-    from hoigen.pipeline.goal import SCORE_RATIO
+    from hoigen.pipeline.engine.goal import SCORE_RATIO
 
     step = trimesh.util.concatenate(
         [_box((0.4, 0.05, 1.06), (0.0, 0.275, 0.0))]
@@ -159,7 +159,7 @@ def test_samples_sit_facing_away_from_the_backrest():
     """A chair's sideways seats (no backrest behind) are not offered; a sofa keeps its seats."""
     from hoigen.geometry import furniture
     from hoigen.geometry.object_field import ObjectField
-    from hoigen.pipeline.goal import geometric_goals
+    from hoigen.pipeline.engine.goal import geometric_goals
 
     chair, _ = furniture.chair()
     goals = geometric_goals(chair, ObjectField(chair, np.eye(4)), "sit")

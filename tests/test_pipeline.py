@@ -14,10 +14,10 @@ from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
 from hoigen.io.mesh import placement_matrix, write_mesh
+from hoigen.models.weights import load_weights
 from hoigen.pipeline.generate import generate
 from hoigen.pipeline.outputs import write_result
 from hoigen.pipeline.request import new_request, one_object
-from hoigen.pipeline.weights import load_weights
 
 
 def chair_request(**kw):
@@ -265,7 +265,7 @@ def test_missing_weights_and_nothing_written(tmp_path):
 def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance):
     """With walk_speeds the approach lasts what walking its distance takes at 0.8-1.6 m/s (plus the
     transition segments); the tiny model's length head alone knows nothing of the distance."""
-    from hoigen.pipeline.chain import SEGMENT_SECONDS, TRANSITION_SEGMENTS
+    from hoigen.pipeline.engine.chain import SEGMENT_SECONDS, TRANSITION_SEGMENTS
 
     w = load_weights(tiny_weights)
     req = chair_request(end=None, samples=4, walk_speeds=(0.8, 1.6), start=(0.0, distance, 180.0))
@@ -287,7 +287,7 @@ def test_length_band_and_restricted_draws():
     import torch
 
     from hoigen.models.milestone import sample_lengths
-    from hoigen.pipeline import chain
+    from hoigen.pipeline.engine import chain
 
     k = 3
     leg = chain.Leg(
@@ -329,7 +329,7 @@ def test_the_hold_is_generated_and_joins_without_a_jump(tiny_weights):
 
 
 def test_labels_vote_out_a_stray_frame_but_keep_a_real_segment():
-    from hoigen.pipeline import chain
+    from hoigen.pipeline.engine import chain
     from hoigen.pipeline.generate import _labels
 
     walk, sit = 1, 3

@@ -6,7 +6,7 @@ from hoigen.data import skeleton as sk
 from hoigen.eval.body import body_points
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.triangle_mesh import box
-from hoigen.pipeline import push_out as po
+from hoigen.pipeline.body import push_out as po
 
 # a mattress: 2 x 0.5 x 2 m, its top at y = 0.5, its near edge at z = -1
 MATTRESS = ObjectField(box((2.0, 0.5, 2.0), (0.0, 0.25, 0.0)), resolution=0.03, margin=0.2)

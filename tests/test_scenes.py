@@ -18,8 +18,8 @@ from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.io.mesh import placement_matrix, write_mesh
 from hoigen.io.scene import read_scene
+from hoigen.pipeline.engine.scene import build_scene, check_point, goal_admissible
 from hoigen.pipeline.request import new_request
-from hoigen.pipeline.scene import build_scene, check_point, goal_admissible
 
 ROOM = Path(str(files("hoigen") / "assets" / "room" / "room.json"))
 
@@ -121,7 +121,7 @@ def test_a_boxed_in_chair_has_no_reachable_seat_and_an_open_one_has(tmp_path):
     opened = build_scene(
         read_scene(write_scene(tmp_path / "b", [{"name": "chair", "kind": "chair", "placement": [0, 0, 0]}]))
     )
-    from hoigen.pipeline.goal import geometric_goals
+    from hoigen.pipeline.engine.goal import geometric_goals
 
     for scene, expected in ((boxed, False), (opened, True)):
         goals = geometric_goals(scene.meshes[0], scene.field.fields[0], "sit")
@@ -136,7 +136,7 @@ def test_a_seat_blocked_by_a_table_in_front_is_not_offered(tmp_path):
         {"name": "table", "kind": "table", "placement": [0, 0.75, 0]},
     ])  # fmt: skip
     scene = build_scene(read_scene(path))
-    from hoigen.pipeline.goal import geometric_goals
+    from hoigen.pipeline.engine.goal import geometric_goals
 
     goals = geometric_goals(scene.meshes[0], scene.field.fields[0], "sit")
     front = [g for g in goals if g.forward[2] > 0.9]
@@ -144,8 +144,8 @@ def test_a_seat_blocked_by_a_table_in_front_is_not_offered(tmp_path):
 
 
 def test_plans_go_around_the_objects(tmp_path):
-    from hoigen.pipeline.scene import BODY_RADIUS
-    from hoigen.pipeline.scene_paths import plan
+    from hoigen.pipeline.engine.scene import BODY_RADIUS
+    from hoigen.pipeline.engine.scene_paths import plan
 
     path = write_scene(tmp_path, [{"name": "sofa", "kind": "sofa", "placement": [0, 0, 0]}])
     scene = build_scene(read_scene(path), points=[(0, -2), (0, 2)])

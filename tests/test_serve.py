@@ -18,7 +18,7 @@ import pytest
 import trimesh
 
 from hoigen.export.files import read_npz
-from hoigen.pipeline.weights import default_weights_dir
+from hoigen.models.weights import default_weights_dir
 
 pytest.importorskip("fastapi", reason="the serve extra is not installed: pip install 'hoigen[serve]'")
 from fastapi.testclient import TestClient  # noqa: E402
@@ -51,7 +51,7 @@ def _field_cache(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def weights():
-    from hoigen.pipeline.weights import load_weights
+    from hoigen.models.weights import load_weights
 
     return load_weights()
 

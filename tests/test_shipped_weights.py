@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hoigen.pipeline.weights import default_weights_dir
+from hoigen.models.weights import default_weights_dir
 
 pytestmark = pytest.mark.skipif(
     not (default_weights_dir() / "motion" / "config.json").exists(),
@@ -16,9 +16,9 @@ def test_demo_chair_reaches_the_goal_and_stays_above_the_floor():
     from hoigen.eval.body import pe_re
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
+    from hoigen.models.weights import load_weights
     from hoigen.pipeline.generate import generate
     from hoigen.pipeline.request import new_request, one_object
-    from hoigen.pipeline.weights import load_weights
 
     mesh, goals = chair()
     req = new_request(
@@ -47,9 +47,9 @@ def test_the_demo_walk_plants_its_toes():
     from hoigen.eval.gait import toe_speed_floor
     from hoigen.geometry.furniture import chair
     from hoigen.io.mesh import placement_matrix
+    from hoigen.models.weights import load_weights
     from hoigen.pipeline.generate import generate
     from hoigen.pipeline.request import new_request, one_object
-    from hoigen.pipeline.weights import load_weights
 
     weights = load_weights()
 

@@ -8,8 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from hoigen.data import skeleton as sk
 from hoigen.geometry.kinematics import forward_kinematics, local_from_world_rotations
-from hoigen.pipeline.skeleton_fit import MAIN_CHILD, _align, fit_skeleton
-from hoigen.pipeline.weights import load_skeleton
+from hoigen.models.weights import load_skeleton
+from hoigen.pipeline.body.skeleton_fit import MAIN_CHILD, _align, fit_skeleton
 
 PARENTS = np.asarray(sk.BODY_PARENTS)
 

@@ -4,7 +4,7 @@ scipy's zero-phase Butterworth, keeps a step and removes jitter."""
 import numpy as np
 import pytest
 
-from hoigen.pipeline.traj_ops import lowpass_keep_ends, lowpass_kernel, savgol
+from hoigen.pipeline.engine.traj_ops import lowpass_keep_ends, lowpass_kernel, savgol
 
 
 @pytest.mark.parametrize("frames", [15, 16, 61, 301])

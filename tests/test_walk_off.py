@@ -6,8 +6,8 @@ from hoigen.data.clips import LIEDOWN, WALK
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.geometry.triangle_mesh import box
-from hoigen.pipeline.chain import STYLE_PIVOT, Context, Milestones, one_hot
-from hoigen.pipeline.path_milestones import WALK_CLEARANCE, walk_off_object
+from hoigen.pipeline.engine.chain import STYLE_PIVOT, Context, Milestones, one_hot
+from hoigen.pipeline.engine.path_milestones import WALK_CLEARANCE, walk_off_object
 
 # a bed 1 m wide (x) and 2 m long (z), 0.5 m high, centred on the origin
 BED = ObjectField(box((1.0, 0.5, 2.0), (0.0, 0.25, 0.0)), resolution=0.03, margin=0.2)

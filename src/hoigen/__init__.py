@@ -8,11 +8,14 @@ up, no circles; ``farm-studio look`` draws it):
                                finder; the noise scheduler, the sampling loop, ``SamplingOptions``
 3. ``io``                      file formats: BVH, meshes, scene files, atomic writes
 4. ``data``                    clips, skeleton mapping, features, windows, statistics, the cache
-5. ``models``, ``export``      the networks with their condition builders and checkpoints; the
-                               npz / BVH / GLB / SMPL-X files of a generated motion
+5. ``models``, ``export``      the networks with their condition builders, checkpoints and the
+                               chain's weights; the npz / BVH / GLB / SMPL-X files of a motion
 6. ``train``, ``viz``          stage batches, the loop, presets; pictures, the viewer, renders
-7. ``pipeline``                the chain of stages, requests, generation, jobs, outputs, the bench
-8. ``eval``                    the benchmark protocol and its metrics
+7. ``pipeline``                in three floors: ``pipeline.body`` the body fixes (skeleton fit,
+                               push out, planted feet); ``pipeline.engine`` the chain of stages,
+                               its methods, goals, a room and its paths; ``pipeline`` itself the
+                               front door: the request, generation, jobs, outputs
+8. ``eval``                    the benchmark protocol and its metrics, the speed bench
 9. ``cli``                     the command line
 """
 

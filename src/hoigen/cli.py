@@ -92,10 +92,10 @@ def _smplx_body(folder: str | None):
 
 def _run_generation(args, mesh=None) -> None:
     """Build and check the request, then load the weights, generate and write ``--out``."""
+    from hoigen.models.weights import load_weights, resolve_device
     from hoigen.pipeline.generate import generate, prepare
     from hoigen.pipeline.outputs import check_out, summary_dict, write_result
     from hoigen.pipeline.request import build_request
-    from hoigen.pipeline.weights import load_weights, resolve_device
 
     req = build_request(_request_fields(args), mesh=mesh)
     check_out(args.out)
@@ -142,7 +142,7 @@ def _cmd_serve(args) -> None:
         from hoigen.serve.app import default_threads, serve
     except ImportError as e:  # the server's packages are an extra
         raise HoigenError(f"hoigen serve needs {e.name}: pip install 'hoigen[serve]'") from None
-    from hoigen.pipeline.weights import resolve_device
+    from hoigen.models.weights import resolve_device
 
     if args.threads is not None and args.threads < 1:
         raise HoigenError(f"--threads must be at least 1, got {args.threads}")
@@ -196,7 +196,7 @@ def _cmd_evaluate(args) -> None:
 
 def _evaluate_scenes(args) -> None:
     from hoigen.eval.scenes import evaluate_scenes, markdown_scenes
-    from hoigen.pipeline.weights import load_weights, resolve_device
+    from hoigen.models.weights import load_weights, resolve_device
 
     if args.scenes < 1:
         raise HoigenError(f"--scenes must be at least 1, got {args.scenes}")
@@ -210,7 +210,7 @@ def _evaluate_scenes(args) -> None:
 
 
 def _cmd_bench(args) -> None:
-    from hoigen.pipeline.bench import format_scene_table, format_table, run_bench, run_scene_bench, write_json
+    from hoigen.eval.bench import format_scene_table, format_table, run_bench, run_scene_bench, write_json
     from hoigen.pipeline.request import sampling_options
 
     if args.scene:
@@ -275,6 +275,8 @@ DEMO_START_END = ("0.4,3.0,190", "2.5,2.5,60")  # the bundled chair's: a walk of
 
 
 def _add_generation_args(g, demo: bool) -> None:
+    from hoigen.pipeline.request import HOLD_HELP
+
     g.add_argument("--action", default="sit", choices=["sit", "lie"])
     start, end = DEMO_START_END if demo else ("0,3,180", "none")
     g.add_argument("--start", default=None, help=f"x,z,yaw (m, m, degrees; default {start}, or the scene's)")
@@ -282,6 +284,7 @@ def _add_generation_args(g, demo: bool) -> None:
         "--end", default=None, help=f"x,z,yaw to walk to afterwards (default {end}, or the scene's)"
     )
     g.add_argument("--samples", type=int, default=3)
+    g.add_argument("--hold-seconds", type=float, default=None, help=f"{HOLD_HELP} (0-60)")
     g.add_argument("--seed", type=int, default=0)
     _add_steps(g)
     _add_precision(g)
@@ -425,6 +428,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--object-pose", default="0,0,0", help="x,z,yaw[,scale] placement of the mesh")
     g.add_argument(
+        "--up-axis", default=None, choices=["y", "z"], help="the mesh's up axis (default y; z: a Z-up mesh)"
+    )
+    g.add_argument(
         "--scene",
         default=None,
         help="scene file (JSON or GLB: several objects, walls, tasks; see the README) instead of --object",
@@ -536,7 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("npz", nargs="+")
     r.add_argument("--object", default=None)
     r.add_argument("--out", required=True)
-    r.add_argument("--fps", type=int, default=15)
+    r.add_argument("--fps", type=int, default=15, help="frames per second, 1-30 (default 15)")
     r.set_defaults(func=_cmd_render)
     return p
 

@@ -159,7 +159,7 @@ class FrameFeatures:
     """What the condition builders read at a batch of frames (leading axes (...) shared by all fields).
 
     Read from the feature cache in training (``FeatureStore.frames``) and sensed around generated
-    roots at sampling time (``hoigen.pipeline.chain``), so that both build the same conditions.
+    roots at sampling time (``hoigen.pipeline.engine.chain``), so that both build the same conditions.
     """
 
     root: np.ndarray  # (..., 4) world planar root

@@ -41,7 +41,7 @@ class SamplingOptions:
     milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE
     eta: float = 1.0  # DDIM eta; the reference samples the stochastic variant
     # the length head's choice of N restricted to what a walk of the leg's distance takes at these
-    # speeds (m/s), plus the time to sit down or get up (hoigen.pipeline.chain.length_band), and legs
+    # speeds (m/s), plus the time to sit down or get up (hoigen.pipeline.engine.chain.length_band), and legs
     # beyond the data's 3.5 m walked in their far part; None: the head alone, which ignores the
     # distance (docs/eval/motion_quality.md)
     walk_speeds: tuple[float, float] | None = (0.8, 1.6)

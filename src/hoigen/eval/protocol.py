@@ -42,7 +42,7 @@ from hoigen.eval.phases import mid_interaction_frame, success
 from hoigen.eval.reference import SHIPPED_REFERENCE, FdReference, read_reference
 from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
-from hoigen.pipeline.ablations import CHAINS
+from hoigen.pipeline.engine.ablations import CHAINS
 
 # ours, the clips themselves, then every other chain (baselines, ablations)
 METHODS = ("hoigen", "gt", *(m for m in CHAINS if m != "hoigen"))
@@ -333,7 +333,7 @@ def run_methods(
 
     weights = None
     if any(m != "gt" for m in methods):
-        from hoigen.pipeline.weights import load_weights
+        from hoigen.models.weights import load_weights
 
         weights = load_weights(weights_dir)
     report_dir.mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,7 @@ A room (``random_room``, a pure function of the seed): walls around a random 5-8
 turned by a random multiple of 90 degrees (plus up to 10) and placed at random without overlapping
 (footprints 0.15 m apart), one of them the target (lie on beds, sit on the rest); a start and an end
 on free floor at least 1.5 m from the target, and the target reachable from the start (a seat whose
-approach is free, ``hoigen.pipeline.scene.goal_admissible``). Rooms without one are drawn again.
+approach is free, ``hoigen.pipeline.engine.scene.goal_admissible``). Rooms without one are drawn again.
 
 Per method (``hoigen``: obstacle-aware; ``astar``: A* milestones around every object; ``no-obstacles``:
 the single-object chain, which senses the target alone) and per sample:
@@ -34,7 +34,7 @@ from hoigen.eval.body import foot_sliding, locomotion_frames, pe_re, penetration
 from hoigen.eval.bootstrap import bootstrap_ci, paired_bootstrap_diff
 from hoigen.eval.phases import success
 from hoigen.io.scene import SceneFile, SceneObject
-from hoigen.pipeline.ablations import ROOM_CHAINS
+from hoigen.pipeline.engine.ablations import ROOM_CHAINS
 
 SCENE_METHODS = tuple(ROOM_CHAINS)
 METRICS = ("nontarget_penetration", "success", "path_ratio", "sliding", "seconds")
@@ -79,8 +79,8 @@ def _footprint(mesh, yaw_deg: float, x: float, z: float) -> np.ndarray:
 def random_room(rng: np.random.Generator, furniture: list[dict], meshes: dict) -> Room | None:
     """One room drawn with ``rng`` (see the module docstring); None when this draw has no valid task."""
     from hoigen.io.mesh import load_mesh, placement_matrix
-    from hoigen.pipeline.goal import geometric_goals
-    from hoigen.pipeline.scene import build_scene, check_point, goal_admissible
+    from hoigen.pipeline.engine.goal import geometric_goals
+    from hoigen.pipeline.engine.scene import build_scene, check_point, goal_admissible
 
     w, d = rng.uniform(5.0, 8.0), rng.uniform(4.5, 7.0)
     walls = np.array([[-w / 2, -d / 2, w / 2, -d / 2], [w / 2, -d / 2, w / 2, d / 2],
@@ -159,8 +159,8 @@ def rooms(objects_dir: Path, n: int, seed: int) -> list[Room]:
 def shortest_free_path(scene, start_xz: np.ndarray, goal_root: np.ndarray, action: str) -> float:
     """Metres of the shortest free walk start -> approach point -> goal (A* pulled tight)."""
     from hoigen.data.clips import LIEDOWN, SIT
-    from hoigen.pipeline.scene import BODY_RADIUS
-    from hoigen.pipeline.scene_paths import approach_or_front, plan
+    from hoigen.pipeline.engine.scene import BODY_RADIUS
+    from hoigen.pipeline.engine.scene_paths import approach_or_front, plan
 
     ap = approach_or_front(scene.floor, goal_root, LIEDOWN if action == "lie" else SIT)
     poly = plan(scene.floor, np.asarray(start_xz, float), ap, BODY_RADIUS)
@@ -268,7 +268,7 @@ def plot_rooms(rooms_: list[Room], runs: dict, png: Path, shown: int = 6) -> Non
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hoigen.pipeline.scene import build_scene
+    from hoigen.pipeline.engine.scene import build_scene
 
     rooms_ = rooms_[:shown]
     cols = min(3, len(rooms_))

@@ -142,6 +142,11 @@ def placement_matrix(x: float, z: float, yaw_deg: float, scale: float = 1.0) -> 
     return m
 
 
+# a mesh's own up axis -> +Y up: Z-up (Blender, many CAD exports; front -Y) turns -90 degrees about X,
+# (x, y, z) -> (x, z, -y), so its floor z = 0 becomes y = 0 and its -Y front faces +Z
+UP_AXES = {"y": np.eye(4), "z": np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])}
+
+
 def parse_placement(text: str) -> np.ndarray:
     """Parse ``"x,z,yaw[,scale]"`` (metres, degrees, factor) into a (4, 4) object-to-world matrix.
 

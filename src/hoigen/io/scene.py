@@ -41,7 +41,7 @@ class SceneObject:
 
 @dataclass
 class SceneFile:
-    """What a scene file holds; checks that need geometry are ``hoigen.pipeline.scene``'s."""
+    """What a scene file holds; checks that need geometry are ``hoigen.pipeline.engine.scene``'s."""
 
     path: str
     objects: list[SceneObject]

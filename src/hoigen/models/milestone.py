@@ -59,7 +59,7 @@ def milestone_conditions(stats: Stats, start: FrameFeatures, goal: FrameFeatures
     """The 8 condition arrays of start -> goal legs, z-scored, keyed by ``CONDITION_KEYS``.
 
     ``start`` and ``goal`` (B, ...) need root, pose, action, grid and cyl. One builder for training
-    (``hoigen.train.datasets``, features from the cache) and sampling (``hoigen.pipeline.chain``,
+    (``hoigen.train.datasets``, features from the cache) and sampling (``hoigen.pipeline.engine.chain``,
     features sensed around the generated roots); the single-stage baseline uses it too.
     """
     values = (

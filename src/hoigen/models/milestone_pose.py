@@ -38,7 +38,8 @@ def milestone_pose_conditions(
     """The condition arrays of the milestone poses, z-scored, keyed by ``CONDITION_KEYS``.
 
     start_pose, goal_pose : (B, 264); ``milestones`` (B, N, ...) needs grid, state and cyl at every
-    milestone. One builder for training (``hoigen.train.datasets``) and sampling (``hoigen.pipeline.chain``).
+    milestone. One builder for training (``hoigen.train.datasets``) and sampling
+    (``hoigen.pipeline.engine.chain``).
     """
     values = (
         stats["pose"].z(start_pose),

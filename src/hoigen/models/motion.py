@@ -53,7 +53,7 @@ def motion_conditions(
     key_poses : (R, 264) raw keyframe poses; key_rows : (S, 91) long, 1 + r at a frame whose keyframe
         is ``key_poses[r]``, 0 elsewhere (row 0 of the keyframe rows is the zero pose of a frame
         without one, as in training).
-    One builder for training (``hoigen.train.datasets``) and sampling (``hoigen.pipeline.chain``).
+    One builder for training (``hoigen.train.datasets``) and sampling (``hoigen.pipeline.engine.chain``).
     """
     key_z = np.concatenate([np.zeros((1, key_poses.shape[-1])), stats["pose"].z(key_poses)])  # (1 + R, 264)
     values = (stats["cylinder"].z(rows.cyl), stats["state"].z(rows.state), frames, key_z, key_rows)

@@ -42,7 +42,7 @@ def trajectory_conditions(stats: Stats, start: FrameFeatures, end: FrameFeatures
     """The 8 condition arrays of segments between two milestones, z-scored, keyed by ``CONDITION_KEYS``.
 
     ``start`` and ``end`` (S, ...) need root, state, action, grid and cyl. One builder for training
-    (``hoigen.train.datasets``) and sampling (``hoigen.pipeline.chain``).
+    (``hoigen.train.datasets``) and sampling (``hoigen.pipeline.engine.chain``).
     """
     values = (
         stats["state"].z(start.state),

@@ -25,13 +25,13 @@ from hoigen.errors import HoigenError
 from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
-from hoigen.pipeline import chain
-from hoigen.pipeline.ablations import chains_for
-from hoigen.pipeline.goal import ChosenGoal, choose_goals
+from hoigen.models.weights import ChainWeights
+from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
+from hoigen.pipeline.engine import chain
+from hoigen.pipeline.engine.ablations import chains_for
+from hoigen.pipeline.engine.goal import ChosenGoal, choose_goals
+from hoigen.pipeline.engine.scene import MAP_MARGIN, Scene, build_scene, check_point, goal_admissible
 from hoigen.pipeline.request import Request, placed
-from hoigen.pipeline.scene import MAP_MARGIN, Scene, build_scene, check_point, goal_admissible
-from hoigen.pipeline.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
-from hoigen.pipeline.weights import ChainWeights
 
 ACTION_INDEX = {"sit": SIT, "lie": LIEDOWN}
 LABEL_HALF_WINDOW = 3  # frames each side of the labels' vote (0.1 s at 30 fps, as the data's contacts)

@@ -119,10 +119,10 @@ def run_jobs(
     """
     from tqdm import tqdm
 
+    from hoigen.models.weights import load_weights, resolve_device
     from hoigen.pipeline.generate import generate
     from hoigen.pipeline.outputs import write_result
     from hoigen.pipeline.request import build_request
-    from hoigen.pipeline.weights import load_weights, resolve_device
 
     jobs = read_jobs(jobs_path)
     rank, world = shard_info()

@@ -16,7 +16,8 @@ start_pose         BVH whose first frame is the start   standing
 goal               explicit pelvis goal x, y, z, yaw    found on the object
 goal_source        auto, goalnet or geometric           auto
 samples            1 ... 1000                           3
-hold_seconds       0 ... 60                             3
+hold_seconds       0 ... 60 (``HOLD_HELP``)             3
+up_axis            y or z: the mesh's up axis           y
 foot_cleanup       true / false                         true
 steps, seed,       the ``SamplingOptions``              ``SamplingOptions()``
 precision,
@@ -43,18 +44,25 @@ from hoigen.errors import HoigenError
 from hoigen.io.scene import SceneFile, SceneObject
 
 if TYPE_CHECKING:
-    from hoigen.pipeline.goal import GoalSource
+    from hoigen.pipeline.engine.goal import GoalSource
 
 SAMPLING_FIELDS = tuple(
     f.name for f in dataclass_fields(SamplingOptions) if f.name != "eta"
 )  # steps, seed, ...
 FIELDS = (
     "object", "scene", "tasks", "placement", "action", "start", "end", "start_pose", "goal", "goal_source",
-    "samples", "hold_seconds", "foot_cleanup", *SAMPLING_FIELDS,
+    "samples", "hold_seconds", "foot_cleanup", "up_axis", *SAMPLING_FIELDS,
 )  # fmt: skip
 ACTIONS = ("sit", "lie")
 MAX_SAMPLES = 1000
 MAX_HOLD_SECONDS = 60.0
+# what hold_seconds is: the still part between the walk's sitting down and getting up. The walk's
+# own last milestones sit down (the demo chair with a hold of 0: labelled Sit from frame ~280 to 424,
+# 4.7-4.9 s), so 0 means up again at once once seated, not no sitting
+HOLD_HELP = (
+    "seconds held seated or lying between sitting down and getting up (default 3; 0: up again at once, "
+    "the walk's own sitting down still takes its last 4-5 s)"
+)
 # the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a
 # person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
 MAX_WALK_METRES = 30.0
@@ -76,9 +84,9 @@ class Request:
     goal_source: GoalSource = "auto"
     goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
     hold_seconds: float = 3.0
-    method: str = "hoigen"  # a chain of hoigen.pipeline.ablations.chains_for(scene) (the baselines)
+    method: str = "hoigen"  # a chain of hoigen.pipeline.engine.ablations.chains_for(scene) (the baselines)
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
-    foot_cleanup: bool = True  # hold planted feet, where the method does (hoigen.pipeline.foot_cleanup)
+    foot_cleanup: bool = True  # hold planted feet, where the method does (hoigen.pipeline.body.foot_cleanup)
     sampling: SamplingOptions = field(default_factory=SamplingOptions)
 
 
@@ -167,9 +175,9 @@ def sampling_options(fields: dict, where: str | None = None) -> SamplingOptions:
 
 def request_options(fields: dict, where: str | None = None, base: Path | None = None) -> dict:
     """The ``Request`` arguments of ``fields`` but the scene and tasks, parsed (no file but a start
-    pose BVH is read), with the one object's ``placement`` (4, 4) and ``action``; the rules that
-    need no file are ``check``'s."""
-    from hoigen.io.mesh import placement_matrix
+    pose BVH is read), with the one object's ``placement`` (4, 4), ``up_axis`` and ``action``; the
+    rules that need no file are ``check``'s."""
+    from hoigen.io.mesh import UP_AXES, placement_matrix
 
     unknown = sorted(set(fields) - set(FIELDS))
     if unknown:
@@ -178,9 +186,12 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
     placement = numbers(get("placement", "0,0,0"), (3, 4), "placement", where)
     if len(placement) == 4 and not 0.0 < placement[3] <= 100.0:
         raise HoigenError(f"the placement's scale must be in (0, 100], got {placement[3]}", where)
-    end, pose_path = get("end"), get("start_pose")
+    end, pose_path, up = get("end"), get("start_pose"), get("up_axis", "y")
+    if up not in UP_AXES:
+        raise HoigenError(f"up_axis must be y or z, got {up!r}", where)
     return dict(
         placement=placement_matrix(*placement),
+        up_axis=up,
         action=get("action", "sit"),
         start=numbers(get("start", "0,3,180"), (3,), "start", where),
         end=None if end in (None, "none") else numbers(end, (3,), "end", where),
@@ -219,11 +230,11 @@ def build_request(
     given instead of the ``scene`` field's file (``hoigen serve`` builds its scenes in memory);
     ``limits``: ``check``'s (``hoigen serve``'s own).
     """
-    from hoigen.io.mesh import load_mesh
+    from hoigen.io.mesh import UP_AXES, load_mesh
     from hoigen.io.scene import read_scene
 
     options = request_options({k: v for k, v in fields.items() if k not in ("scene", "tasks")}, where, base)
-    placement, action = options.pop("placement"), options.pop("action")
+    placement, action, up = options.pop("placement"), options.pop("action"), options.pop("up_axis")
     tasks = parse_tasks(fields.get("tasks"), where)
     if scene is None and fields.get("scene") is None:
         if tasks:
@@ -236,9 +247,13 @@ def build_request(
             if path not in cache:
                 cache[path] = load_mesh(path)
             mesh = (cache[path], str(path))
+        if up != "y":  # turned into the mesh itself: the object's local frame stays +Y up
+            mesh = (mesh[0].copy().apply_transform(UP_AXES[up]), mesh[1])
         return new_request(one_object(mesh[0], placement, action, mesh[1]), None, limits, where, **options)
     if fields.get("object") is not None:
         raise HoigenError("give an object or a scene, not both", where)
+    if up != "y":
+        raise HoigenError("up_axis applies to an object; a scene file's meshes are +Y up", where)
     if scene is None:
         if not isinstance(fields["scene"], str | Path):
             raise HoigenError(f"the scene must be a file path, got {fields['scene']!r}", where)
@@ -289,7 +304,7 @@ def _check_limits(req: Request, lim: Limits) -> None:
 
 
 def check_choices(action: str, goal_source: str) -> None:
-    from hoigen.pipeline.goal import GOAL_SOURCES
+    from hoigen.pipeline.engine.goal import GOAL_SOURCES
 
     if action not in ACTIONS:
         raise HoigenError(f"unknown action {action!r}: choose sit or lie")
@@ -298,8 +313,8 @@ def check_choices(action: str, goal_source: str) -> None:
 
 
 def _check_rules(req: Request, where) -> None:
-    from hoigen.pipeline.ablations import chains_for
-    from hoigen.pipeline.scene import check_object_size
+    from hoigen.pipeline.engine.ablations import chains_for
+    from hoigen.pipeline.engine.scene import check_object_size
 
     sf = req.scene
     for action, _ in req.tasks:

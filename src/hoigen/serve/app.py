@@ -220,7 +220,7 @@ def _error(status: int, message: str, **headers) -> JSONResponse:
 
 def _field_doc() -> dict:
     """The JSON schema of POST /generate's body, from the request module's field list."""
-    from hoigen.pipeline.request import FIELDS
+    from hoigen.pipeline.request import FIELDS, HOLD_HELP
 
     numbers = {"type": "array", "items": {"type": "number"}}
     kinds = {
@@ -231,7 +231,8 @@ def _field_doc() -> dict:
         "end": ({"anyOf": [numbers, {"type": "string", "enum": ["none"]}]}, "x, z, yaw to walk to after"),
         "goal": (numbers, "explicit pelvis goal x, y, z, yaw instead of finding one"),
         "samples": ({"type": "integer"}, "how many motions (default 3)"),
-        "hold_seconds": ({"type": "number"}, "seconds seated or lying (default 3)"),
+        "hold_seconds": ({"type": "number"}, HOLD_HELP),
+        "up_axis": ({"type": "string", "enum": ["y", "z"]}, "the mesh's up axis (default y; z: a Z-up mesh)"),
         "foot_cleanup": ({"type": "boolean"}, "hold planted feet (default true)"),
         "steps": ({"type": "integer"}, "DDIM steps per stage"),
         "seed": ({"type": "integer"}, "random seed (default 0)"),
@@ -475,7 +476,7 @@ def serve(host: str, port: int, weights_dir=None, device: str = "cpu", threads: 
     loads or listens), then run the app on uvicorn until interrupted."""
     import uvicorn
 
-    from hoigen.pipeline.weights import load_weights
+    from hoigen.models.weights import load_weights
 
     sock = listen(host, port)
     weights = load_weights(weights_dir, device)

@@ -57,7 +57,7 @@ def read_upload(path: Path, name: str, max_faces: int):
     names ``name``.
     """
     from hoigen.io.mesh import load_mesh
-    from hoigen.pipeline.scene import check_object_size
+    from hoigen.pipeline.engine.scene import check_object_size
 
     shown = display_name(name)
     try:

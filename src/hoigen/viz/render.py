@@ -17,12 +17,15 @@ import numpy as np
 
 from hoigen.data.sequence import MotionSequence
 from hoigen.data.skeleton import BODY_PARENTS, PELVIS
+from hoigen.errors import HoigenError
 from hoigen.export.files import check_sequence
 from hoigen.io.atomic import atomic_write
 
 SAMPLE_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf")
 OBJECT_COLOUR = "#c9a46c"
 VIEWS = (("top", 0, 2), ("front", 0, 1))  # name, horizontal axis, vertical axis
+
+MAX_FPS = 30  # the motions' own rate: more repeats frames
 
 
 def _limits(seqs: Sequence[MotionSequence], mesh, h: int, v: int, aspect: float) -> tuple[tuple, tuple]:
@@ -85,8 +88,8 @@ def render_gif(
         check_sequence(s)
         if s.num_frames < 1:
             raise ValueError("every sequence needs at least one frame")
-    if not fps > 0:
-        raise ValueError(f"fps must be positive, got {fps}")
+    if not 1 <= fps <= MAX_FPS:
+        raise HoigenError(f"fps must be between 1 and {MAX_FPS} (the motions' own rate), got {fps}")
     width, height = int(size[0]), int(size[1])
     dpi = 100
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
@@ -135,6 +138,15 @@ def render_gif(
         images.append(Image.fromarray(rgb.copy()).quantize(colors=64, method=Image.Quantize.MEDIANCUT))
     with atomic_write(path) as f:
         images[0].save(
-            f, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0
-        )
+            f, format="GIF", save_all=True, append_images=images[1:], duration=gif_delays(len(images), fps),
+            loop=0,
+        )  # fmt: skip
     return Path(path)
+
+
+def gif_delays(frames: int, fps: float) -> list[int]:
+    """Per-frame delays in ms, whole centiseconds (all a GIF stores) whose running sum stays within
+    half a centisecond of the true time: 15 fps alternates 70 and 60 ms (6.67 cs on average), where
+    one rounded delay played 60 ms frames, 11 % fast."""
+    ends = np.round(np.arange(1, frames + 1) * 100.0 / fps)  # (F,) centiseconds since the start
+    return (np.diff(ends, prepend=0.0) * 10).astype(int).tolist()

@@ -226,7 +226,7 @@ window.addEventListener('drop', (ev) => {
 });
 
 // ---- walls: a rectangle of four segments, each drawn as a see-through pane of the walls' height
-const WALL_HEIGHT = 2.4;  // hoigen.pipeline.scene's (its walls are 10 cm thick boxes over the segments)
+const WALL_HEIGHT = 2.4;  // hoigen.pipeline.engine.scene's (its walls are 10 cm thick boxes over the segments)
 const walls = new THREE.Group();
 scene.add(walls);
 const wallMaterial = new THREE.MeshLambertMaterial(

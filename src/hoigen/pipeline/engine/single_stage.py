@@ -18,7 +18,7 @@ from hoigen.data import windows as W
 from hoigen.errors import HoigenError
 from hoigen.geometry import planar
 from hoigen.models.single_stage import FRAME_DIM, FRAMES_PER_TOKEN, single_stage_conditions
-from hoigen.pipeline import chain
+from hoigen.pipeline.engine import chain
 
 
 def single_stage_leg(ctx: chain.Context, leg: chain.Leg) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:

@@ -91,15 +91,14 @@ def check_object_size(mesh_world, where, name: str | None = None, largest: float
     bounds = np.asarray(mesh_world.bounds)  # (2, 3)
     size = bounds[1] - bounds[0]
     if not 0.2 <= float(np.linalg.norm(size)) <= largest:
+        shown = "[" + ", ".join(f"{v:.3g}" for v in size) + "]"  # 3 digits: a 0.5 mm object is not [0.0, ...]
         if name is None:
             raise HoigenError(
-                f"object is {size.round(2).tolist()} m: absurdly {'small' if size.max() < 1 else 'large'}"
+                f"object is {shown} m: absurdly {'small' if size.max() < 1 else 'large'}"
                 " (wrong units or scale?)",
                 where,
             )
-        raise HoigenError(
-            f"object {name!r} is {np.round(size, 2).tolist()} m: absurd (wrong units or scale?)", where
-        )
+        raise HoigenError(f"object {name!r} is {shown} m: absurd (wrong units or scale?)", where)
     return bounds
 
 

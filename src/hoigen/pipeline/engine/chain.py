@@ -6,7 +6,7 @@ or root frames (right-handed, +Y up, metres, 30 fps; roots are planar (x, z, fx,
 K samples (and all their segments and windows) into one model call, and builds its model's
 conditions with the builder next to the model, the one training uses. A ``Chain`` holds the stage
 callables; ``run_leg`` runs one leg (start -> goal) through them, so our method, a baseline or an
-ablation is a chain with some stages replaced (``hoigen.pipeline.ablations``).
+ablation is a chain with some stages replaced (``hoigen.pipeline.engine.ablations``).
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from hoigen.models.milestone import milestone_conditions
 from hoigen.models.milestone_pose import milestone_pose_conditions
 from hoigen.models.motion import motion_conditions
 from hoigen.models.trajectory import trajectory_conditions
-from hoigen.pipeline import traj_ops
-from hoigen.pipeline.weights import ChainWeights
+from hoigen.models.weights import ChainWeights
+from hoigen.pipeline.engine import traj_ops
 
 STYLE_PIVOT = slice(F.PIVOT * 9 + 4, F.PIVOT * 9 + 9)  # the current action weights inside a state
 STYLE_ALL = np.concatenate([np.arange(k * 9 + 4, k * 9 + 9) for k in range(F.NUM_TRAJ_SAMPLES)])
@@ -491,17 +491,17 @@ class Chain:
 
     Signatures: ``goal_pose(ctx, goal_root, goal_height, action) -> (K, 264)``,
     ``milestones(ctx, leg) -> Milestones``, ``trajectory(ctx, ms) -> Trajectory``, ``gait(ctx, tr) ->
-    Trajectory``, where set, then gives the walk its feet's contacts (``hoigen.pipeline.gait``),
+    Trajectory``, where set, then gives the walk its feet's contacts (``hoigen.pipeline.engine.gait``),
     ``milestone_poses(ctx, tr, leg) -> list of (N_k, 264)``, ``motion(ctx, tr, poses, leg) -> list of
     (T_k, 264)``, ``hold(ctx, leg ends, frames) -> list of (roots, poses, states)``.
     ``whole_leg(ctx, leg) -> list of (roots, poses, states)``, where set, replaces the four leg stages
     by one model (the single-stage baseline). ``settle(poses, states, first, hold, goal_height,
     action) -> poses``, where set, adjusts a finished sample's heights to each task's goal
-    (``hoigen.pipeline.seat_height``); ``refine(positions, rotations, offsets, field) -> (positions,
+    (``hoigen.pipeline.engine.seat_height``); ``refine(positions, rotations, offsets, field) -> (positions,
     rotations)``, where set, fits the skeleton of a finished sample with its joints kept out of the
-    objects (``hoigen.pipeline.push_out``); ``feet(positions, rotations, offsets, fps) -> (positions,
+    objects (``hoigen.pipeline.body.push_out``); ``feet(positions, rotations, offsets, fps) -> (positions,
     rotations)``, where set, then holds the planted feet of the fitted skeleton
-    (``hoigen.pipeline.foot_cleanup``).
+    (``hoigen.pipeline.body.foot_cleanup``).
     """
 
     goal_pose: Callable = goal_pose_stage

@@ -20,7 +20,7 @@ import torch
 from hoigen.errors import HoigenError
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.sensors import object_centre_to_world, object_grid_local
-from hoigen.pipeline.weights import ChainWeights
+from hoigen.models.weights import ChainWeights
 
 GoalSource = Literal["auto", "goalnet", "geometric"]
 GOAL_SOURCES = ("auto", "goalnet", "geometric")
@@ -74,6 +74,21 @@ def goalnet_goals(
     return [ChosenGoal(p, f, "goalnet") for p, f in zip(pos_w, fwd_w, strict=True)]
 
 
+def _looks_z_up(mesh_world, action: str) -> bool:
+    """Whether the finder finds a place to ``action`` on the mesh turned from Z-up to Y-up (only
+    asked once it found none as given)."""
+    from hoigen.geometry.goal_finder import find_goals
+    from hoigen.io.mesh import UP_AXES
+
+    turned = mesh_world.copy()
+    turned.apply_transform(UP_AXES["z"])
+    turned.apply_translation([0.0, -turned.bounds[0][1], 0.0])  # back on the floor
+    try:
+        return bool(find_goals(turned, action))
+    except HoigenError:
+        return False
+
+
 def geometric_goals(
     mesh_world, field: ObjectField, action: str, mesh_path=None, admissible=None
 ) -> list[ChosenGoal]:
@@ -81,9 +96,14 @@ def geometric_goals(
     none that ``admissible`` accepts)."""
     from hoigen.geometry.goal_finder import find_goals
 
-    found = find_goals(mesh_world, action, field=field, mesh_path=mesh_path)
-    if not found:
-        raise HoigenError(f"the object has no surface to {action} on", mesh_path)
+    try:
+        found = find_goals(mesh_world, action, field=field, mesh_path=mesh_path)
+        if not found:
+            raise HoigenError(f"the object has no surface to {action} on", mesh_path)
+    except HoigenError as e:
+        if not _looks_z_up(mesh_world, action):
+            raise
+        raise HoigenError(f"{e}; the mesh looks Z-up: pass --up-axis z") from None
     goals = [
         ChosenGoal(np.asarray(g.position, float), np.asarray(g.forward, float), "geometric", float(g.score))
         for g in found

@@ -34,7 +34,7 @@ from hoigen.data.clips import ACTIONS
 from hoigen.data.features import PIVOT
 from hoigen.data.windows import FPS
 from hoigen.geometry import planar
-from hoigen.pipeline.chain import CONTACTS, Context, Trajectory, recompute_states
+from hoigen.pipeline.engine.chain import CONTACTS, Context, Trajectory, recompute_states
 
 DUTY = 0.6  # share of a stride a foot is down
 STRIDE_HZ = (0.50, 0.11)  # stride frequency a + b v (v in m/s)

@@ -1,7 +1,7 @@
 """The methods the evaluation compares, as chains: ours, the paper's ablations (Table 2), the baselines.
 
-``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.chain.Chain``) with the milestones of long legs
-walked in their far part, stray interaction labels walked and walking milestones moved off the
+``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.engine.chain.Chain``) with the milestones of
+long legs walked in their far part, stray interaction labels walked and walking milestones moved off the
 object (``clean_milestones``), the walk given an alternating gait's ankle contacts (``gait_stage``),
 the seated body at its goal's height (``settle_on_goal``), the body pushed out of the object
 (``fit_clear``) and planted feet held (``lock_and_fit``).
@@ -13,19 +13,20 @@ The others replace a stage by a stand-in of the same signature:
 - ``no-milestone-poses``: no milestone-pose network: every interior milestone takes the start pose
   before the first milestone labelled with the goal action and the goal pose from there on;
 - ``no-milestones`` and ``astar``: milestones placed along a straight line or an A* path
-  (``hoigen.pipeline.path_milestones``) instead of sampled;
-- ``single-stage``: one DDPM for each whole leg (``hoigen.pipeline.single_stage``);
+  (``hoigen.pipeline.engine.path_milestones``) instead of sampled;
+- ``single-stage``: one DDPM for each whole leg (``hoigen.pipeline.engine.single_stage``);
 - ``still-hold``: the pose at the end of the approach held still, the reference's hold;
-- ``no-seat-height``: the seated body left at the motion stage's height (``hoigen.pipeline.seat_height``);
+- ``no-seat-height``: the seated body left at the motion stage's height
+  (``hoigen.pipeline.engine.seat_height``);
 - ``no-push-out``: joints left where the motion stage put them, inside the object or not;
 - ``no-foot-lock``: the toes left to creep where the motion stage plants them;
 - ``no-gait``: the walk's ankle contacts left as the trajectory stage blurs them (no alternating gait);
-- ``no-sway``: the gait's contacts without the roots' sway (``hoigen.pipeline.gait.stance_sway``);
+- ``no-sway``: the gait's contacts without the roots' sway (``hoigen.pipeline.engine.gait.stance_sway``);
 - ``no-label-cleaning``: the milestones' stray Sit / Lie labels kept (``uncleaned_milestones``);
 - ``no-walk-off``: walking milestones left where sampled, over the object or not;
 - ``trajectory-milestone-states``: the trajectory DDPM's roots with the milestones' states
   interpolated between them instead of its own per-frame states;
-- ``hoigen-paths``: ``SCENE``, the chain of scenes (``hoigen.pipeline.scene_paths``), on one object.
+- ``hoigen-paths``: ``SCENE``, the chain of scenes (``hoigen.pipeline.engine.scene_paths``), on one object.
 Conventions: roots planar (x, z, fx, fz), +Y up, metres, 30 fps.
 """
 
@@ -37,8 +38,10 @@ from functools import partial
 import numpy as np
 
 from hoigen.data import windows as W
-from hoigen.pipeline import traj_ops
-from hoigen.pipeline.chain import (
+from hoigen.pipeline.body.foot_cleanup import lock_and_fit
+from hoigen.pipeline.body.push_out import fit_clear
+from hoigen.pipeline.engine import traj_ops
+from hoigen.pipeline.engine.chain import (
     STYLE_PIVOT,
     Chain,
     Context,
@@ -50,19 +53,17 @@ from hoigen.pipeline.chain import (
     still_hold,
     trajectory_milestone_states,
 )
-from hoigen.pipeline.foot_cleanup import lock_and_fit
-from hoigen.pipeline.gait import gait_stage
-from hoigen.pipeline.path_milestones import (
+from hoigen.pipeline.engine.gait import gait_stage
+from hoigen.pipeline.engine.path_milestones import (
     clean_labels,
     clean_milestones,
     far_walk_milestones,
     path_milestones,
     walk_off_object,
 )
-from hoigen.pipeline.push_out import fit_clear
-from hoigen.pipeline.scene_paths import scene_milestones, scene_trajectory
-from hoigen.pipeline.seat_height import keep_height, settle_on_goal
-from hoigen.pipeline.single_stage import single_stage_leg
+from hoigen.pipeline.engine.scene_paths import scene_milestones, scene_trajectory
+from hoigen.pipeline.engine.seat_height import keep_height, settle_on_goal
+from hoigen.pipeline.engine.single_stage import single_stage_leg
 
 
 def standing_goal_pose(

@@ -31,8 +31,8 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data.skeleton import BODY_BONES as BONES
-from hoigen.pipeline.foot_cleanup import LEGS, shift_ankle
-from hoigen.pipeline.skeleton_fit import FLOOR, fit_skeleton
+from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
+from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton
 
 TOLERANCE = 0.01  # m inside that is left alone (a pelvis pressing into a cushion)
 CLEARANCE = 0.005  # m outside where a pushed joint ends

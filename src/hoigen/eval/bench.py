@@ -85,7 +85,7 @@ def run_bench(
 ) -> dict:
     """Time the default sampling (``options``), a batch of 10 and ``reference_steps`` DDIM steps."""
     from hoigen.diffusion.sampling import use_bf16
-    from hoigen.pipeline.weights import load_weights
+    from hoigen.models.weights import load_weights
 
     options = options or SamplingOptions()
     w = load_weights(weights_dir, device=device)
@@ -111,9 +111,9 @@ def run_scene_bench(weights_dir: Path | None, options: SamplingOptions | None = 
     from importlib.resources import files
 
     from hoigen.io.scene import read_scene
+    from hoigen.models.weights import load_weights
     from hoigen.pipeline.generate import generate, prepare
     from hoigen.pipeline.request import new_request
-    from hoigen.pipeline.weights import load_weights
 
     options = options or SamplingOptions()
     w = load_weights(weights_dir, device=device)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hoigen.pipeline.chain import STYLE_PIVOT
+from hoigen.pipeline.engine.chain import STYLE_PIVOT
 
 MAX_SHIFT = 0.3  # m: a larger gap is a wrong goal, not a seat height
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data import skeleton as sk
-from hoigen.pipeline.skeleton_fit import fit_skeleton
+from hoigen.pipeline.body.skeleton_fit import fit_skeleton
 
 HEIGHT = 0.05  # m above the floor (a standing SAMP toe: -0.02 to +0.02)
 SPEED = 0.6  # m/s: faster is a swing (the data's swinging toe: 1.5-4 m/s)

@@ -25,8 +25,8 @@ import numpy as np
 from hoigen.data import windows as W
 from hoigen.data.clips import IDLE, WALK
 from hoigen.geometry.object_field import ObjectField
-from hoigen.pipeline import traj_ops
-from hoigen.pipeline.chain import (
+from hoigen.pipeline.engine import traj_ops
+from hoigen.pipeline.engine.chain import (
     STYLE_PIVOT,
     Context,
     Leg,

@@ -20,8 +20,8 @@ import numpy as np
 
 from hoigen.data import windows as W
 from hoigen.data.clips import LIEDOWN, SIT, WALK
-from hoigen.pipeline import traj_ops
-from hoigen.pipeline.chain import (
+from hoigen.pipeline.engine import traj_ops
+from hoigen.pipeline.engine.chain import (
     STYLE_PIVOT,
     Context,
     Leg,
@@ -32,7 +32,7 @@ from hoigen.pipeline.chain import (
     recompute_states,
     trajectory_stage,
 )
-from hoigen.pipeline.path_milestones import (
+from hoigen.pipeline.engine.path_milestones import (
     NEAR_METRES,
     SPEED,
     astar,
@@ -40,7 +40,7 @@ from hoigen.pipeline.path_milestones import (
     cut_before_end,
     milestones_along,
 )
-from hoigen.pipeline.scene import APPROACH, BODY_RADIUS, approach_point
+from hoigen.pipeline.engine.scene import APPROACH, BODY_RADIUS, approach_point
 
 CANDIDATES = 4
 CHECK_RADIUS = 0.25  # m: a root closer than this to another object's solid footprint collides

@@ -93,7 +93,7 @@ def _smplx_body(folder: str | None):
 def _run_generation(args, mesh=None) -> None:
     """Build and check the request, then load the weights, generate and write ``--out``."""
     from hoigen.pipeline.generate import generate, prepare
-    from hoigen.pipeline.outputs import check_out, summary_dict, write_result
+    from hoigen.pipeline.outputs import check_out, summary_dict, warn_failures, write_result
     from hoigen.pipeline.request import build_request
     from hoigen.pipeline.weights import load_weights, resolve_device
 
@@ -104,6 +104,7 @@ def _run_generation(args, mesh=None) -> None:
     weights = load_weights(args.weights, device=resolve_device(args.device))
     res = generate(req, weights, prepared)
     out = write_result(req, res, Path(args.out), smplx_body=body)
+    warn_failures(res, str(out))
     s = summary_dict(req, res)
     print(json.dumps({"out": str(out), "frames": s["frames"], "seconds": s["seconds"]}, indent=1))
 
@@ -172,8 +173,13 @@ def _cmd_evaluate(args) -> None:
     if args.scenes is not None:
         _evaluate_scenes(args)
         return
+    if args.furniture is not None:
+        _evaluate_furniture(args)
+        return
     if not args.data:
-        raise HoigenError("evaluate needs --data CLIPS (or --scenes N for the scenes benchmark)")
+        raise HoigenError(
+            "evaluate needs --data CLIPS (or --scenes N, or --furniture DIR: the unseen-furniture benchmark)"
+        )
 
     options = EvalOptions(
         samples=10 if args.samples is None else args.samples,
@@ -207,6 +213,24 @@ def _evaluate_scenes(args) -> None:
         progress=not args.quiet,
     )  # fmt: skip
     print(markdown_scenes(report, f"# {args.scenes} rooms, seed {args.seed}"))
+
+
+def _evaluate_furniture(args) -> None:
+    from hoigen.eval.furniture import evaluate_furniture, markdown
+    from hoigen.pipeline.request import sampling_options
+    from hoigen.pipeline.weights import load_weights, resolve_device
+
+    samples = 2 if args.samples is None else args.samples
+    if samples < 1:
+        raise HoigenError(f"--samples must be at least 1, got {samples}")
+    weights = load_weights(args.weights, device=resolve_device("auto"))
+    report = evaluate_furniture(
+        Path(args.furniture), Path(args.data[0]) if args.data else Path("../shared/data/samp"), weights,
+        Path(args.out), samples, sampling_options(vars(args)),
+        [n for n in args.furniture_objects.split(",") if n] if args.furniture_objects else None,
+        progress=not args.quiet,
+    )  # fmt: skip
+    print(markdown(report, f"# unseen furniture, seed {args.seed}"))
 
 
 def _cmd_bench(args) -> None:
@@ -294,6 +318,14 @@ def _add_generation_args(g, demo: bool) -> None:
         dest="foot_cleanup",
         action="store_false",
         help="leave the toes where the motion stage plants them (by default they are held by IK)",
+    )
+    g.add_argument(
+        "--redraws",
+        type=int,
+        default=0,
+        metavar="N",
+        help="draw up to N more batches for the samples that fail a plausibility check (a pop, no sit "
+        "or lie, walking through the target) and keep the first that pass (default 0: flag them only)",
     )
     g.add_argument(
         "--smplx-model",
@@ -484,8 +516,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="instead: the scenes benchmark on N random cluttered rooms from --objects (seeded by --seed)",
     )
     e.add_argument("--objects", default="../shared/data/objects", help="with --scenes: the furniture folder")
+    e.add_argument(
+        "--furniture",
+        default=None,
+        metavar="DIR",
+        help="instead: the unseen-furniture benchmark on the split's validation objects of the furniture "
+        "folder DIR, against the real clips of --data (default ../shared/data/samp)",
+    )
+    e.add_argument(
+        "--furniture-objects", default=None, metavar="NAMES", help="with --furniture: these objects instead"
+    )
     e.add_argument("--weights", default=None)
-    e.add_argument("--samples", type=int, default=None, help="per clip (default 10) or per room (default 1)")
+    e.add_argument(
+        "--samples", type=int, default=None, help="per clip (default 10), room (1) or furniture run (2)"
+    )
     e.add_argument(
         "--method",
         default=None,

@@ -5,8 +5,9 @@ floor at y = 0, with ``object.json["goals"]``). The data has few goals per objec
 augmented ``AUGMENT`` times: a random yaw of the mesh inside its own frame (so the network must find
 the seat from the geometry, not from a canonical orientation) and a per-axis rescale (within the
 object's ``rescale_info`` range where given, as SAMP's GoalNet exporter did, else 0.85-1.15);
-the goals move with the mesh. Every object whose name hashes into the held-out fifth
-(``is_heldout``) is kept out of training for measuring the held-out error.
+the goals move with the mesh. The objects of the committed split's validation part
+(``hoigen/assets/furniture_split.json``, ``is_heldout``) are kept out of training: the unseen-furniture
+benchmark runs on them.
 
 Conventions: right-handed, +Y up, metres. The object-centre frame has its origin at the centre of the
 object's bounding box and the object's axes (``hoigen.geometry.sensors.object_centre_to_world``).
@@ -15,6 +16,7 @@ A goal is (pelvis position 3, pelvis forward 3) in that frame.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -31,8 +33,22 @@ GOAL_FIELD_MARGIN = 0.05
 SAMPLES_VERSION = 1
 
 
+SPLIT_FILE = Path(__file__).resolve().parents[1] / "assets" / "furniture_split.json"
+
+
+@functools.cache
+def furniture_split() -> dict[str, list[str]]:
+    """The committed split of the furniture folder: ``{"train": [...], "validation": [...]}``."""
+    split = json.loads(SPLIT_FILE.read_text())
+    return {"train": split["train"], "validation": split["validation"]}
+
+
 def is_heldout(name: str) -> bool:
-    """A stable fifth of the objects, chosen by name hash (never trained on)."""
+    """In the split's validation part (never trained on); a name the split does not list falls under
+    the rule that made it: the fifth whose sha1 is 0 mod 5."""
+    split = furniture_split()
+    if name in split["validation"] or name in split["train"]:
+        return name in split["validation"]
     return int(hashlib.sha1(name.encode()).hexdigest(), 16) % 5 == 0
 
 

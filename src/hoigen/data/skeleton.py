@@ -23,6 +23,7 @@ import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -367,3 +368,30 @@ def body_motion_to_bvh(
     offs = np.array(offsets, dtype=np.float64).reshape(22, 3)
     offs[PELVIS] = 0.0
     return Bvh.from_rotations(list(BODY_JOINTS), BODY_PARENTS, offs, local, positions_root, fps, order="YZX")
+
+
+def body_points(
+    positions: np.ndarray, points: Literal["joints", "joints+bones"] = "joints+bones", bone_points: int = 3
+) -> np.ndarray:
+    """Points sampled on the skeleton's centre line.
+
+    Parameters
+    ----------
+    positions : (T, 22, 3) world joint positions, metres.
+    points : "joints" (the 22 joints) or "joints+bones" (plus ``bone_points`` interior points per bone,
+        evenly spaced at fractions k / (bone_points + 1), for the 21 parent-child bones).
+
+    Returns
+    -------
+    np.ndarray
+        (T, P, 3) with P = 22 or 22 + 21 * bone_points.
+    """
+    pos = np.asarray(positions, dtype=np.float64)
+    if points == "joints":
+        return pos
+    if points != "joints+bones":
+        raise ValueError(f"points must be 'joints' or 'joints+bones', got {points!r}")
+    f = np.arange(1, bone_points + 1) / (bone_points + 1)  # (K,)
+    p, c = pos[:, BODY_BONES[:, 0]], pos[:, BODY_BONES[:, 1]]  # (T, 21, 3) each
+    interior = p[:, :, None] + f[None, None, :, None] * (c - p)[:, :, None]  # (T, 21, K, 3)
+    return np.concatenate([pos, interior.reshape(len(pos), -1, 3)], axis=1)

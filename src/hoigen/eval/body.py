@@ -17,6 +17,7 @@ import numpy as np
 
 from hoigen.data import skeleton as sk
 from hoigen.data.sequence import MotionSequence
+from hoigen.data.skeleton import body_points
 from hoigen.eval.phases import mid_interaction_frame, phase_segments, segment_frames
 from hoigen.geometry import planar
 
@@ -66,33 +67,6 @@ def pe_re(
 
 
 # ------------------------------------------------------------------------------------- penetration (3.7)
-def body_points(
-    positions: np.ndarray, points: Literal["joints", "joints+bones"] = "joints+bones", bone_points: int = 3
-) -> np.ndarray:
-    """Points sampled on the skeleton's centre line.
-
-    Parameters
-    ----------
-    positions : (T, 22, 3) world joint positions, metres.
-    points : "joints" (the 22 joints) or "joints+bones" (plus ``bone_points`` interior points per bone,
-        evenly spaced at fractions k / (bone_points + 1), for the 21 parent-child bones).
-
-    Returns
-    -------
-    np.ndarray
-        (T, P, 3) with P = 22 or 22 + 21 * bone_points.
-    """
-    pos = np.asarray(positions, dtype=np.float64)
-    if points == "joints":
-        return pos
-    if points != "joints+bones":
-        raise ValueError(f"points must be 'joints' or 'joints+bones', got {points!r}")
-    f = np.arange(1, bone_points + 1) / (bone_points + 1)  # (K,)
-    p, c = pos[:, BONES[:, 0]], pos[:, BONES[:, 1]]  # (T, 21, 3) each
-    interior = p[:, :, None] + f[None, None, :, None] * (c - p)[:, :, None]  # (T, 21, K, 3)
-    return np.concatenate([pos, interior.reshape(len(pos), -1, 3)], axis=1)
-
-
 @dataclass(frozen=True)
 class PenetrationResult:
     """Penetration of one sequence (see ``penetration``).

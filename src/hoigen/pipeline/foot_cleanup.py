@@ -9,12 +9,12 @@ What: for each leg, the frames where the toe (``left_foot`` / ``right_foot``) is
 ``HEIGHT`` above the floor (y = 0) and moves slower than ``SPEED`` horizontally form contact runs
 of at least ``MIN_RUN`` frames. A run is cut into pieces in which the toe drifts at most
 ``MAX_DRIFT`` from where the piece began, and each piece holds the toe at its mean position (so
-the foot never ends far from where the model put it; the hand-overs between pieces, and the
-``BLEND`` frames into and out of a run, are linear ramps). The ankle and toe move together by the
-toe's horizontal correction (heights are kept), as far as the leg reaches, and the knee follows by
-two-bone IK in the leg's bending plane. The caller refits the skeleton's rotations
-(``fit_skeleton``) to the moved joints. Conventions: world metres, +Y up, joints of the 22-joint
-body.
+the foot never ends far from where the model put it; the hand-overs between pieces are linear
+ramps, and outside a run the correction fades over ``BLEND`` frames: ``toe_corrections``). The
+ankle and toe move together by the toe's horizontal correction (heights are kept), as far as the
+leg reaches, and the knee follows by two-bone IK in the leg's bending plane. The caller refits the
+skeleton's rotations (``fit_skeleton``) to the moved joints. Conventions: world metres, +Y up,
+joints of the 22-joint body.
 """
 
 from __future__ import annotations
@@ -111,35 +111,54 @@ def shift_ankle(
     positions[frames, ankle] = new_ankle
 
 
+def toe_corrections(xz: np.ndarray, runs: list[tuple[int, int]]) -> np.ndarray:
+    """(T, 2) horizontal corrections of one toe (T, 2) that hold it through the contact ``runs``
+    (each at ``held_positions``) and fade between them.
+
+    Outside a run the correction is the nearest run end's, faded: to 0 over ``BLEND`` frames, or,
+    across a gap of at most ``2 BLEND`` frames, linearly into the next run's first correction. Why
+    the end's correction and not ``held - xz`` frame by frame: before a run the toe swings fast, and
+    pulling it towards a hold ahead of it made the swing a pop (0.16 m in a frame, against the
+    data's largest 0.11 m); a faded constant adds at most |correction| / (BLEND + 1) per frame.
+    """
+    out = np.zeros_like(xz)
+    ends = []  # (first, last, correction at first, correction at last)
+    for first, last in runs:
+        corr = held_positions(xz[first : last + 1]) - xz[first : last + 1]
+        out[first : last + 1] = corr
+        ends.append((first, last, corr[0], corr[-1]))
+    fade = np.arange(1, BLEND + 1) / (BLEND + 1)  # (BLEND,) 1/5 ... 4/5
+    for i, (first, last, c_first, c_last) in enumerate(ends):
+        before = ends[i - 1][1] if i else None  # the previous run's last frame
+        if before is not None and first - before - 1 <= 2 * BLEND:
+            gap = np.arange(before + 1, first)
+            u = (gap - before)[:, None] / (first - before)
+            out[gap] = (1 - u) * ends[i - 1][3] + u * c_first
+        else:
+            frames = first - BLEND - 1 + np.arange(1, BLEND + 1)  # first - BLEND ... first - 1
+            keep = frames >= 0
+            out[frames[keep]] = fade[keep, None] * c_first
+        after = ends[i + 1][0] if i + 1 < len(ends) else None
+        if after is None or after - last - 1 > 2 * BLEND:
+            frames = last + np.arange(1, BLEND + 1)
+            keep = frames < len(xz)
+            out[frames[keep]] = fade[::-1][keep, None] * c_last
+    return out
+
+
 def lock_feet(positions: np.ndarray, fps: float) -> np.ndarray:
     """Positions (T, 22, 3) with planted toes held (see the module docstring); bone lengths kept."""
     out = np.array(positions, dtype=np.float64)
-    t_len = len(out)
     for hip, knee, ankle, toe in LEGS:
         xz = out[:, toe][:, [0, 2]]  # (T, 2)
-        weight = np.zeros(t_len)  # 1 in a run, ramps at its ends
-        target = xz.copy()
-        for first, last in contact_runs(planted(out[:, toe], fps)):
-            if last - first + 1 < MIN_RUN:
-                continue
-            lo, hi = max(0, first - BLEND), min(t_len - 1, last + BLEND)
-            held = held_positions(xz[first : last + 1])
-            held = np.concatenate(
-                [np.repeat(held[:1], first - lo, 0), held, np.repeat(held[-1:], hi - last, 0)]
-            )
-            w = np.ones(hi - lo + 1)
-            w[: first - lo] = np.arange(1, first - lo + 1) / (first - lo + 1)
-            if hi > last:
-                w[last - hi :] = np.arange(hi - last, 0, -1) / (hi - last + 1)
-            idx = np.arange(lo, hi + 1)
-            take = w > weight[idx]  # where ramps of neighbouring runs overlap, the stronger one
-            weight[idx[take]], target[idx[take]] = w[take], held[take]
-        sel = weight > 0  # the other frames keep their joints exactly
-        if not np.any(sel):
+        runs = [(a, b) for a, b in contact_runs(planted(out[:, toe], fps)) if b - a + 1 >= MIN_RUN]
+        corr = toe_corrections(xz, runs)
+        sel = np.flatnonzero(np.any(corr != 0.0, axis=1))  # the other frames keep their joints exactly
+        if not len(sel):
             continue
-        shift = np.zeros((int(sel.sum()), 3))
-        shift[:, [0, 2]] = weight[sel, None] * (target[sel] - xz[sel])
-        shift_ankle(out, np.flatnonzero(sel), (hip, knee, ankle, toe), shift)
+        shift = np.zeros((len(sel), 3))
+        shift[:, [0, 2]] = corr[sel]
+        shift_ankle(out, sel, (hip, knee, ankle, toe), shift)
     return out
 
 

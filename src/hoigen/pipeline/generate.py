@@ -28,7 +28,7 @@ from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.io.scene import SceneFile
-from hoigen.pipeline import chain
+from hoigen.pipeline import chain, plausibility
 from hoigen.pipeline.ablations import CHAINS
 from hoigen.pipeline.goal import GOAL_SOURCES, ChosenGoal, GoalSource, choose_goals
 from hoigen.pipeline.scene import MAP_MARGIN, Scene, build_scene, check_point, check_tasks, goal_admissible
@@ -37,6 +37,7 @@ from hoigen.pipeline.weights import ChainWeights
 
 ACTION_INDEX = {"sit": SIT, "lie": LIEDOWN}
 MAX_SAMPLES = 1000
+MAX_REDRAWS = 10
 LABEL_HALF_WINDOW = 3  # frames each side of the labels' vote (0.1 s at 30 fps, as the data's contacts)
 SCENE_METHODS = ("hoigen", "astar", "no-obstacles")  # no-obstacles: the target sensed alone
 # the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a
@@ -66,6 +67,7 @@ class Request:
     mesh_path: str | None = None  # for error messages
     scene: SceneFile | None = None  # several objects and walls instead of ``mesh`` (hoigen.io.scene)
     tasks: tuple[tuple[str, str], ...] = ()  # with a scene: (action, object name) in order
+    redraws: int = 0  # more batches drawn for the samples that fail a plausibility check (plausibility)
 
 
 @dataclass
@@ -75,6 +77,7 @@ class Result:
     mesh_world: object  # the object, or every object and wall of a scene
     seconds: dict[str, float] = field(default_factory=dict)
     task_goals: list[list[ChosenGoal]] = field(default_factory=list)  # per task, per sample
+    checks: list[list[str]] = field(default_factory=list)  # per sample: the plausibility checks it fails
 
 
 def root_from_xz_yaw_deg(xzy) -> np.ndarray:
@@ -100,6 +103,8 @@ def check_request(req: Request) -> object:
         raise HoigenError(f"unknown method {req.method!r}; choose from {', '.join(methods)}")
     if not 0.0 <= req.hold_seconds <= 60.0:
         raise HoigenError(f"the hold must be 0-60 s, got {req.hold_seconds}")
+    if not 0 <= req.redraws <= MAX_REDRAWS:
+        raise HoigenError(f"redraws must be between 0 and {MAX_REDRAWS}, got {req.redraws}")
     if req.scene is not None:
         for action, _ in req.tasks:
             check_choices(action, req.goal_source)
@@ -353,9 +358,16 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
         # the samples' skeletons are independent numpy work that releases the GIL for most of its
         # time: a batch of 10 took 0.19 s instead of 0.29 on the 2-core CPU, with the same result
         sequences = list(pool.map(lambda i: to_sequence(w, *features[i], phases[i], fit, feet), range(k)))
+    with timer("checks"):
+        checks = [
+            plausibility.sample_failures(s, [(t.action, t.name, t.goal_field) for t in tasks],
+                                         [g[i] for g in task_goals])
+            for i, s in enumerate(sequences)
+        ]  # fmt: skip
     timer.seconds["total"] = time.perf_counter() - t_total + (prepared.seconds if given else 0.0)
     seconds = {k_: round(v, 4) for k_, v in timer.seconds.items()}
-    return Result(sequences, task_goals[0], prepared.mesh_world, seconds, task_goals)
+    res = Result(sequences, task_goals[0], prepared.mesh_world, seconds, task_goals, checks)
+    return plausibility.redraw_failing(req, res, lambda r: generate(r, w, prepared))
 
 
 def _chain(req: Request) -> chain.Chain:

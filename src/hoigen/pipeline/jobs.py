@@ -128,7 +128,7 @@ def run_jobs(
 
     from hoigen.io.mesh import load_mesh
     from hoigen.pipeline.generate import Request, check_request, generate
-    from hoigen.pipeline.outputs import write_result
+    from hoigen.pipeline.outputs import warn_failures, write_result
     from hoigen.pipeline.request import build_request
     from hoigen.pipeline.weights import load_weights, resolve_device
 
@@ -165,6 +165,7 @@ def run_jobs(
         res = generate(req, weights)
         # appears whole, replacing an incomplete folder of a killed run but never the user's own files
         write_result(req, res, out / job.id, viewer=False, smplx_body=body)
+        warn_failures(res, f"{jobs_path} job {job.id}")
     return {
         "rank": rank,
         "world_size": world,

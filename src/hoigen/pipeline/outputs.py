@@ -13,6 +13,7 @@ import json
 import os
 import re
 import shutil
+import sys
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -26,6 +27,13 @@ from hoigen.pipeline.generate import Request, Result
 
 if TYPE_CHECKING:
     from hoigen.export.smplx_mesh import SmplxBody
+
+
+def warn_failures(res: Result, where: str) -> None:
+    """One stderr line per sample that fails a plausibility check (``hoigen.pipeline.plausibility``)."""
+    for k, failed in enumerate(res.checks):
+        if failed:
+            print(f"hoigen: warning: {where}: sample {k}: {'; '.join(failed)}", file=sys.stderr)
 
 
 def request_record(req: Request) -> dict:
@@ -67,6 +75,7 @@ def summary_dict(req: Request, res: Result) -> dict:
         "steps": req.sampling.steps,
         "labels": list(ACTIONS),
         "seconds": res.seconds,
+        "plausibility": [{"passed": not c, "failed": c} for c in res.checks],
         "request": request_record(req),
     }
 

@@ -18,6 +18,8 @@ goal_source        auto, goalnet or geometric           auto
 samples            1 ... 1000                           3
 hold_seconds       0 ... 60                             3
 foot_cleanup       true / false                         true
+redraws            0 ... 10: batches drawn again for    0
+                   samples failing a plausibility check
 steps, seed,       the ``SamplingOptions``              ``SamplingOptions()``
 precision,
 milestone_guidance,
@@ -44,7 +46,7 @@ SAMPLING_FIELDS = tuple(
 )  # steps, seed, ...
 FIELDS = (
     "object", "scene", "tasks", "placement", "action", "start", "end", "start_pose", "goal", "goal_source",
-    "samples", "hold_seconds", "foot_cleanup", *SAMPLING_FIELDS,
+    "samples", "hold_seconds", "foot_cleanup", "redraws", *SAMPLING_FIELDS,
 )  # fmt: skip
 
 
@@ -133,6 +135,7 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
         hold_seconds=numbers([get("hold_seconds", 3.0)], (1,), "hold_seconds", where)[0],
         foot_cleanup=_flag(get("foot_cleanup", True), "foot_cleanup", where),
+        redraws=_whole(get("redraws", 0), "redraws", where, 0),
         sampling=sampling_options(fields, where),
     )
 

@@ -18,10 +18,15 @@ from hoigen.geometry import planar
 def blend_roots(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Per element blend of two root tracks (..., N, 4) with weights w (N,) from a (0) to b (1).
 
-    Position: (1 - w) a + w b; heading: spherical interpolation of the yaw (2D slerp).
+    Position: (1 - w) a + w b; heading: spherical interpolation of the yaw (2D slerp), the way round
+    chosen once per track: the yaw difference is kept continuous along the N frames and taken the
+    short way round on its median. Why: where the two tracks face nearly opposite ways, the short
+    way flips side from one frame to the next, and the blended heading spun up to 180 degrees in a
+    frame (a leave to a point behind the seat: the whole body turned 130 degrees in 4 frames).
     """
     yaw_a, yaw_b = planar.root_yaw(a), planar.root_yaw(b)
-    d = np.angle(np.exp(1j * (yaw_b - yaw_a)))  # shortest signed difference in (-pi, pi]
+    d = np.unwrap(np.angle(np.exp(1j * (yaw_b - yaw_a))), axis=-1)  # (..., N), continuous in time
+    d -= 2 * np.pi * np.round(np.median(d, axis=-1, keepdims=True) / (2 * np.pi))
     yaw = yaw_a + w * d
     pos = (1 - w)[..., None] * a[..., :2] + w[..., None] * b[..., :2]
     return np.concatenate([pos, np.sin(yaw)[..., None], np.cos(yaw)[..., None]], axis=-1)

@@ -75,6 +75,7 @@ class Limits:
     scene_faces: int = 1_000_000  # of a scene's objects together
     scene_walls: int = 32
     tasks: int = 8
+    redraws: int = 2  # batches drawn again for samples failing a plausibility check
     queue: int = 4  # generations waiting behind the running one
     keep_uploads: int = 16
     keep_results: int = 32
@@ -158,6 +159,8 @@ class Server:
             raise HoigenError(f"samples: this server makes at most {lim.samples}, got {req.samples}")
         if req.sampling.steps > lim.steps:
             raise HoigenError(f"steps: this server takes at most {lim.steps}, got {req.sampling.steps}")
+        if req.redraws > lim.redraws:
+            raise HoigenError(f"redraws: this server takes at most {lim.redraws}, got {req.redraws}")
         # the most frames a sample can reach: every walk (one per task, and the leave) as long as
         # the milestone stage makes one, and every hold
         tasks = len(req.tasks) if req.scene is not None else 1
@@ -170,10 +173,11 @@ class Server:
                 f"{req.hold_seconds:g} s hold can reach {reach} frames, past this server's {lim.frames}: "
                 f"hold at most {longest:.0f} s"
             )
-        if req.samples * reach > lim.total_frames:
+        drawn = req.samples * (1 + req.redraws)  # the most samples generated, redraws included
+        if drawn * reach > lim.total_frames:
             raise HoigenError(
-                f"samples: {req.samples} sample(s) of {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s "
-                f"and {tasks} hold(s) of {req.hold_seconds:g} s can reach {req.samples * reach:,} frames in "
+                f"samples: {drawn} sample(s) of {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s "
+                f"and {tasks} hold(s) of {req.hold_seconds:g} s can reach {drawn * reach:,} frames in "
                 f"all, past this server's {lim.total_frames:,}: fewer samples, tasks or seconds of hold"
             )
         check_request(req)
@@ -210,6 +214,7 @@ class Server:
                 for (a, n), goals in zip(tasks, res.task_goals or [res.goals], strict=True)
             ],
             seconds=res.seconds,
+            checks=res.checks,
             queued_s=round(queued, 4),
             files=f"/results/{rid}",
         )

@@ -1,0 +1,161 @@
+"""The plausibility measures and the loud flag: known-bad motions fail, with the reason; good ones pass."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from hoigen.data.clips import IDLE, SIT
+from hoigen.data.sequence import MotionSequence
+from hoigen.data.skeleton import BODY_PARENTS, PELVIS
+from hoigen.geometry.object_field import ObjectField
+from hoigen.pipeline import plausibility as P
+from hoigen.pipeline.weights import load_skeleton
+
+WALK = P.WALK
+
+
+def rest_body() -> np.ndarray:
+    """(22, 3) the skeleton's rest pose standing on the floor (y = 0 under the lowest joint)."""
+    offsets, _ = load_skeleton()
+    pos = np.zeros((22, 3))
+    for j in range(1, 22):
+        pos[j] = pos[BODY_PARENTS[j]] + offsets[j]
+    return pos - [0.0, pos[:, 1].min(), 0.0]
+
+
+def walk(xs: np.ndarray, labels: np.ndarray) -> MotionSequence:
+    """The rest body carried along x (T,) facing +x, with the given labels (T,)."""
+    body = rest_body()
+    pos = body[None] + np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], 1)[:, None]
+    root = np.stack([xs, np.zeros_like(xs), np.ones_like(xs), np.zeros_like(xs)], 1)
+    T = len(xs)
+    return MotionSequence(pos, np.repeat(np.eye(3)[None, None], T, 0).repeat(22, 1), root,
+                          labels.astype(int), np.zeros((T, 5)), np.zeros((22, 3)))  # fmt: skip
+
+
+BOX = trimesh.creation.box(extents=(0.6, 0.45, 0.6), transform=trimesh.transformations.translation_matrix(
+    [2.0, 0.225, 0.0]))  # fmt: skip  a stool 0.45 m high at x = 2
+FIELD = ObjectField(BOX)
+GOALS = P.Goals(np.array([[2.0, 0.5, 0.0]]), np.array([[1.0, 0.0, 0.0]]), "sit")
+
+
+def test_a_steady_walk_passes_and_a_pop_fails_loudly():
+    xs = np.linspace(-3.0, -0.5, 90)
+    labels = np.full(90, WALK)
+    m = P.measures(walk(xs, labels), FIELD, GOALS)
+    assert m["max_step_m"] == pytest.approx(2.5 / 89)
+    assert m["walk_through_pct"] == 0.0 and m["still_walk_s"] == 0.0
+    assert not P.failures(m, "sit")[1:]  # it never sits: the only failure
+    xs[50:] += 0.3  # every joint jumps 0.3 m at frame 50
+    m = P.measures(walk(xs, labels), FIELD, GOALS)
+    assert m["max_step_m"] == pytest.approx(0.3 + 2.5 / 89) and m["max_step_s"] == pytest.approx(50 / 30)
+    assert P.failures(m, "sit")[0] == "pop: a joint moves 0.33 m in one frame at 1.7 s"
+
+
+def test_never_sitting_and_walking_through_the_target_fail():
+    xs = np.linspace(0.0, 4.0, 120)  # straight through the stool at x = 2
+    m = P.measures(walk(xs, np.full(120, WALK)), FIELD, GOALS)
+    assert m["reached"] == 0.0 and np.isnan(m["seat_height_cm"])
+    assert m["walk_through_pct"] > 10.0
+    reasons = P.failures(m, "sit")
+    assert reasons[0] == "never sits down"
+    assert reasons[1].startswith("walks through the target:")
+
+
+def test_a_hold_is_measured_against_the_nearest_goal():
+    T = 150
+    xs = np.concatenate([np.linspace(0.5, 1.8, 60), np.full(T - 60, 1.8)])
+    labels = np.concatenate([np.full(60, WALK), np.full(T - 60, SIT)])
+    seq = walk(xs, labels)
+    seq.positions[60:, :, 1] += 0.1  # the held body 10 cm higher than it stood
+    m = P.measures(seq, FIELD, GOALS)
+    assert m["reached"] == 1.0
+    held = P.held_frames(seq, SIT)
+    assert held[0] == 60 + 15 and held[-1] == T - 1 - 15  # less the settling half seconds
+    standing_pelvis = rest_body()[PELVIS, 1]
+    assert m["seat_height_cm"] == pytest.approx(100 * (standing_pelvis + 0.1 - 0.5))
+    assert m["facing_deg"] == pytest.approx(0.0) and m["torso_pitch_deg"] == pytest.approx(0.0, abs=5)
+    assert m["time_to_interaction_s"] == pytest.approx(2.0)
+    assert m["approach_speed_mps"] == pytest.approx(1.3 / 2.0)
+
+
+def test_standing_still_while_labelled_walk_is_timed():
+    xs = np.concatenate([np.linspace(-3, -2, 30), np.full(60, -2.0), np.linspace(-2, -1, 30)])
+    m = P.measures(walk(xs, np.full(120, WALK)), FIELD, GOALS)
+    assert 1.7 <= m["still_walk_s"] <= 2.1  # the 60 still frames, give or take the speed's smoothing
+    labels = np.full(120, WALK)
+    labels[30:90] = IDLE  # standing, and saying so
+    assert P.measures(walk(xs, labels), FIELD, GOALS)["still_walk_s"] == 0.0
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    from hoigen.pipeline.weights import default_weights_dir, load_weights
+
+    if not (default_weights_dir() / "motion" / "config.json").exists():
+        pytest.skip("no shipped weights in src/hoigen/weights")
+    return load_weights(None)
+
+
+def demo_request(**kw):
+    """``hoigen demo``'s request: the bundled chair, its start and end, seed 0."""
+    from hoigen.diffusion import SamplingOptions
+    from hoigen.geometry.furniture import chair
+    from hoigen.pipeline.generate import Request
+
+    return Request(mesh=chair()[0], placement=np.eye(4), start=(0.4, 3.0, 190.0), end=(2.5, 2.5, 60.0),
+                   sampling=SamplingOptions(seed=0), **kw)  # fmt: skip
+
+
+def corrupted(res, k: int):
+    """Sample k of a real result with every joint popping 0.5 m at frame 40, its checks redone."""
+    seq = res.sequences[k]
+    seq.positions[40:] += [0.0, 0.0, 0.5]
+    res.checks[k] = P.sample_failures(seq, [("sit", None, ObjectField(res.mesh_world))], [res.goals[k]])
+    return res
+
+
+def test_the_flag_in_summary_and_stderr_on_a_known_bad_sample(shipped, tmp_path, capsys):
+    from hoigen.pipeline.generate import generate
+    from hoigen.pipeline.outputs import warn_failures, write_result
+
+    req = demo_request(samples=2)
+    res = generate(req, shipped)
+    assert res.checks == [[], []]  # the demo: both believable
+    res = corrupted(res, 0)
+    assert res.checks[0][0].startswith("pop: a joint moves 0.5") and res.checks[1] == []
+    write_result(req, res, tmp_path / "out", viewer=False)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["plausibility"] == [
+        {"passed": False, "failed": res.checks[0]}, {"passed": True, "failed": []},
+    ]  # fmt: skip
+    warn_failures(res, "out")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hoigen: warning: out: sample 0: pop: a joint moves 0.5")
+
+
+def test_redraws_replace_failing_samples_with_passing_ones(shipped):
+    """A failing sample is replaced by the first passing one of a redraw (another seed, one redraw
+    less); the passing samples stay; without redraws nothing is drawn again."""
+    from dataclasses import replace
+
+    from hoigen.pipeline.generate import generate
+
+    req = demo_request(samples=2, redraws=1)
+    res = corrupted(generate(replace(req, redraws=0), shipped), 0)
+    kept, asked = res.sequences[1], []
+
+    def run(r):
+        asked.append(r)
+        return generate(r, shipped)
+
+    out = P.redraw_failing(req, res, run)
+    (again,) = asked
+    assert again.samples == 1 and again.redraws == 0
+    assert again.sampling.seed == req.sampling.seed + P.REDRAW_SEED_STEP
+    assert out.checks == [[], []] and out.sequences[1] is kept and out.seconds["redraws"] > 0
+    assert P.max_step(out.sequences[0].positions)[0] < P.POP_METRES
+    assert P.redraw_failing(replace(req, redraws=0), corrupted(out, 1), run) is out and len(asked) == 1
+    assert out.checks[1]  # still flagged: no redraw was asked for

@@ -26,6 +26,7 @@ from hoigen.geometry import planar
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.models.weights import ChainWeights
+from hoigen.pipeline import plausibility
 from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 from hoigen.pipeline.engine import chain
 from hoigen.pipeline.engine.ablations import chains_for
@@ -43,6 +44,7 @@ class Result:
     task_goals: list[list[ChosenGoal]]  # per task, per sample
     mesh_world: object  # the object, or every object and wall of a scene
     seconds: dict[str, float] = field(default_factory=dict)
+    checks: list[list[str]] = field(default_factory=list)  # per sample: the plausibility checks it fails
 
 
 def root_from_xz_yaw_deg(xzy) -> np.ndarray:
@@ -280,9 +282,16 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
         # the samples' skeletons are independent numpy work that releases the GIL for most of its
         # time: a batch of 10 took 0.19 s instead of 0.29 on the 2-core CPU, with the same result
         sequences = list(pool.map(lambda i: to_sequence(w, *features[i], phases[i], fit, feet), range(k)))
+    with timer("checks"):
+        checks = [
+            plausibility.sample_failures(s, [(t.action, t.name, t.goal_field) for t in tasks],
+                                         [g[i] for g in task_goals])
+            for i, s in enumerate(sequences)
+        ]  # fmt: skip
     timer.seconds["total"] = time.perf_counter() - t_total + (prepared.seconds if given else 0.0)
     seconds = {k_: round(v, 4) for k_, v in timer.seconds.items()}
-    return Result(sequences, task_goals, prepared.mesh_world, seconds)
+    res = Result(sequences, task_goals, prepared.mesh_world, seconds, checks)
+    return plausibility.redraw_failing(req, res, lambda r: generate(r, w, prepared))
 
 
 def _chain(req: Request) -> chain.Chain:

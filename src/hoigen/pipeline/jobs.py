@@ -121,7 +121,7 @@ def run_jobs(
 
     from hoigen.models.weights import load_weights, resolve_device
     from hoigen.pipeline.generate import generate
-    from hoigen.pipeline.outputs import write_result
+    from hoigen.pipeline.outputs import warn_failures, write_result
     from hoigen.pipeline.request import build_request
 
     jobs = read_jobs(jobs_path)
@@ -148,6 +148,7 @@ def run_jobs(
         res = generate(req, weights)
         # appears whole, replacing an incomplete folder of a killed run but never the user's own files
         write_result(req, res, out / job.id, viewer=False, smplx_body=body)
+        warn_failures(res, f"{jobs_path} job {job.id}")
     return {
         "rank": rank,
         "world_size": world,

@@ -19,6 +19,8 @@ samples            1 ... 1000                           3
 hold_seconds       0 ... 60 (``HOLD_HELP``)             3
 up_axis            y or z: the mesh's up axis           y
 foot_cleanup       true / false                         true
+redraws            0 ... 10: batches drawn again for    0
+                   samples failing a plausibility check
 steps, seed,       the ``SamplingOptions``              ``SamplingOptions()``
 precision,
 milestone_guidance,
@@ -51,11 +53,12 @@ SAMPLING_FIELDS = tuple(
 )  # steps, seed, ...
 FIELDS = (
     "object", "scene", "tasks", "placement", "action", "start", "end", "start_pose", "goal", "goal_source",
-    "samples", "hold_seconds", "foot_cleanup", "up_axis", *SAMPLING_FIELDS,
+    "samples", "hold_seconds", "foot_cleanup", "up_axis", "redraws", *SAMPLING_FIELDS,
 )  # fmt: skip
 ACTIONS = ("sit", "lie")
 MAX_SAMPLES = 1000
 MAX_HOLD_SECONDS = 60.0
+MAX_REDRAWS = 10
 # what hold_seconds is: the still part between the walk's sitting down and getting up. The walk's
 # own last milestones sit down (the demo chair with a hold of 0: labelled Sit from frame ~280 to 424,
 # 4.7-4.9 s), so 0 means up again at once once seated, not no sitting
@@ -88,6 +91,7 @@ class Request:
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
     foot_cleanup: bool = True  # hold planted feet, where the method does (hoigen.pipeline.body.foot_cleanup)
     sampling: SamplingOptions = field(default_factory=SamplingOptions)
+    redraws: int = 0  # more batches drawn for the samples that fail a plausibility check (plausibility)
 
 
 @dataclass(frozen=True)
@@ -99,6 +103,7 @@ class Limits:
     tasks: int | None = None
     frames: int | None = None  # the most a one-object sample can reach (walks and the hold)
     total_frames: int | None = None  # the most all samples of a request can reach together
+    redraws: int | None = None
 
 
 def one_object(mesh, placement: np.ndarray, action: str, mesh_path: str | None) -> SceneFile:
@@ -201,6 +206,7 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
         hold_seconds=numbers([get("hold_seconds", 3.0)], (1,), "hold_seconds", where)[0],
         foot_cleanup=_flag(get("foot_cleanup", True), "foot_cleanup", where),
+        redraws=_whole(get("redraws", 0), "redraws", where, 0),
         sampling=sampling_options(fields, where),
     )
 
@@ -284,6 +290,8 @@ def _check_limits(req: Request, lim: Limits) -> None:
         raise HoigenError(f"samples: this server makes at most {lim.samples}, got {req.samples}")
     if lim.steps is not None and req.sampling.steps > lim.steps:
         raise HoigenError(f"steps: this server takes at most {lim.steps}, got {req.sampling.steps}")
+    if lim.redraws is not None and req.redraws > lim.redraws:
+        raise HoigenError(f"redraws: this server takes at most {lim.redraws}, got {req.redraws}")
     # the most frames a sample can reach: every walk (one per task, and the leave) as long as the
     # milestone stage makes one, and every hold
     walks = tasks + (req.end is not None)
@@ -295,10 +303,11 @@ def _check_limits(req: Request, lim: Limits) -> None:
             f"{req.hold_seconds:g} s hold can reach {reach} frames, past this server's {lim.frames}: "
             f"hold at most {longest:.0f} s"
         )
-    if lim.total_frames is not None and req.samples * reach > lim.total_frames:
+    drawn = req.samples * (1 + req.redraws)  # the most samples generated, redraws included
+    if lim.total_frames is not None and drawn * reach > lim.total_frames:
         raise HoigenError(
-            f"samples: {req.samples} sample(s) of {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s "
-            f"and {tasks} hold(s) of {req.hold_seconds:g} s can reach {req.samples * reach:,} frames in "
+            f"samples: {drawn} sample(s) of {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s "
+            f"and {tasks} hold(s) of {req.hold_seconds:g} s can reach {drawn * reach:,} frames in "
             f"all, past this server's {lim.total_frames:,}: fewer samples, tasks or seconds of hold"
         )
 
@@ -326,6 +335,8 @@ def _check_rules(req: Request, where) -> None:
         raise HoigenError(f"unknown method {req.method!r}; choose from {', '.join(methods)}")
     if not 0.0 <= req.hold_seconds <= MAX_HOLD_SECONDS:
         raise HoigenError(f"the hold must be 0-60 s, got {req.hold_seconds}")
+    if not 0 <= req.redraws <= MAX_REDRAWS:
+        raise HoigenError(f"redraws must be between 0 and {MAX_REDRAWS}, got {req.redraws}")
     if sf.alone:
         (obj,) = sf.objects
         bounds = check_object_size(placed(obj), obj.mesh_path)  # (2, 3)

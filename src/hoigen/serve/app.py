@@ -75,6 +75,7 @@ class Limits:
     scene_faces: int = 1_000_000  # of a scene's objects together
     scene_walls: int = 32
     tasks: int = 8
+    redraws: int = 2  # batches drawn again for samples failing a plausibility check
     queue: int = 4  # generations waiting behind the running one
     keep_uploads: int = 16
     keep_results: int = 32
@@ -143,7 +144,7 @@ class Server:
             if fields.get(name) is not None:
                 raise HoigenError(f"{name}: the server takes no {what} (hoigen generate does)")
         lim = self.limits
-        limits = RequestLimits(lim.samples, lim.steps, lim.tasks, lim.frames, lim.total_frames)
+        limits = RequestLimits(lim.samples, lim.steps, lim.tasks, lim.frames, lim.total_frames, lim.redraws)
         if fields.get("scene") is not None:
             for name, why in NOT_WITH_SCENE.items():
                 if fields.get(name) is not None:
@@ -181,6 +182,7 @@ class Server:
                 for (a, n), goals in zip(req.tasks, res.task_goals, strict=True)
             ],
             seconds=res.seconds,
+            checks=res.checks,
             queued_s=round(queued, 4),
             files=f"/results/{rid}",
         )

@@ -168,3 +168,14 @@ def test_samples_sit_facing_away_from_the_backrest():
     seats = geometric_goals(sofa, ObjectField(sofa, np.eye(4)), "sit")
     assert len({round(float(g.position[0]), 1) for g in seats}) >= 2  # several seats along the sofa
     assert all(g.forward[2] > 0.9 for g in seats)
+
+
+def test_a_near_square_double_bed_is_lain_along_its_length():
+    """A 1.64 x 2.2 m bed: the across lie (feet over the side) is not offered beside the lengthwise one."""
+    bed = trimesh.util.concatenate(
+        [_box((1.64, 0.5, 2.2), (0.0, 0.25, 0.0)), _box((1.64, 1.0, 0.06), (0.0, 0.5, -1.13))]
+    )  # headboard at -Z
+    goals = find_goals(bed, "lie")
+    assert goals[0].forward[2] > 0.99
+    best = goals[0].score
+    assert all(abs(g.forward[2]) > 0.99 for g in goals if g.score >= 0.75 * best)

@@ -161,3 +161,10 @@ def test_redraws_replace_failing_samples_with_passing_ones(shipped):
     assert P.max_step(out.sequences[0].positions)[0] < P.POP_METRES
     assert P.redraw_failing(replace(req, redraws=0), corrupted(out, 1), run) is out and len(asked) == 1
     assert out.checks[1]  # still flagged: no redraw was asked for
+
+
+def test_the_pelvis_rise_speed_of_a_leap_and_of_a_calm_sit():
+    h = np.concatenate([np.full(10, 0.5), np.linspace(0.5, 1.0, 6), np.full(10, 1.0)])  # 0.5 m in 5 frames
+    assert P.pelvis_rise(h, 30.0) == pytest.approx(3.0)
+    calm = np.linspace(0.95, 0.5, 30)  # sitting down over a second
+    assert P.pelvis_rise(calm, 30.0) == pytest.approx(0.45 / 29 * 30)

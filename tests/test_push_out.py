@@ -156,3 +156,30 @@ def test_each_round_reads_only_the_frames_that_changed_and_pushes_the_same(monke
     assert moved
     np.testing.assert_array_equal(out, expected)
     assert read[0] == 120 and max(read[1:]) < 60  # after the first round: the frames near the dip
+
+
+def test_the_fits_changes_reach_the_output_smoothly(monkeypatch):
+    """A push that moves a leg 0.2 m on one frame only (as the fits' re-aimed knees did) comes out
+    spread over the neighbouring frames, not as a 0.2 m pop."""
+    from hoigen.models.weights import load_skeleton
+
+    offsets, _ = load_skeleton()
+    t_len = 41
+    rest = np.zeros((22, 3))
+    for j in range(1, 22):
+        rest[j] = rest[sk.BODY_PARENTS[j]] + offsets[j]
+    positions = np.repeat((rest - [0.0, rest[:, 1].min(), 0.0])[None], t_len, 0)  # standing still
+    rotations = np.repeat(np.eye(3)[None, None], t_len, 0).repeat(22, 1)  # (T, 22, 3, 3)
+    calls = []
+
+    def one_frame_push(p, field):
+        calls.append(1)
+        out = p.copy()
+        if len(calls) == 1:
+            out[20, [sk.LEFT_KNEE, sk.LEFT_ANKLE, sk.LEFT_FOOT]] += [0.2, 0.0, 0.0]
+        return out, len(calls) == 1
+
+    monkeypatch.setattr(po, "push_out", one_frame_push)
+    pos, _ = po.fit_clear(positions, rotations, offsets, None)
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max()
+    assert 0.0 < step < 0.05  # moved, but no frame jumps

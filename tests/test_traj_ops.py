@@ -38,3 +38,17 @@ def test_lowpass_keeps_a_step_and_removes_jitter():
     y = lowpass_keep_ends(step + jitter, 3.0)
     inner = slice(45, -45)
     assert np.abs(y[inner] - step[inner]).max() < 0.01  # the step's peaks stay, the 10 Hz is gone
+
+
+def test_pinned_ends_fade_in_without_a_step():
+    """A track whose own first frame strays 0.3 m from where it must start: pinned there, the offset
+    fades over ENDPOINT_FADE frames, so no frame moves more than the track's own step plus 0.3 / fade."""
+    from hoigen.pipeline.engine.traj_ops import ENDPOINT_FADE, pin_ends
+
+    n = 61
+    track = np.stack([np.linspace(0.0, 1.2, n), np.zeros(n), np.zeros(n), np.ones(n)], axis=1)  # (61, 4)
+    start = np.array([0.3, 0.0, 0.0, 1.0])
+    out = pin_ends(track, start, None)
+    np.testing.assert_allclose(out[0], start)
+    np.testing.assert_allclose(out[ENDPOINT_FADE:], track[ENDPOINT_FADE:])
+    assert np.abs(np.diff(out[:, 0])).max() <= 1.2 / (n - 1) + 0.3 / ENDPOINT_FADE + 1e-9

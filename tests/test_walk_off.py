@@ -1,13 +1,14 @@
-"""Walking milestones over the target object move beside it; the lying ones and the leg's ends stay."""
+"""Walking milestones over the target object move beside it (the lying ones and the leg's ends stay);
+a walk keeps one pace and goes round the target."""
 
 import numpy as np
 
-from hoigen.data.clips import LIEDOWN, WALK
+from hoigen.data.clips import IDLE, LIEDOWN, SIT, WALK
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.geometry.triangle_mesh import box
-from hoigen.pipeline.engine.chain import STYLE_PIVOT, Context, Milestones, one_hot
-from hoigen.pipeline.engine.path_milestones import WALK_CLEARANCE, walk_off_object
+from hoigen.pipeline.engine.chain import STYLE_PIVOT, Context, Leg, Milestones, one_hot
+from hoigen.pipeline.engine.path_milestones import APPROACH, WALK_CLEARANCE, even_pace, walk_off_object
 
 # a bed 1 m wide (x) and 2 m long (z), 0.5 m high, centred on the origin
 BED = ObjectField(box((1.0, 0.5, 2.0), (0.0, 0.25, 0.0)), resolution=0.03, margin=0.2)
@@ -47,3 +48,51 @@ def test_without_a_floor_map_nothing_moves():
     ctx = Context(weights=None, field=BED, sampling=None)
     ms = leave_from_the_bed()
     assert walk_off_object(ctx, ms) is ms
+
+
+def _walk(xz: np.ndarray, labels) -> Milestones:
+    """Milestones at floor points (N, 2) facing +x with the given labels."""
+    n = len(xz)
+    roots = np.concatenate([xz, np.tile([1.0, 0.0], (n, 1))], axis=1)
+    states = np.zeros((n, 122))
+    for j, a in enumerate(labels):
+        states[j, STYLE_PIVOT] = one_hot(a)
+    return Milestones([roots], [states])
+
+
+def _leg(goal_root, goal_action=SIT) -> Leg:
+    z = np.zeros((1, 264))
+    return Leg(np.zeros((1, 4)), z, one_hot(WALK)[None], np.asarray(goal_root, float)[None], z, goal_action)
+
+
+def test_a_parked_walk_is_spread_to_one_pace():
+    """Two milestones parked on the start, then a dash: spread along the same line at one pace, the
+    first and last segments half as long (speeding up, slowing down), the ends kept."""
+    xz = np.array([[-3.0, 2.0], [-3.0, 2.0], [-2.98, 2.0], [0.0, 2.0], [1.0, 2.0]])
+    ms = _walk(xz, [IDLE, WALK, WALK, WALK, WALK])
+    out = even_pace(context(), ms, _leg([1.0, 2.0, 1.0, 0.0], WALK)).roots[0]
+    np.testing.assert_allclose(out[:, 0], [-3.0, -3.0 + 2 / 3, -1.0, 1 / 3, 1.0], atol=1e-9)
+    np.testing.assert_allclose(out[:, 1:], ms.roots[0][:, 1:], atol=1e-9)  # on the line, facing +x
+    step = np.linalg.norm(np.diff(out[:, :2], axis=0), axis=1)
+    np.testing.assert_allclose(step, [2 / 3, 4 / 3, 4 / 3, 2 / 3], atol=1e-9)
+
+
+def test_a_walk_through_the_target_goes_round_it():
+    """Milestones straight across the bed go round it on the floor map; a clear walk only evens out."""
+    xz = np.array([[-2.0, 0.0], [-0.7, 0.0], [0.0, 0.0], [0.7, 0.0], [2.0, 0.0]])
+    ctx = context()
+    out = even_pace(ctx, _walk(xz, [WALK] * 5), _leg([2.0, 0.0, 1.0, 0.0], WALK)).roots[0]
+    floor = ctx.field.floor
+    assert not floor.hits(floor.blocked(radius=0.0, only=0), out[:, :2]).any()
+    assert abs(out[2, 1]) > 1.0 and np.all(np.abs(out[1:-1, 1]) > 0.5)  # round the 2 m long bed's end
+    np.testing.assert_array_equal(out[[0, -1]], _walk(xz, [WALK] * 5).roots[0][[0, -1]])
+
+
+def test_the_last_step_before_sitting_goes_in_front_of_the_seat():
+    """From behind, the last walking milestone moves to the approach point in front of the goal."""
+    goal = np.array([0.0, 1.2, 0.0, 1.0])  # at the bed's +z end, facing +z
+    xz = np.array([[0.0, -3.0], [0.0, -2.0], [0.0, -1.5], [0.0, 1.2]])  # the last walk behind it
+    ms = _walk(xz, [WALK, WALK, WALK, SIT])
+    out = even_pace(context(), ms, _leg(goal)).roots[0]
+    np.testing.assert_allclose(out[2, :2], goal[:2] + APPROACH * goal[2:], atol=1e-9)
+    np.testing.assert_array_equal(out[[0, -1]], ms.roots[0][[0, -1]])

@@ -50,11 +50,15 @@ PER_CATEGORY = ("torso_pitch_deg", "hold_penetration_pct")  # ranges from the ca
 # facing error, or no penetration where the clips' proxy meshes are pressed into, is no failure)
 AT_MOST = (
     "max_step_m", "walk_through_pct", "still_walk_s", "facing_deg", "hold_penetration_pct", "lie_axis_deg",
+    "pelvis_rise_mps",
 )  # fmt: skip
 SIT_MEASURES = ("seat_height_cm", "facing_deg", "torso_pitch_deg")
 LIE_MEASURES = ("lie_torso_deg", "lie_axis_deg")
-COMMON = ("max_step_m", "walk_through_pct", "hold_penetration_pct", "approach_speed_mps", "still_walk_s")
-REAL_VERSION = 1
+COMMON = (
+    "max_step_m", "walk_through_pct", "hold_penetration_pct", "approach_speed_mps", "still_walk_s",
+    "pelvis_rise_mps",
+)  # fmt: skip
+REAL_VERSION = 2
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,8 @@ Algorithm
    sofa's chaise).
 5. Lie, per candidate and axis: the run of the surface along the axis (>= 1.45 m) and across it
    (>= 0.5 m); the pelvis goes to the centre of both, shifted 0.1 m toward the head end; when the head
-   end is unclear the reverse heading is offered too, with a lower score.
+   end is unclear the reverse heading is offered too, with a lower score. An axis shorter than the
+   run across it (lying across a bed) loses up to 1.
 6. The pelvis is ``pelvis_above`` over the surface (data medians: 0.10 m sit, 0.056 m lie); non-maximum
    suppression keeps goals >= 0.4 m apart unless their headings differ by 45 degrees or more;
    alternatives scoring <= 0 are dropped; best first.
@@ -66,6 +67,10 @@ SMALL_TOP = 0.9  # seat depth of a small top, at most
 BACKREST_REACH = 0.65  # a backrest further behind the pelvis gives no support
 ROOM_BONUS = 0.3  # score of a backless seat facing the open floor of the backrest seats
 LIE_HEAD_SHIFT = 0.1  # pelvis shift from the centre of the lying surface toward the head
+# a person lies along a surface's length, never across it: on a 1.64 x 2.22 m double bed the across
+# lie scored 1.85 against 2.1 and went to half the samples (feet over the edge). An axis shorter than
+# the width across it loses up to ACROSS_PENALTY, in full when the width is ACROSS_RAMP longer
+ACROSS_PENALTY, ACROSS_RAMP = 1.0, 0.2
 # a seat that runs on ahead further than it is wide by more than LONG_SLACK (a bench or an aerobic
 # step along its length) leaves the shins no room to hang: the feet end up under the seat. The SAMP
 # clips sit across such a step (8 of 8 reebokstep clips face across it); the heading loses up to
@@ -394,6 +399,7 @@ def _lie_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
             + 0.5 * np.minimum(1.0, width / 0.9)
             - 2.0 * off_height
             + 0.2 * confidence
+            - ACROSS_PENALTY * np.clip((width - length) / ACROSS_RAMP, 0.0, 1.0)
         )
         # 3. where the head end is unclear (a symmetric sofa) the other way round is offered too
         unsure = confidence < 0.3

@@ -21,7 +21,9 @@ Per sample and target (``measures``):
   vertical) with a body point more than 5 cm inside the target;
 - ``time_to_interaction_s`` and ``approach_speed_mps`` (the start's distance to where the pelvis is
   held, over that time);
-- ``still_walk_s``: the longest stretch labelled Walk with the root slower than 0.1 m/s.
+- ``still_walk_s``: the longest stretch labelled Walk with the root slower than 0.1 m/s;
+- ``pelvis_rise_mps``: the fastest vertical pelvis move, up or down, over ``RISE_WINDOW`` frames
+  (sitting down and getting up; the real clips: at most 0.74 m/s).
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ UPRIGHT_DEGREES = 30.0
 STILL_SPEED = 0.1  # m/s
 SPEED_WINDOW = 5  # frames each side of the root speed's moving average
 SETTLE_SECONDS = 0.5  # the hold's first and last half second are the sit-down and the get-up
+RISE_WINDOW = 5  # frames of the pelvis's vertical speed
 # a sample fails loudly when more of its upright frames than this are inside the target
 WALK_THROUGH_PCT = 1.0
 
@@ -115,6 +118,14 @@ def _inside_ratio(seq: MotionSequence, field, frames: np.ndarray, depth: float) 
     return 100.0 * float((d.max(axis=1) > depth).mean())
 
 
+def pelvis_rise(height: np.ndarray, fps: float) -> float:
+    """The fastest vertical move (m/s, up or down) of a pelvis height track (T,) over ``RISE_WINDOW``
+    frames."""
+    if len(height) <= RISE_WINDOW:
+        return 0.0
+    return float(np.abs(height[RISE_WINDOW:] - height[:-RISE_WINDOW]).max() / RISE_WINDOW * fps)
+
+
 def root_speed(seq: MotionSequence) -> np.ndarray:
     """(T,) m/s of the root on the floor, averaged over +-SPEED_WINDOW frames."""
     if seq.num_frames < 2:
@@ -143,6 +154,7 @@ def measures(
         "max_step_s": step_frame / seq.fps,
         "walk_through_pct": _inside_ratio(seq, field, upright, INSIDE_METRES),
         "still_walk_s": still,
+        "pelvis_rise_mps": pelvis_rise(pos[:, PELVIS, 1], seq.fps),
         "reached": 0.0,
     }
     nan = float("nan")

@@ -185,11 +185,20 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
     """``fit_skeleton`` of the joints, then push and fit alternated up to ``FITS`` times (each fit's
     pushed legs bent to their pushed ankles): world positions (T, 22, 3) and rotations (T, 22, 3, 3)
     of a rigid skeleton."""
+    from scipy.ndimage import gaussian_filter1d
+
     pos, rot = fit_skeleton(positions, rotations, offsets)
+    start = pos
     for _ in range(FITS):
         pushed, moved = push_out(pos, field)
         if not moved:  # the fitted joints are all outside
             break
         fitted, rot = fit_skeleton(pushed, rot, offsets)
         pos, rot = fit_skeleton(_bend_pushed_legs(fitted, pushed, pos), rot, offsets)
-    return pos, rot
+    if pos is start:
+        return pos, rot
+    # the fits' changes smoothed over time once more, then fitted: each fit re-aims a leg at its
+    # pushed ankle, and as a foot swept past under the hip the knee's bend plane turned with it,
+    # a knee moving 0.3 m in a frame (getting up over an armrest, off a bed)
+    change = gaussian_filter1d(pos - start, SIGMA, axis=0, mode="nearest")
+    return fit_skeleton(start + change, rot, offsets)

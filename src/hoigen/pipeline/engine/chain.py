@@ -293,7 +293,7 @@ def trajectory_stage(ctx: Context, ms: Milestones, straight_last: bool = False) 
     seg_states = st["state"].from_target(x0[..., 12:])  # (S, 61, 122)
     absolute = planar.compose_root(a[:, None], planar.normalize_root(traj[..., 4:8]))  # (S, 61, 4) world
     inverse = planar.compose_root(b[:, None], planar.normalize_root(traj[..., 8:12]))
-    absolute[:, 0], inverse[:, -1] = a, b
+    absolute, inverse = traj_ops.pin_ends(absolute, a, None), traj_ops.pin_ends(inverse, None, b)
     segs = traj_ops.blend_roots(absolute, inverse, np.linspace(0, 1, W.TRAJ_WINDOW))
     roots, states = [], []
     for i in range(len(ms.roots)):

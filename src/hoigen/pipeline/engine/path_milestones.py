@@ -276,7 +276,91 @@ def walk_off_object(ctx: Context, ms: Milestones) -> Milestones:
     return Milestones(roots, ms.states)
 
 
+def _route(floor, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """An A* polyline (P, 2) on ``floor`` (a ``FloorMap``) from floor point a (2,) to b (2,) around
+    every object grown by ``BODY_RADIUS`` (ends on blocked cells move to the nearest free one);
+    None where b cannot be reached."""
+    blocked = floor.blocked(radius=BODY_RADIUS)
+    ca, cb = floor.cell_of(a), floor.cell_of(b)
+    ca = ca if not blocked[ca] else _free_nearest(blocked, ca)
+    cb = cb if not blocked[cb] else _free_nearest(blocked, cb)
+    cells = astar(blocked, ca, cb)
+    if cells is None:
+        return None
+    poly = floor.lo + floor.cell * np.asarray(cells, float)
+    return np.concatenate([a[None], poly[1:-1], b[None]])
+
+
+def _crosses(floor, target: int, pts: np.ndarray) -> bool:
+    """Whether the polyline (P, 2) passes over the target's solid footprint (5 cm samples)."""
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    q = np.linspace(0.0, s[-1], max(2, int(s[-1] / 0.05) + 1))
+    dense = np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], axis=1)
+    return bool(floor.hits(floor.blocked(radius=0.0, only=target), dense).any())
+
+
+def _pace_profile(n: int) -> np.ndarray:
+    """Arc-length fractions (n + 1,) of a walk's milestones over n segments: the first and the last
+    segment half as long as the others (a person speeds up from standing and slows to a stop)."""
+    weights = np.ones(n)
+    weights[[0, -1]] = 0.5
+    return np.concatenate([[0.0], np.cumsum(weights)]) / weights.sum()
+
+
+def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
+    """Milestones whose walk keeps one pace and goes round the target: in each sample's longest run
+    of walking milestones (labelled Idle or Walk) the interior ones are moved to even arc-length
+    spacing along the polyline through the run, facing along it; where that polyline crosses the
+    target's footprint, along an A* path around the objects instead (the context's ``FloorMap``).
+    The run's ends (the start or where the person stood up, the last step before sitting or the
+    end) stay, but for one: the last step before sitting down goes to the approach point,
+    ``APPROACH`` in front of the goal, where it lies behind the seat's front (from behind a chair
+    the body sat down over the backrest).
+
+    Why: the milestone DDPM parks two or three walking milestones in one spot and then covers the
+    rest in fewer segments: on unseen furniture the body stood still for 3.6 s labelled Walk (the
+    real clips: at most 2.0 s), then dashed with the legs swinging 0.11-0.16 m a frame (the real
+    clips' largest step: 0.111 m); the far part of a long leg, walked at ``SPEED``, joined a slower
+    sampled near part; and from behind a chair it walked straight through it, the push-out then
+    sweeping a knee round 140 degrees in 10 frames."""
+    from hoigen.data.clips import SIT
+
+    floor = getattr(ctx.field, "floor", None)
+    sits = leg.goal_action == SIT
+    roots = []
+    for i, (r, st) in enumerate(zip(ms.roots, ms.states, strict=True)):
+        walking = np.isin(st[:, STYLE_PIVOT].argmax(1), (IDLE, WALK))
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], walking.astype(np.int8), [0]])))
+        spans = list(zip(edges[::2], edges[1::2] - 1, strict=True))  # inclusive (first, last)
+        a, b = max(spans, key=lambda ab: ab[1] - ab[0], default=(0, 0))
+        if b - a < 2:
+            roots.append(r)
+            continue
+        pts = r[a : b + 1, :2].copy()
+        if sits and b < len(r) - 1:  # the approach's last step: in front of the seat
+            goal = leg.goal_root[i]
+            if (pts[-1] - goal[:2]) @ goal[2:4] < 0.5 * APPROACH:
+                pts[-1] = goal[:2] + APPROACH * goal[2:4]
+        if floor is not None and _crosses(floor, ctx.field.target, pts):
+            routed = _route(floor, pts[0], pts[-1])
+            pts = pts if routed is None else routed
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        if s[-1] < 1e-6:
+            roots.append(r)
+            continue
+        q = s[-1] * _pace_profile(b - a)
+        moved = np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], axis=1)  # (n, 2)
+        tangent = moved[2:] - moved[:-2]  # (n - 2, 2) central differences at the interior points
+        norm = np.linalg.norm(tangent, axis=1, keepdims=True)
+        r = r.copy()
+        r[a + 1 : b + 1, :2] = moved[1:]
+        r[a + 1 : b, 2:4] = np.where(norm > 1e-6, tangent / np.maximum(norm, 1e-9), r[a + 1 : b, 2:4])
+        roots.append(r)
+    return Milestones(roots, ms.states)
+
+
 def clean_milestones(ctx: Context, leg: Leg) -> Milestones:
-    """Ours: ``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``) and
-    its walking milestones off the object (``walk_off_object``)."""
-    return walk_off_object(ctx, clean_labels(far_walk_milestones(ctx, leg), leg))
+    """Ours: ``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``), its
+    walk at one pace (``even_pace``) and its walking milestones off the object (``walk_off_object``)."""
+    return walk_off_object(ctx, even_pace(ctx, clean_labels(far_walk_milestones(ctx, leg), leg), leg))

@@ -6,9 +6,9 @@ on 63-98 % of its frames; on a sofa (goal 0.52 m) at 0.48-0.51 m. The goal (the 
 seat surface + 0.1 m, or the given goal) knows the surface. So each task's frames are lifted (or
 lowered) by the gap between the goal's pelvis height and the hold's median pelvis height, weighted
 per frame by the interaction's action weight (0 while walking, 1 while seated: the body sinks onto
-the seat as it sits down and rises with it as it gets up). Whole-body vertical shifts keep every
-bone; feet on a high seat hang, as they do. Conventions: pose features (T, 22 x 12) with joint
-heights above the floor in element 1 of each joint (``hoigen.data.features``).
+the seat as it sits down and rises with it as it gets up; at least over ``RAMP`` frames). Whole-body
+vertical shifts keep every bone; feet on a high seat hang, as they do. Conventions: pose features
+(T, 22 x 12) with joint heights above the floor in element 1 of each joint (``hoigen.data.features``).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import numpy as np
 from hoigen.pipeline.engine.chain import STYLE_PIVOT
 
 MAX_SHIFT = 0.3  # m: a larger gap is a wrong goal, not a seat height
+RAMP = 20  # frames: the shortest fade of the shift before and after the hold (2/3 s)
 
 
 def settle_on_goal(
@@ -32,7 +33,15 @@ def settle_on_goal(
     seated = p[h0 : max(h1, h0) + 1, 0, 1]
     shift = float(np.clip(goal_height - np.median(seated), -MAX_SHIFT, MAX_SHIFT))
     weight = np.clip(states[:, STYLE_PIVOT][:, action], 0.0, 1.0)  # (T,)
-    after = np.flatnonzero(weight[h1:] < 0.05)
+    # the shift fades in and out over at least RAMP frames: a leave whose first frame is already
+    # labelled Walk dropped a lying body 13 cm in one frame. Weights are only raised: 1 on the hold,
+    # then no frame's weight more than 1 / RAMP from its neighbours'
+    weight[h0 : max(h1, h0) + 1] = 1.0
+    for t in range(1, len(weight)):
+        weight[t] = max(weight[t], weight[t - 1] - 1.0 / RAMP)
+    for t in range(len(weight) - 2, -1, -1):
+        weight[t] = max(weight[t], weight[t + 1] - 1.0 / RAMP)
+    after = np.flatnonzero(weight[h1:] <= 0.0)
     last = h1 + int(after[0]) if len(after) else len(out)  # a later task of the same action is its own
     p[first:last, :, 1] += (weight[first:last] * shift)[:, None]
     return out

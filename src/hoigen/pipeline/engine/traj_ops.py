@@ -14,6 +14,8 @@ from scipy.ndimage import gaussian_filter1d
 from hoigen.data.windows import FPS
 from hoigen.geometry import planar
 
+ENDPOINT_FADE = 15  # frames over which a smoothed track returns to its fixed end frames
+
 
 def blend_roots(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Per element blend of two root tracks (..., N, 4) with weights w (N,) from a (0) to b (1).
@@ -30,6 +32,28 @@ def blend_roots(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     yaw = yaw_a + w * d
     pos = (1 - w)[..., None] * a[..., :2] + w[..., None] * b[..., :2]
     return np.concatenate([pos, np.sin(yaw)[..., None], np.cos(yaw)[..., None]], axis=-1)
+
+
+def pin_ends(track: np.ndarray, first: np.ndarray | None, last: np.ndarray | None) -> np.ndarray:
+    """Root tracks (..., N, 4) moved to start at ``first`` (..., 4) and end at ``last`` (where not
+    None), each end's offset faded out over ``ENDPOINT_FADE`` frames (headings renormalised).
+
+    Why not only the end frames set: a trajectory DDPM's own first frame strays from the milestone
+    it starts at, and setting that frame alone left a step to the next (0.25 in root units, a
+    15-degree turn of a seated person, from the hold's last frame to the leave's first)."""
+    n = track.shape[-2]
+    fade = np.clip(1.0 - np.arange(n) / ENDPOINT_FADE, 0.0, 1.0)[:, None]  # (N, 1): 1 at frame 0
+    out = np.array(track, dtype=np.float64)
+    if first is not None:
+        out += fade * (np.asarray(first)[..., None, :] - out[..., :1, :])
+    if last is not None:
+        out += fade[::-1] * (np.asarray(last)[..., None, :] - out[..., -1:, :])
+    out = planar.normalize_root(out)
+    if first is not None:
+        out[..., 0, :] = first
+    if last is not None:
+        out[..., -1, :] = last
+    return out
 
 
 def milestone_blend_weights(n: int, n_interaction: int) -> np.ndarray:
@@ -71,15 +95,18 @@ def savgol(y: np.ndarray, window: int, order: int) -> np.ndarray:
 def smooth_trajectory(
     roots: np.ndarray, sigma: float = 2.6, savgol_window: int = 15, savgol_order: int = 5
 ) -> np.ndarray:
-    """Gaussian (sigma frames) on x, z, fx, fz then Savitzky-Golay on x, z; endpoints kept. (T, 4)."""
+    """Gaussian (sigma frames) on x, z, fx, fz then Savitzky-Golay on x, z; endpoints kept, the
+    smoothing's change at each end faded out over ``ENDPOINT_FADE`` frames. (T, 4).
+
+    Why the fade (``pin_ends``): setting only the end frames back made a step between them and the
+    smoothed frame next to them."""
     out = roots.astype(np.float64).copy()
     if len(out) < 3:
         return out
     out = gaussian_filter1d(out, sigma, axis=0, mode="nearest")
     if len(out) >= savgol_window:
         out[:, :2] = savgol(out[:, :2], savgol_window, savgol_order)
-    out[0], out[-1] = roots[0], roots[-1]
-    return planar.normalize_root(out)
+    return pin_ends(out, roots[0], roots[-1])
 
 
 @functools.cache

@@ -16,8 +16,8 @@ from pathlib import Path
 import torch
 
 from hoigen.diffusion.scheduler import DiffusionScheduler
-from hoigen.models.checkpoint import MODEL_CLASSES
-from hoigen.train.loop import DIFFUSION_STAGES, MODEL_FOR_STAGE, _make_optimizer, batch_indices
+from hoigen.models.registry import spec
+from hoigen.train.loop import _make_optimizer, batch_indices
 from hoigen.train.presets import preset
 from hoigen.train.stages import stage_data, stage_loss, to_torch
 
@@ -33,9 +33,9 @@ def machine() -> str:
 def bench(stage, cache, preset_name, steps, device, run_dir):
     model_cfg, tc = preset(preset_name, stage)
     data = stage_data(stage, cache, run_dir, device)
-    model = MODEL_CLASSES[MODEL_FOR_STAGE[stage]][0](model_cfg).to(device).train()
+    model = spec(stage).model_class(model_cfg).to(device).train()
     opt = _make_optimizer(model, tc)
-    sched = DiffusionScheduler() if stage in DIFFUSION_STAGES else None
+    sched = DiffusionScheduler() if spec(stage).diffusion else None
     gen = torch.Generator(device=device).manual_seed(0)
     times = []
     for step in range(steps + 2):

@@ -67,12 +67,12 @@ def tiny_weights(tiny_cache, tmp_path_factory):
     """A weights folder of every stage trained from the motion cache, 6 steps of the tiny preset."""
     import torch
 
-    from hoigen.train import STAGES
+    from hoigen.train import STAGES, TrainOverrides
     from hoigen.train.loop import train_stage
 
     run = tmp_path_factory.mktemp("weights")
     torch.set_num_threads(1)
     for s in STAGES:
         if s != "goalnet":  # goalnet reads furniture folders; without it the geometric finder is used
-            train_stage(s, tiny_cache, run, "tiny", steps=6, progress=False)
+            train_stage(s, tiny_cache, run, "tiny", TrainOverrides(steps=6), progress=False)
     return run

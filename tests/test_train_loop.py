@@ -12,7 +12,7 @@ import torch
 
 from hoigen.errors import HoigenError
 from hoigen.models.checkpoint import load_checkpoint
-from hoigen.train import STAGES
+from hoigen.train import STAGES, TrainOverrides
 from hoigen.train.loop import batch_indices, train_stage
 
 STAGES_FROM_CACHE = tuple(s for s in STAGES if s != "goalnet")  # goalnet reads furniture folders
@@ -23,7 +23,7 @@ def tiny_run(tiny_cache, tmp_path_factory):
     run = tmp_path_factory.mktemp("run")
     torch.set_num_threads(1)
     for s in STAGES_FROM_CACHE:
-        train_stage(s, tiny_cache, run, "tiny", steps=12, progress=False)
+        train_stage(s, tiny_cache, run, "tiny", TrainOverrides(steps=12), progress=False)
     return run
 
 
@@ -70,9 +70,11 @@ def test_checkpoint_round_trip_gives_identical_outputs(tiny_run):
 def test_resume_after_kill_continues_the_same_curve(tiny_cache, tmp_path):
     torch.set_num_threads(1)
     full, part = tmp_path / "full", tmp_path / "part"
-    train_stage("trajectory", tiny_cache, full, "tiny", steps=30, progress=False)
-    train_stage("trajectory", tiny_cache, part, "tiny", steps=15, progress=False)  # "killed" after step 15
-    train_stage("trajectory", tiny_cache, part, "tiny", steps=30, resume=True, progress=False)
+    train_stage("trajectory", tiny_cache, full, "tiny", TrainOverrides(steps=30), progress=False)
+    train_stage(
+        "trajectory", tiny_cache, part, "tiny", TrainOverrides(steps=15), progress=False
+    )  # "killed" after step 15
+    train_stage("trajectory", tiny_cache, part, "tiny", TrainOverrides(steps=30), resume=True, progress=False)
     a = [json.loads(ln)["loss"] for ln in (full / "trajectory" / "metrics.jsonl").read_text().splitlines()]
     b = [json.loads(ln)["loss"] for ln in (part / "trajectory" / "metrics.jsonl").read_text().splitlines()]
     np.testing.assert_allclose(a, b, rtol=1e-5)
@@ -91,8 +93,8 @@ def test_the_training_state_names_its_ema_weights_and_resumes_the_same_ema(tiny_
 
     torch.set_num_threads(1)
     full, part = tmp_path / "full", tmp_path / "part"
-    train_stage("trajectory", tiny_cache, full, "cpu", steps=4, progress=False)
-    train_stage("trajectory", tiny_cache, part, "cpu", steps=2, progress=False)
+    train_stage("trajectory", tiny_cache, full, "cpu", TrainOverrides(steps=4), progress=False)
+    train_stage("trajectory", tiny_cache, part, "cpu", TrainOverrides(steps=2), progress=False)
     folder = part / "trajectory"
     raw = torch.load(folder / "train_state.pt", weights_only=False)
     assert raw["ema"] == "model.safetensors"
@@ -103,7 +105,7 @@ def test_the_training_state_names_its_ema_weights_and_resumes_the_same_ema(tiny_
     torch.save({**raw, "ema": ema}, folder / "train_state.pt")  # the earlier format
     again = load_train_state(folder)["ema"]
     assert all(torch.equal(again[k], ema[k]) for k in ema)
-    train_stage("trajectory", tiny_cache, part, "cpu", steps=4, resume=True, progress=False)
+    train_stage("trajectory", tiny_cache, part, "cpu", TrainOverrides(steps=4), resume=True, progress=False)
     ma, _, _ = load_checkpoint(full / "trajectory")
     mb, _, _ = load_checkpoint(folder)
     for (ka, va), (_, vb) in zip(ma.state_dict().items(), mb.state_dict().items(), strict=True):
@@ -115,11 +117,11 @@ def test_time_budget_stops_with_a_checkpoint_and_resumes_the_same_curve(tiny_cac
     curve of an uninterrupted run."""
     torch.set_num_threads(1)
     full, part = tmp_path / "full", tmp_path / "part"
-    train_stage("motion", tiny_cache, full, "tiny", steps=15, progress=False)
-    train_stage("motion", tiny_cache, part, "tiny", steps=15, progress=False, max_minutes=0.0)
+    train_stage("motion", tiny_cache, full, "tiny", TrainOverrides(steps=15), progress=False)
+    train_stage("motion", tiny_cache, part, "tiny", TrainOverrides(steps=15), progress=False, max_minutes=0.0)
     assert "motion: stopped at step 5 of 15" in capsys.readouterr().err
     assert json.loads((part / "motion" / "config.json").read_text())["step"] == 5
-    train_stage("motion", tiny_cache, part, "tiny", steps=15, resume=True, progress=False)
+    train_stage("motion", tiny_cache, part, "tiny", TrainOverrides(steps=15), resume=True, progress=False)
     a = [json.loads(ln)["loss"] for ln in (full / "motion" / "metrics.jsonl").read_text().splitlines()]
     b = [json.loads(ln)["loss"] for ln in (part / "motion" / "metrics.jsonl").read_text().splitlines()]
     np.testing.assert_allclose(a, b, rtol=1e-5)
@@ -128,8 +130,8 @@ def test_time_budget_stops_with_a_checkpoint_and_resumes_the_same_curve(tiny_cac
 def test_batch_workers_train_the_same_curve(tiny_cache, tmp_path):
     torch.set_num_threads(1)
     a, b = tmp_path / "a", tmp_path / "b"
-    train_stage("milestone", tiny_cache, a, "tiny", steps=10, progress=False)
-    train_stage("milestone", tiny_cache, b, "tiny", steps=10, progress=False, workers=2)
+    train_stage("milestone", tiny_cache, a, "tiny", TrainOverrides(steps=10), progress=False)
+    train_stage("milestone", tiny_cache, b, "tiny", TrainOverrides(steps=10), progress=False, workers=2)
     la = [json.loads(ln)["loss"] for ln in (a / "milestone" / "metrics.jsonl").read_text().splitlines()]
     lb = [json.loads(ln)["loss"] for ln in (b / "milestone" / "metrics.jsonl").read_text().splitlines()]
     assert len(la) == 2 and la == lb
@@ -139,7 +141,7 @@ def test_resume_says_from_which_step(tiny_cache, tmp_path, capsys):
     from hoigen.cli import main
 
     run = tmp_path / "run"
-    train_stage("trajectory", tiny_cache, run, "tiny", steps=3, resume=True, progress=False)
+    train_stage("trajectory", tiny_cache, run, "tiny", TrainOverrides(steps=3), resume=True, progress=False)
     said = f"hoigen: trajectory: nothing to resume, starting at step 0 of 3 ({run / 'trajectory'})\n"
     assert capsys.readouterr().err == said
     argv = ["train", "trajectory", "--data", str(tiny_cache), "--preset", "tiny", "--out", str(run)]
@@ -158,13 +160,15 @@ def sofa_clips(samp_dir, tmp_path_factory):
 
 def test_a_clip_folder_is_trained_from_its_cache_in_the_run(sofa_clips, tmp_path, capsys):
     run = tmp_path / "run"
-    train_stage("trajectory", sofa_clips, run, "tiny", steps=2, progress=False)
+    train_stage("trajectory", sofa_clips, run, "tiny", TrainOverrides(steps=2), progress=False)
     assert capsys.readouterr().err == f"hoigen: feature cache of {sofa_clips} built in {run / 'cache'}\n"
     summary = json.loads((run / "cache" / "summary.json").read_text())
     assert summary["options"]["mirror"] and summary["split"]["train"] == ["sofa", "sofa_mirror"]
     assert json.loads((run / "trajectory" / "config.json").read_text())["data"]["cache"] == str(run / "cache")
     built = (run / "cache" / "summary.json").stat().st_mtime_ns
-    train_stage("motion", sofa_clips, run, "tiny", steps=2, progress=False)  # up to date: reused
+    train_stage(
+        "motion", sofa_clips, run, "tiny", TrainOverrides(steps=2), progress=False
+    )  # up to date: reused
     assert capsys.readouterr().err == "" and (run / "cache" / "summary.json").stat().st_mtime_ns == built
     assert load_checkpoint(run / "motion", expect_stage="motion")[2]["step"] == 2
 
@@ -172,20 +176,24 @@ def test_a_clip_folder_is_trained_from_its_cache_in_the_run(sofa_clips, tmp_path
 def test_data_that_is_neither_a_cache_nor_clips(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(HoigenError, match="empty: neither a feature cache .* nor a folder of clip folders"):
-        train_stage("motion", tmp_path / "empty", tmp_path / "run", "tiny", steps=2, progress=False)
+        train_stage(
+            "motion", tmp_path / "empty", tmp_path / "run", "tiny", TrainOverrides(steps=2), progress=False
+        )
     with pytest.raises(HoigenError, match="none: data folder not found"):
-        train_stage("motion", tmp_path / "none", tmp_path / "run", "tiny", steps=2, progress=False)
+        train_stage(
+            "motion", tmp_path / "none", tmp_path / "run", "tiny", TrainOverrides(steps=2), progress=False
+        )
     assert not (tmp_path / "run").exists()
 
 
 def test_fresh_run_refuses_to_overwrite(tiny_run, tiny_cache):
     with pytest.raises(HoigenError, match="--resume"):
-        train_stage("motion", tiny_cache, tiny_run, "tiny", steps=2, progress=False)
+        train_stage("motion", tiny_cache, tiny_run, "tiny", TrainOverrides(steps=2), progress=False)
 
 
 def test_prior_needs_the_vqvae(tiny_cache, tmp_path):
     with pytest.raises(HoigenError, match="goalpose-vqvae first"):
-        train_stage("goalpose-prior", tiny_cache, tmp_path, "tiny", steps=2, progress=False)
+        train_stage("goalpose-prior", tiny_cache, tmp_path, "tiny", TrainOverrides(steps=2), progress=False)
 
 
 def test_bad_checkpoints_give_clear_errors(tiny_run, tmp_path):
@@ -258,8 +266,8 @@ def test_state_augmentation_is_recorded_and_checked(tiny_cache, tmp_path):
     """--state-augment trains the motion stage on smoothed states (another curve) and says so in the
     checkpoint; a share outside [0, 1] is refused before anything is written."""
     plain, aug = tmp_path / "plain", tmp_path / "aug"
-    train_stage("motion", tiny_cache, plain, "tiny", steps=3, progress=False)
-    train_stage("motion", tiny_cache, aug, "tiny", steps=3, progress=False, state_augment=1.0)
+    train_stage("motion", tiny_cache, plain, "tiny", TrainOverrides(steps=3), progress=False)
+    train_stage("motion", tiny_cache, aug, "tiny", TrainOverrides(steps=3, state_augment=1.0), progress=False)
     config = json.loads((aug / "motion" / "config.json").read_text())
     assert config["train_config"]["state_augment"] == 1.0
     loss = [json.loads(line)["loss"] for line in (aug / "motion" / "metrics.jsonl").read_text().splitlines()]
@@ -269,7 +277,12 @@ def test_state_augmentation_is_recorded_and_checked(tiny_cache, tmp_path):
     assert loss != base  # the same batches and seeds, other conditions
     with pytest.raises(HoigenError, match="state-augment"):
         train_stage(
-            "motion", tiny_cache, tmp_path / "bad", "tiny", steps=3, progress=False, state_augment=1.5
+            "motion",
+            tiny_cache,
+            tmp_path / "bad",
+            "tiny",
+            TrainOverrides(steps=3, state_augment=1.5),
+            progress=False,
         )
     assert not (tmp_path / "bad").exists()
 
@@ -279,7 +292,7 @@ def test_feet_loss_weights_are_recorded_logged_and_checked(tiny_cache, tmp_path)
     written into the checkpoint; a negative weight is refused before anything is written."""
     run = tmp_path / "feet"
     weights = dict(foot_weight=2.0, contact_weight=1.0)
-    train_stage("motion", tiny_cache, run, "tiny", steps=3, progress=False, **weights)
+    train_stage("motion", tiny_cache, run, "tiny", TrainOverrides(steps=3, **weights), progress=False)
     config = json.loads((run / "motion" / "config.json").read_text())
     assert config["train_config"]["foot_weight"] == 2.0 and config["train_config"]["contact_weight"] == 1.0
     last = json.loads((run / "motion" / "metrics.jsonl").read_text().splitlines()[-1])
@@ -287,7 +300,9 @@ def test_feet_loss_weights_are_recorded_logged_and_checked(tiny_cache, tmp_path)
     assert last["loss"] == pytest.approx(total, abs=1e-5)
     bad = tmp_path / "bad"
     with pytest.raises(HoigenError, match="contact-weight"):
-        train_stage("motion", tiny_cache, bad, "tiny", steps=3, progress=False, contact_weight=-1.0)
+        train_stage(
+            "motion", tiny_cache, bad, "tiny", TrainOverrides(steps=3, contact_weight=-1.0), progress=False
+        )
     assert not bad.exists()
 
 
@@ -301,7 +316,7 @@ def test_state_augmentation_starts_at_its_step(tiny_cache):
     from hoigen.train.presets import preset
     from hoigen.train.stages import stage_data
 
-    _, tc = preset("tiny", "motion", 4)
+    _, tc = preset("tiny", "motion", TrainOverrides(steps=4))
     data = stage_data("motion", tiny_cache, tiny_cache, state_augment=1.0)
     plain = StepBatches(replace(data, batch=data.plain_batch), tc, 0, 1, 0)  # state_augment = 0
     switched = StepBatches(data, replace(tc, state_augment=1.0, state_augment_from=2), 0, 1, 0)
@@ -326,20 +341,27 @@ def test_one_run_with_the_switch_equals_plain_steps_resumed_with_augmentation(ti
     was first made: plain steps, then ``--resume --state-augment`` for the rest."""
     torch.set_num_threads(1)
     one, two = tmp_path / "one", tmp_path / "two"
-    kw = dict(progress=False, state_augment=1.0)
-    train_stage("motion", tiny_cache, one, "tiny", steps=6, state_augment_from=3, **kw)
-    train_stage("motion", tiny_cache, two, "tiny", steps=3, progress=False)
-    train_stage("motion", tiny_cache, two, "tiny", steps=6, resume=True, **kw)
+    kw = dict(progress=False)
+    train_stage("motion", tiny_cache, one, "tiny", TrainOverrides(6, 1.0, state_augment_from=3), **kw)
+    train_stage("motion", tiny_cache, two, "tiny", TrainOverrides(steps=3), progress=False)
+    train_stage("motion", tiny_cache, two, "tiny", TrainOverrides(6, state_augment=1.0), resume=True, **kw)
     assert json.loads((one / "motion" / "config.json").read_text())["train_config"]["state_augment_from"] == 3
     ma, _, _ = load_checkpoint(one / "motion")
     mb, _, _ = load_checkpoint(two / "motion")
     for (ka, va), (_, vb) in zip(ma.state_dict().items(), mb.state_dict().items(), strict=True):
         torch.testing.assert_close(va, vb, rtol=1e-5, atol=1e-6, msg=ka)
     plain = tmp_path / "plain"  # and the switch matters: all six steps plain is another run
-    train_stage("motion", tiny_cache, plain, "tiny", steps=6, progress=False)
+    train_stage("motion", tiny_cache, plain, "tiny", TrainOverrides(steps=6), progress=False)
     mp, _, _ = load_checkpoint(plain / "motion")
     pairs = zip(ma.state_dict().values(), mp.state_dict().values(), strict=True)
     assert not all(torch.equal(a, b) for a, b in pairs)
     with pytest.raises(HoigenError, match="state-augment-from"):
-        train_stage("motion", tiny_cache, tmp_path / "bad", "tiny", steps=3, state_augment_from=-1, **kw)
+        train_stage(
+            "motion",
+            tiny_cache,
+            tmp_path / "bad",
+            "tiny",
+            TrainOverrides(3, 1.0, state_augment_from=-1),
+            **kw,
+        )
     assert not (tmp_path / "bad").exists()

@@ -10,6 +10,7 @@ import argparse
 import json
 import re
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 from hoigen.diffusion import PRECISIONS, SamplingOptions
@@ -48,11 +49,13 @@ def _cmd_data_show(args) -> None:
 
 
 def _cmd_train(args) -> None:
+    from hoigen.train import TrainOverrides
     from hoigen.train.loop import train_all, train_stage
 
+    overrides = TrainOverrides(**{f.name: getattr(args, f.name) for f in fields(TrainOverrides)})
     kw = dict(
         preset_name=args.preset,
-        steps=args.steps,
+        overrides=overrides,
         resume=args.resume,
         device=args.device,
         progress=not args.quiet,
@@ -64,10 +67,7 @@ def _cmd_train(args) -> None:
         objects = Path(args.objects) if args.objects else None
         result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
     else:
-        one_stage = (
-            "max_minutes", "workers", "state_augment", "state_augment_from", "foot_weight", "contact_weight"
-        )  # fmt: skip
-        extra = {name: getattr(args, name) for name in one_stage}
+        extra = dict(max_minutes=args.max_minutes, workers=args.workers)
         result = train_stage(args.stage, Path(args.data), Path(args.out), **extra, **kw)
     print(json.dumps(result, indent=1))
 
@@ -257,26 +257,20 @@ def _cmd_bench(args) -> None:
         write_json(b, Path(args.json))
 
 
-def _add_steps(p) -> None:
+def _add_sampling_args(p) -> None:
+    """The ``SamplingOptions`` flags but the seed, the same for every command that samples."""
     p.add_argument(
         "--steps",
         type=int,
         default=None,
         help=f"DDIM sampling steps per stage (default {SamplingOptions.steps})",
     )
-
-
-def _add_walk_speeds(p) -> None:
     p.add_argument(
-        "--walk-speeds",
-        default=None,
-        metavar="SLOW,FAST",
-        help="keep the number of milestones to what walking the distance takes at these speeds (m/s), "
-        f"or none: the length head alone (default {','.join(map(str, SamplingOptions.walk_speeds))})",
+        "--precision",
+        default="auto",
+        choices=PRECISIONS,
+        help="denoisers in fp32 or bf16; auto = bf16 where it is fast (AMX CPUs, GPUs)",
     )
-
-
-def _add_milestone_guidance(p) -> None:
     p.add_argument(
         "--milestone-guidance",
         type=float,
@@ -284,14 +278,12 @@ def _add_milestone_guidance(p) -> None:
         help="classifier-free guidance of the milestone stage: below 1 more varied paths, 1 = off "
         f"(default {SamplingOptions.milestone_guidance}, see docs/eval/diversity.md)",
     )
-
-
-def _add_precision(p) -> None:
     p.add_argument(
-        "--precision",
-        default="auto",
-        choices=PRECISIONS,
-        help="denoisers in fp32 or bf16; auto = bf16 where it is fast (AMX CPUs, GPUs)",
+        "--walk-speeds",
+        default=None,
+        metavar="SLOW,FAST",
+        help="keep the number of milestones to what walking the distance takes at these speeds (m/s), "
+        f"or none: the length head alone (default {','.join(map(str, SamplingOptions.walk_speeds))})",
     )
 
 
@@ -310,10 +302,7 @@ def _add_generation_args(g, demo: bool) -> None:
     g.add_argument("--samples", type=int, default=3)
     g.add_argument("--hold-seconds", type=float, default=None, help=f"{HOLD_HELP} (0-60)")
     g.add_argument("--seed", type=int, default=0)
-    _add_steps(g)
-    _add_precision(g)
-    _add_milestone_guidance(g)
-    _add_walk_speeds(g)
+    _add_sampling_args(g)
     g.add_argument("--weights", default=None, help="weights folder (default: the shipped weights)")
     g.add_argument("--device", default="auto", help="cpu, cuda, cuda:N or auto (a GPU if there is one)")
     g.add_argument(
@@ -358,10 +347,8 @@ class _Parser(argparse.ArgumentParser):
         raise HoigenError(f"{message}; see {self.prog} --help")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="hoigen", description="Hierarchical generation of human-object interactions.")
-    sub = p.add_subparsers(dest="command", required=True)
-
+def _data_parser(sub) -> None:
+    """``hoigen data build`` and ``hoigen data show``."""
     data = sub.add_parser("data", help="feature cache and data inspection").add_subparsers(
         dest="data_cmd", required=True
     )
@@ -387,7 +374,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--frames", type=int, default=4, help="number of frames shown")
     s.set_defaults(func=_cmd_data_show)
 
-    from hoigen.train import PRESET_NAMES, STAGES
+
+def _train_parser(sub) -> None:
+    """``hoigen train STAGE``: the preset, run folder, and a flag per ``TrainOverrides`` field."""
+    from hoigen.train import PRESET_NAMES, STAGES, TrainOverrides
 
     t = sub.add_parser("train", help="train one stage (or all, in dependency order)")
     t.add_argument("stage", choices=[*STAGES, "all"])
@@ -402,7 +392,6 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--out", required=True, metavar="RUN_DIR", help="run folder; each stage goes to RUN_DIR/<stage>/"
     )
-    t.add_argument("--steps", type=int, default=None, help="override the preset's step count")
     t.add_argument(
         "--max-minutes",
         type=float,
@@ -415,42 +404,24 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--resume", action="store_true", help="continue from the last checkpoint (says from which step)"
     )
-    t.add_argument(
-        "--state-augment",
-        type=float,
-        default=None,
-        metavar="P",
-        help="motion stage: train this share of windows on states as smooth as the trajectory stage's "
-        "(default: the preset's, 0.5 for cpu and paper, 0 for tiny)",
-    )
-    t.add_argument(
-        "--state-augment-from",
-        type=int,
-        default=None,
-        metavar="STEP",
-        help="motion stage: the first step that trains on the smoothed states (default: the preset's, "
-        "12000 of 20000 for cpu, 0 for paper)",
-    )
-    t.add_argument(
-        "--foot-weight",
-        type=float,
-        default=None,
-        metavar="W",
-        help="motion stage: weight of an extra L1 on the feet's pose dims (default: the preset's)",
-    )
-    t.add_argument(
-        "--contact-weight",
-        type=float,
-        default=None,
-        metavar="W",
-        help="motion stage: weight of an L1 on the planted feet's velocities (default: the preset's)",
-    )
+    for f in fields(TrainOverrides):  # --steps, --state-augment, ...: one flag per field
+        m = f.metadata
+        t.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            type=m["type"],
+            default=None,
+            metavar=m["metavar"],
+            help=m["help"],
+        )
     t.add_argument("--device", default="cpu")
     t.add_argument("--objects", default=None, help="with `all`: furniture folder for goalnet")
     t.add_argument("--quiet", action="store_true")
     t.add_argument("--tensorboard", action="store_true", help="also log to RUN_DIR/<stage>/tb")
     t.set_defaults(func=_cmd_train)
 
+
+def _generate_parser(sub) -> None:
+    """``hoigen generate``: one object, a scene or a jobs file."""
     g = sub.add_parser("generate", help="generate motions on an object mesh")
     g.add_argument("--object", default=None, help="mesh file (OBJ, PLY, STL, GLB)")
     g.add_argument(
@@ -481,6 +452,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_generation_args(g, demo=False)
     g.set_defaults(func=_cmd_generate)
 
+
+def _demo_parser(sub) -> None:
+    """``hoigen demo``: the bundled chair (or room)."""
     d = sub.add_parser("demo", help="3 samples of sitting down on a bundled chair and walking away")
     d.add_argument(
         "--scene",
@@ -490,6 +464,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_generation_args(d, demo=True)
     d.set_defaults(func=_cmd_demo)
 
+
+def _serve_parser(sub) -> None:
+    """``hoigen serve``."""
     sv = sub.add_parser(
         "serve",
         help="a local web page and HTTP API around warm weights (binds 127.0.0.1 unless --host says)",
@@ -506,10 +483,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sv.set_defaults(func=_cmd_serve)
 
+
+def _view_parser(sub) -> None:
+    """``hoigen view``."""
     v = sub.add_parser("view", help="write viewer.html for a folder of sample_*.npz")
     v.add_argument("dir")
     v.set_defaults(func=_cmd_view)
 
+
+def _evaluate_parser(sub) -> None:
+    """``hoigen evaluate``: the clip protocol, or the scenes or unseen-furniture benchmark."""
     e = sub.add_parser(
         "evaluate", help="the benchmark protocol on clip folders -> REPORT_DIR/report.{json,md}"
     )
@@ -544,10 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--out", required=True)
     e.add_argument("--seed", type=int, default=0)
-    _add_steps(e)
-    _add_precision(e)
-    _add_milestone_guidance(e)
-    _add_walk_speeds(e)
+    _add_sampling_args(e)
     e.add_argument(
         "--goal-from-clip",
         action="store_true",
@@ -569,10 +549,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--quiet", action="store_true")
     e.set_defaults(func=_cmd_evaluate)
 
+
+def _bench_parser(sub) -> None:
+    """``hoigen bench``: seconds per stage."""
     bn = sub.add_parser("bench", help="seconds per stage for a 720-frame interaction (and a batch of 10)")
     bn.add_argument("--weights", default=None)
-    _add_steps(bn)
-    _add_precision(bn)
+    _add_sampling_args(bn)
     bn.add_argument("--reference-steps", type=int, default=250)
     bn.add_argument("--runs", type=int, default=5)
     bn.add_argument("--device", default="cpu")
@@ -582,12 +564,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bn.set_defaults(func=_cmd_bench)
 
+
+def _render_parser(sub) -> None:
+    """``hoigen render``."""
     r = sub.add_parser("render", help="a GIF of generated motions, without a browser")
     r.add_argument("npz", nargs="+")
     r.add_argument("--object", default=None)
     r.add_argument("--out", required=True)
     r.add_argument("--fps", type=int, default=15, help="frames per second, 1-30 (default 15)")
     r.set_defaults(func=_cmd_render)
+
+
+_COMMANDS = (_data_parser, _train_parser, _generate_parser, _demo_parser, _serve_parser, _view_parser,
+             _evaluate_parser, _bench_parser, _render_parser)  # fmt: skip
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="hoigen", description="Hierarchical generation of human-object interactions.")
+    sub = p.add_subparsers(dest="command", required=True)
+    for add in _COMMANDS:
+        add(sub)
     return p
 
 

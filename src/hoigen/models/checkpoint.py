@@ -22,27 +22,9 @@ from safetensors.torch import load_file, save_file
 
 from hoigen.data.stats import Stats
 from hoigen.errors import HoigenError
-from hoigen.models.code_prior import CodePrior, CodePriorConfig
-from hoigen.models.goalnet import GoalNet, GoalNetConfig
-from hoigen.models.milestone import MilestoneConfig, MilestoneDenoiser
-from hoigen.models.milestone_pose import MilestonePoseConfig, MilestonePoseDenoiser
-from hoigen.models.motion import MotionConfig, MotionDenoiser
-from hoigen.models.part_vqvae import PartVQVAE, PartVQVAEConfig
-from hoigen.models.single_stage import SingleStageConfig, SingleStageDenoiser
-from hoigen.models.trajectory import TrajectoryConfig, TrajectoryDenoiser
+from hoigen.models.registry import by_model_class
 
 FORMAT_VERSION = 1
-# class name in config.json -> (model class, its config dataclass)
-MODEL_CLASSES = {
-    "MilestoneDenoiser": (MilestoneDenoiser, MilestoneConfig),
-    "MilestonePoseDenoiser": (MilestonePoseDenoiser, MilestonePoseConfig),
-    "TrajectoryDenoiser": (TrajectoryDenoiser, TrajectoryConfig),
-    "MotionDenoiser": (MotionDenoiser, MotionConfig),
-    "PartVQVAE": (PartVQVAE, PartVQVAEConfig),
-    "CodePrior": (CodePrior, CodePriorConfig),
-    "GoalNet": (GoalNet, GoalNetConfig),
-    "SingleStageDenoiser": (SingleStageDenoiser, SingleStageConfig),
-}
 
 
 def _replace(path: Path, write) -> None:
@@ -68,7 +50,7 @@ def save_checkpoint(
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     name = type(model).__name__
-    if name not in MODEL_CLASSES:
+    if by_model_class(name) is None:
         raise ValueError(f"unknown model class {name}")
     tensors = {k: v.detach().cpu().contiguous() for k, v in (weights or model.state_dict()).items()}
     if stats is not None:
@@ -100,7 +82,7 @@ def read_config(folder: str | Path) -> dict:
     for key in ("model_class", "model_config", "stage"):
         if key not in config:
             raise HoigenError(f"checkpoint config lacks {key!r}", path)
-    if config["model_class"] not in MODEL_CLASSES:
+    if by_model_class(config["model_class"]) is None:
         raise HoigenError(f"unknown model class {config['model_class']!r}", path)
     return config
 
@@ -115,7 +97,8 @@ def load_checkpoint(
         raise HoigenError(
             f"checkpoint is for stage {config['stage']!r}, expected {expect_stage!r}", folder / "config.json"
         )
-    cls, cfg_cls = MODEL_CLASSES[config["model_class"]]
+    known = by_model_class(config["model_class"])  # the registry's spec of that model class
+    cls, cfg_cls = known.model_class, known.config_class
     try:
         model_config = cfg_cls(**config["model_config"])
     except (TypeError, ValueError) as e:

@@ -21,9 +21,10 @@ from hoigen.data.stats import Stats
 from hoigen.diffusion.scheduler import DiffusionScheduler, SchedulerConfig
 from hoigen.errors import HoigenError
 from hoigen.models.checkpoint import load_checkpoint, read_config
+from hoigen.models.registry import SPECS
 
-REQUIRED_STAGES = ("goalpose-vqvae", "goalpose-prior", "milestone", "milestone-pose", "trajectory", "motion")
-OPTIONAL_STAGES = ("goalnet", "single-stage")  # the geometric finder / the evaluation's baseline
+REQUIRED_STAGES = tuple(s.name for s in SPECS if s.inference == "required")
+OPTIONAL_STAGES = tuple(s.name for s in SPECS if s.inference == "optional")  # GoalNet, the baseline
 
 
 @dataclass

@@ -13,7 +13,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,22 +21,11 @@ import torch
 
 from hoigen.diffusion.scheduler import DiffusionScheduler, SchedulerConfig
 from hoigen.errors import HoigenError
-from hoigen.models.checkpoint import MODEL_CLASSES, load_train_state, save_checkpoint
-from hoigen.train import CHAIN_STAGES
-from hoigen.train.presets import STAGES, TrainConfig, preset
-from hoigen.train.stages import StageData, stage_data, stage_loss, to_torch
-
-MODEL_FOR_STAGE = {
-    "milestone": "MilestoneDenoiser",
-    "milestone-pose": "MilestonePoseDenoiser",
-    "trajectory": "TrajectoryDenoiser",
-    "motion": "MotionDenoiser",
-    "goalpose-vqvae": "PartVQVAE",
-    "goalpose-prior": "CodePrior",
-    "goalnet": "GoalNet",
-    "single-stage": "SingleStageDenoiser",
-}
-DIFFUSION_STAGES = ("milestone", "milestone-pose", "trajectory", "motion", "single-stage")
+from hoigen.models.checkpoint import load_train_state, save_checkpoint
+from hoigen.models.registry import REGISTRY, STAGES, StageSpec
+from hoigen.train import CHAIN_STAGES, NO_OVERRIDES, TrainOverrides
+from hoigen.train.presets import TrainConfig, preset
+from hoigen.train.stages import StageData, to_torch
 
 
 def batch_indices(seed: int, step: int, num_samples: int, batch_size: int) -> np.ndarray:
@@ -148,57 +137,158 @@ def _feature_cache(data: Path, run_dir: Path, rank: int, world: int, progress: b
     return cache
 
 
+@dataclass
+class _Run:
+    """One stage's training as ``_setup`` builds it, ``_resume`` restores it and ``_step`` advances it."""
+
+    spec: StageSpec
+    out: Path  # RUN_DIR/<stage>
+    tc: TrainConfig
+    data: StageData
+    model: torch.nn.Module
+    optimizer: torch.optim.Optimizer
+    scheduler: DiffusionScheduler | None  # the diffusion stages'
+    generator: torch.Generator  # the loss's noise and timesteps
+    ema: dict[str, torch.Tensor] | None
+    rank: int
+    world: int
+    start: int = 0  # the first step to run
+
+    def checkpoint(self, step: int, extra: dict) -> None:
+        if self.rank != 0:
+            return
+        train_state = {
+            "model": self.model.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "ema": None if self.ema is None else "model.safetensors",  # saved there as the weights: not twice
+            "torch_rng": torch.get_rng_state(),
+            "generator": self.generator.get_state(),
+        }
+        save_checkpoint(
+            self.out, self.spec.name, self.model, self.data.stats, step, extra, train_state, weights=self.ema
+        )
+
+
+def _setup(spec: StageSpec, data: Path, run_dir: Path, tc, model_cfg, device, rank, world, progress) -> _Run:
+    """Seeds, data, model, optimiser, scheduler: every rank builds the same initial weights."""
+    if spec.reads == "cache":
+        data = _feature_cache(Path(data), Path(run_dir), rank, world, progress)
+    torch.manual_seed(tc.seed)
+    data_ = spec.data_fn(Path(data), Path(run_dir), device, tc.state_augment)
+    if data_.num_samples == 0:
+        raise HoigenError(f"no training samples for stage {spec.name}", data)
+    model = spec.model_class(model_cfg).to(device)
+    torch.manual_seed(tc.seed + rank)  # dropout etc. differ per rank
+    return _Run(
+        spec,
+        Path(run_dir) / spec.name,
+        tc,
+        data_,
+        model,
+        _make_optimizer(model, tc),
+        DiffusionScheduler(SchedulerConfig()) if spec.diffusion else None,
+        torch.Generator(device=device).manual_seed(tc.seed + 1000 + rank),
+        {k: v.detach().clone() for k, v in model.state_dict().items()} if tc.ema_decay else None,
+        rank,
+        world,
+    )
+
+
+def _resume(run: _Run, state: dict | None, resume: bool) -> None:
+    """Weights, optimiser, EMA and RNGs from ``state`` (``train_state.pt``); says where it continues."""
+    if state is not None:
+        run.model.load_state_dict(state["model"])
+        run.optimizer.load_state_dict(state["optimizer"])
+        run.ema = state.get("ema")
+        torch.set_rng_state(state["torch_rng"])
+        run.generator.set_state(state["generator"])
+        run.start = int(state["step"])
+    if resume and run.rank == 0:
+        said = f"resumed from step {run.start}" if state else "nothing to resume, starting at step 0"
+        print(f"hoigen: {run.spec.name}: {said} of {run.tc.steps} ({run.out})", file=sys.stderr)
+    if run.world > 1:  # the same start on every rank, whatever happened before
+        for v in run.model.state_dict().values():
+            torch.distributed.broadcast(v, 0)
+
+
+def _step(run: _Run, batch: dict, step: int) -> dict[str, torch.Tensor]:
+    """One optimiser step on ``batch`` (torch tensors); the EMA follows. Returns the loss terms."""
+    model, world, tc = run.model, run.world, run.tc
+    losses = run.spec.loss_fn(model, batch, run.scheduler, run.generator, step, tc)
+    losses["loss"].backward()
+    if world > 1:
+        # data parallel: average the gradients over ranks, as DDP does (the stage losses call model
+        # methods other than forward, which DDP's hooks would not see)
+        for p in model.parameters():
+            if p.grad is not None:
+                torch.distributed.all_reduce(p.grad)
+                p.grad /= world
+    if tc.grad_clip:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
+    run.optimizer.step()
+    run.optimizer.zero_grad(set_to_none=True)
+    if world > 1:  # buffers updated in forward (the VQ-VAE's EMA codebooks): average over ranks
+        with torch.no_grad():
+            for b in model.buffers():
+                if b.dtype.is_floating_point:
+                    torch.distributed.all_reduce(b)
+                    b /= world
+    if run.ema is not None:
+        with torch.no_grad():
+            for k, v in model.state_dict().items():
+                if v.dtype.is_floating_point:
+                    run.ema[k].mul_(tc.ema_decay).add_(v, alpha=1 - tc.ema_decay)
+                else:
+                    run.ema[k].copy_(v)
+    return losses
+
+
+def _batches(run: _Run, workers: int):
+    """(step, sample indices, numpy batch) from ``run.start`` on, built in ``workers`` processes."""
+    loader = torch.utils.data.DataLoader(  # its own generator: the global torch stream stays the run's
+        StepBatches(run.data, run.tc, run.rank, run.world, run.start),
+        batch_size=None,
+        num_workers=workers,
+        collate_fn=_as_is,
+        prefetch_factor=4 if workers else None,
+        generator=torch.Generator(),
+    )
+    for step, (idx, batch_np) in zip(range(run.start, run.tc.steps), loader, strict=False):
+        yield step, idx, batch_np
+
+
 def train_stage(
     stage: str,
     data: Path,
     run_dir: Path,
     preset_name: str = "cpu",
-    steps: int | None = None,
+    overrides: TrainOverrides = NO_OVERRIDES,
     resume: bool = False,
     device: str = "cpu",
     progress: bool = True,
     tensorboard: bool = False,
     max_minutes: float | None = None,
     workers: int = 0,
-    state_augment: float | None = None,
-    state_augment_from: int | None = None,
-    foot_weight: float | None = None,
-    contact_weight: float | None = None,
 ) -> dict:
     """Train one stage into ``run_dir/<stage>/``; returns the last logged metrics.
 
-    ``max_minutes`` stops early, with a checkpoint, once that much wall time has passed (checked
-    at every log step; all ranks stop at the same step): ``--resume`` continues from there.
-    ``workers`` > 0 builds the batches in that many worker processes ahead of the training step
-    (the same batches: batch k is a function of (seed, step)), for a GPU the CPU cannot feed alone.
+    ``overrides`` changes the preset's ``TrainConfig`` (the step count, the motion stage's state
+    augmentation and feet's loss weights: ``TrainOverrides``). ``max_minutes`` stops early, with a
+    checkpoint, once that much wall time has passed (checked at every log step; all ranks stop at
+    the same step): ``--resume`` continues from there. ``workers`` > 0 builds the batches in that
+    many worker processes ahead of the training step (the same batches: batch k is a function of
+    (seed, step)), for a GPU the CPU cannot feed alone.
 
     ``data`` is a feature cache, or a folder of clip folders whose cache is built in (or reused from)
     ``run_dir/cache``; for goalnet, a furniture folder. ``tensorboard`` also writes the logged
     scalars to ``run_dir/<stage>/tb`` (needs the optional ``tensorboard`` package:
-    ``pip install hoigen[tensorboard]``). ``state_augment`` overrides the preset's share of motion
-    windows trained on smoothed states (``TrainConfig.state_augment``), ``state_augment_from`` the
-    first step that trains on them (``TrainConfig.state_augment_from``), ``foot_weight`` and
-    ``contact_weight`` the weights of its feet's loss terms.
+    ``pip install hoigen[tensorboard]``).
     """
     from tqdm import tqdm
 
     if stage not in STAGES:
         raise HoigenError(f"unknown stage {stage!r}; choose from {', '.join(STAGES)} or all")
-    model_cfg, tc = preset(preset_name, stage, steps)
-    if state_augment is not None:
-        if not 0.0 <= state_augment <= 1.0:
-            raise HoigenError(f"--state-augment must be in [0, 1], got {state_augment}")
-        tc = replace(tc, state_augment=state_augment)
-    if state_augment_from is not None:
-        if state_augment_from < 0:
-            raise HoigenError(f"--state-augment-from must be a step >= 0, got {state_augment_from}")
-        tc = replace(tc, state_augment_from=state_augment_from)
-    for name, w in (("foot_weight", foot_weight), ("contact_weight", contact_weight)):
-        if w is not None:
-            if not 0.0 <= w <= 100.0:
-                raise HoigenError(f"--{name.replace('_', '-')} must be in [0, 100], got {w}")
-            tc = replace(tc, **{name: w})
-    foot_weights = dict(foot_weight=tc.foot_weight, contact_weight=tc.contact_weight)
+    model_cfg, tc = preset(preset_name, stage, overrides)
     rank, world = _dist_info()
     out = Path(run_dir) / stage
     state = load_train_state(out) if resume else None
@@ -206,102 +296,27 @@ def train_stage(
         raise HoigenError(
             "already holds a checkpoint: pass --resume to continue or choose another --out", out
         )
-    if stage != "goalnet":
-        data = _feature_cache(Path(data), Path(run_dir), rank, world, progress)
-    # 1. Seeds, data, model, optimiser, scheduler (every rank builds the same initial weights).
-    torch.manual_seed(tc.seed)
-    data_ = stage_data(stage, Path(data), Path(run_dir), device, tc.state_augment)
-    if data_.num_samples == 0:
-        raise HoigenError(f"no training samples for stage {stage}", data)
-    cls, _ = MODEL_CLASSES[MODEL_FOR_STAGE[stage]]
-    model = cls(model_cfg).to(device)
-    torch.manual_seed(tc.seed + rank)  # dropout etc. differ per rank
-    optimizer = _make_optimizer(model, tc)
-    scheduler = DiffusionScheduler(SchedulerConfig()) if stage in DIFFUSION_STAGES else None
-    generator = torch.Generator(device=device).manual_seed(tc.seed + 1000 + rank)
-    ema = {k: v.detach().clone() for k, v in model.state_dict().items()} if tc.ema_decay else None
-    start = 0
-    if state is not None:  # 2. Resume: weights, optimiser, EMA, RNGs.
-        model.load_state_dict(state["model"])
-        optimizer.load_state_dict(state["optimizer"])
-        ema = state.get("ema")
-        torch.set_rng_state(state["torch_rng"])
-        generator.set_state(state["generator"])
-        start = int(state["step"])
-    if resume and rank == 0:
-        said = f"resumed from step {start}" if state else "nothing to resume, starting at step 0"
-        print(f"hoigen: {stage}: {said} of {tc.steps} ({out})", file=sys.stderr)
-    if world > 1:  # the same start on every rank, whatever happened before
-        for v in model.state_dict().values():
-            torch.distributed.broadcast(v, 0)
+    run = _setup(REGISTRY[stage], data, run_dir, tc, model_cfg, device, rank, world, progress)
+    _resume(run, state, resume)
     extra = {
         "preset": preset_name,
         "train_config": asdict(tc),
-        "data": data_.info,
+        "data": run.data.info,
         "world_size": world,
-        "scheduler_config": asdict(scheduler.config) if scheduler else None,
+        "scheduler_config": asdict(run.scheduler.config) if run.scheduler else None,
     }
     metrics_path = out / "metrics.jsonl"
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
-        _trim_metrics(metrics_path, start)
-
-    def checkpoint(step):
-        if rank != 0:
-            return
-        train_state = {
-            "model": model.state_dict(),
-            "optimizer": optimizer.state_dict(),
-            "ema": None if ema is None else "model.safetensors",  # saved there as the weights: not twice
-            "torch_rng": torch.get_rng_state(),
-            "generator": generator.get_state(),
-        }
-        save_checkpoint(out, stage, model, data_.stats, step, extra, train_state, weights=ema)
-
+        _trim_metrics(metrics_path, run.start)
     writer = _tensorboard_writer(out / "tb") if tensorboard and rank == 0 else None
-    # 3. The loop.
     last: dict = {}
-    bar = tqdm(total=tc.steps, initial=start, desc=stage, unit="step", disable=not progress or rank != 0)
+    bar = tqdm(total=tc.steps, initial=run.start, desc=stage, unit="step", disable=not progress or rank != 0)
     t_log, n_log = time.perf_counter(), 0
     t_start = t_log
-    model.train()
-    batches = StepBatches(data_, tc, rank, world, start)
-    loader = torch.utils.data.DataLoader(  # its own generator: the global torch stream stays the run's
-        batches,
-        batch_size=None,
-        num_workers=workers,
-        collate_fn=_as_is,
-        prefetch_factor=4 if workers else None,
-        generator=torch.Generator(),
-    )
-    for step, (idx, batch_np) in zip(range(start, tc.steps), loader, strict=False):
-        batch = to_torch(batch_np, device)
-        losses = stage_loss(stage, model, batch, scheduler, generator, step, foot_weights)
-        losses["loss"].backward()
-        if world > 1:
-            # data parallel: average the gradients over ranks, as DDP does (the stage losses call model
-            # methods other than forward, which DDP's hooks would not see)
-            for p in model.parameters():
-                if p.grad is not None:
-                    torch.distributed.all_reduce(p.grad)
-                    p.grad /= world
-        if tc.grad_clip:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
-        optimizer.step()
-        optimizer.zero_grad(set_to_none=True)
-        if world > 1:  # buffers updated in forward (the VQ-VAE's EMA codebooks): average over ranks
-            with torch.no_grad():
-                for b in model.buffers():
-                    if b.dtype.is_floating_point:
-                        torch.distributed.all_reduce(b)
-                        b /= world
-        if ema is not None:
-            with torch.no_grad():
-                for k, v in model.state_dict().items():
-                    if v.dtype.is_floating_point:
-                        ema[k].mul_(tc.ema_decay).add_(v, alpha=1 - tc.ema_decay)
-                    else:
-                        ema[k].copy_(v)
+    run.model.train()
+    for step, idx, batch_np in _batches(run, workers):
+        losses = _step(run, to_torch(batch_np, device), step)
         n_log += len(idx) * world
         done = step + 1
         if done % tc.log_every == 0 or done == tc.steps:
@@ -314,17 +329,12 @@ def train_stage(
             }
             t_log, n_log = time.perf_counter(), 0
             if rank == 0:
-                with metrics_path.open("a") as f:
-                    f.write(json.dumps(last) + "\n")
-                if writer is not None:
-                    for k, v in last.items():
-                        if k != "step":
-                            writer.add_scalar(f"{stage}/{k}", v, done)
+                _log(metrics_path, writer, stage, last)
                 bar.set_postfix(loss=f"{last['loss']:.4f}", sps=last["samples_per_s"])
         bar.update()
         out_of_time = done % tc.log_every == 0 and _out_of_time(t_start, max_minutes, world, device)
         if done % tc.ckpt_every == 0 or done == tc.steps or out_of_time:
-            checkpoint(done)
+            run.checkpoint(done, extra)
         if out_of_time:
             if rank == 0:
                 print(
@@ -333,32 +343,40 @@ def train_stage(
                 )
             break
     bar.close()
-    if start >= tc.steps and rank == 0 and not (out / "model.safetensors").exists():
-        checkpoint(start)
+    if run.start >= tc.steps and rank == 0 and not (out / "model.safetensors").exists():
+        run.checkpoint(run.start, extra)
     return last
+
+
+def _log(metrics_path: Path, writer, stage: str, last: dict) -> None:
+    """One metrics line to ``metrics.jsonl`` (and TensorBoard's scalars)."""
+    with metrics_path.open("a") as f:
+        f.write(json.dumps(last) + "\n")
+    if writer is not None:
+        for k, v in last.items():
+            if k != "step":
+                writer.add_scalar(f"{stage}/{k}", v, last["step"])
 
 
 def train_all(
     data: Path,
     run_dir: Path,
     preset_name: str = "cpu",
-    steps: int | None = None,
+    overrides: TrainOverrides = NO_OVERRIDES,
     resume: bool = False,
     device: str = "cpu",
     progress: bool = True,
     objects: Path | None = None,
     tensorboard: bool = False,
 ) -> dict[str, dict]:
-    """Every stage in dependency order into ``run_dir/<stage>/`` (goalnet only with ``objects``)."""
+    """Every stage of the chain in dependency order into ``run_dir/<stage>/`` (goalnet, which reads a
+    furniture folder, only with ``objects``)."""
     results = {}
     for stage in CHAIN_STAGES:
-        if stage == "goalnet":
-            if objects is None:
-                continue
-            src = objects
-        else:
-            src = data
+        src = objects if REGISTRY[stage].reads == "furniture" else data
+        if src is None:
+            continue
         results[stage] = train_stage(
-            stage, src, run_dir, preset_name, steps, resume, device, progress, tensorboard
+            stage, src, run_dir, preset_name, overrides, resume, device, progress, tensorboard
         )
     return results

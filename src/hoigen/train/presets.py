@@ -10,7 +10,7 @@ committed curve's log, checkpoints/learning_curve/motion/metrics.jsonl).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Literal
 
 from hoigen.models.code_prior import CodePriorConfig
@@ -19,9 +19,10 @@ from hoigen.models.milestone import MilestoneConfig
 from hoigen.models.milestone_pose import MilestonePoseConfig
 from hoigen.models.motion import MotionConfig
 from hoigen.models.part_vqvae import PartVQVAEConfig
+from hoigen.models.registry import SPECS, STAGES
 from hoigen.models.single_stage import SingleStageConfig
 from hoigen.models.trajectory import TrajectoryConfig
-from hoigen.train import PRESET_NAMES, STAGES
+from hoigen.train import NO_OVERRIDES, PRESET_NAMES, TrainOverrides
 
 SINGLE_STAGE_CPU_STEPS = 5000  # 0.53 s a step on one thread: about 45 min
 
@@ -50,20 +51,15 @@ class TrainConfig:
     contact_weight: float = 0.0
 
 
-_DENOISERS = {
-    "milestone": MilestoneConfig,
-    "milestone-pose": MilestonePoseConfig,
-    "trajectory": TrajectoryConfig,
-    "motion": MotionConfig,
-    "single-stage": SingleStageConfig,
-}
-
-
 def _tiny() -> dict:
     small = dict(d_model=32, num_layers=1, num_heads=2, ffn_dim=64)
     out = {
-        s: (cfg(**small), TrainConfig(steps=30, batch_size=8, lr=1e-3, log_every=5, ckpt_every=15))
-        for s, cfg in _DENOISERS.items()
+        s.name: (
+            s.config_class(**small),
+            TrainConfig(steps=30, batch_size=8, lr=1e-3, log_every=5, ckpt_every=15),
+        )
+        for s in SPECS
+        if s.diffusion
     }
     out["goalpose-vqvae"] = (
         PartVQVAEConfig(hidden=32),
@@ -135,13 +131,13 @@ PRESETS = {"tiny": _tiny, "cpu": _cpu, "paper": _paper}
 assert tuple(PRESETS) == PRESET_NAMES
 
 
-def preset(name: str, stage: str, steps: int | None = None):
-    """(model config, TrainConfig) of ``stage`` in preset ``name``; ``steps`` overrides the step count."""
+def preset(name: str, stage: str, overrides: TrainOverrides = NO_OVERRIDES):
+    """(model config, TrainConfig) of ``stage`` in preset ``name``, ``overrides`` applied."""
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
-    if stage not in STAGES:
+    recipes = PRESETS[name]()
+    assert set(recipes) == set(STAGES), "a preset has a recipe for every stage of the registry"
+    if stage not in recipes:
         raise ValueError(f"unknown stage {stage!r}; choose from {', '.join(STAGES)}")
-    model_cfg, train_cfg = PRESETS[name]()[stage]
-    if steps is not None:
-        train_cfg = replace(train_cfg, steps=steps, ckpt_every=min(train_cfg.ckpt_every, max(1, steps)))
-    return model_cfg, train_cfg
+    model_cfg, train_cfg = recipes[stage]
+    return model_cfg, overrides.apply(train_cfg)

@@ -1,9 +1,10 @@
 """What each training stage reads and how its loss is computed: the glue between data and models.
 
-``stage_data`` returns the number of samples and a function from sample indices to a batch of
-torch tensors; ``stage_loss`` runs the stage's model on such a batch. The goal-pose prior needs the
-trained VQ-VAE of the same run (``RUN_DIR/goalpose-vqvae``) to turn poses into codes; GoalNet reads
-furniture folders (``hoigen.data.goals``) instead of the motion cache.
+Each stage's registry spec (``hoigen.models.registry``) names its data function here (the number of
+samples and a function from sample indices to a batch of numpy arrays) and its loss function (the
+stage's model run on such a batch, as torch tensors); ``stage_data`` and ``stage_loss`` call them.
+The goal-pose prior needs the trained VQ-VAE of the same run (``RUN_DIR/goalpose-vqvae``) to turn
+poses into codes; GoalNet reads furniture folders (``hoigen.data.goals``) instead of the motion cache.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import torch
 from hoigen.data.stats import GroupStats, Stats
 from hoigen.data.store import FeatureStore, fit_root_in_start
 from hoigen.errors import HoigenError
+from hoigen.models.registry import spec
 from hoigen.train import datasets as D
 
 
@@ -54,72 +56,79 @@ def _open_cache(cache: Path) -> tuple[FeatureStore, dict, Stats]:
 def stage_data(
     stage: str, data: Path, run_dir: Path, device: str = "cpu", state_augment: float = 0.0
 ) -> StageData:
-    """The training samples of ``stage`` from a feature cache (or furniture folders for goalnet);
-    ``state_augment``: the motion stage's share of windows with smoothed states (``motion_batch``)."""
-    if stage == "goalnet":
-        return goalnet_data(data, run_dir)
+    """The training samples of ``stage`` (its registry spec's ``data`` function) from a feature cache,
+    or from furniture folders for goalnet; ``state_augment``: the motion stage's share of windows with
+    smoothed states (``motion_batch``)."""
+    return spec(stage).data_fn(Path(data), Path(run_dir), device, state_augment)
+
+
+def _windows(data: Path, table: str, groups: list[str]):
+    """(store, stats, the cache's window table ``table``, the statistics kept, info) of a cache."""
     store, win, stats = _open_cache(data)
-    info = {"cache": str(data)}
-    if stage == "milestone":
-        w = win["milestone"][:, :2]
-        return StageData(
-            len(w),
-            lambda i: D.milestone_batch(store, stats, w[i]),
-            stats.subset(["pose", "state", "object_grid", "cylinder", "token", "traj_milestone"]),
-            info,
-        )
-    if stage == "milestone-pose":
-        w = win["milestone"][:, :2]
-        return StageData(
-            len(w),
-            lambda i: D.milestone_pose_batch(store, stats, w[i]),
-            stats.subset(["pose", "state", "object_grid", "cylinder"]),
-            info,
-        )
-    if stage == "trajectory":
-        w = win["trajectory"]
-        return StageData(
-            len(w),
-            lambda i: D.trajectory_batch(store, stats, w[i]),
-            stats.subset(["state", "object_grid", "cylinder", "token", "traj_window"]),
-            info,
-        )
-    if stage == "motion":
-        w = win["motion"]
-        return StageData(
-            len(w),
-            lambda i: D.motion_batch(store, stats, w[i, 0], w[i, 1], state_augment),
-            stats.subset(["pose", "state", "object_grid", "cylinder"]),
-            info,
-            (lambda i: D.motion_batch(store, stats, w[i, 0], w[i, 1])) if state_augment > 0 else None,
-        )
-    if stage == "single-stage":
-        from hoigen.models.single_stage import FRAMES_PER_TOKEN
-
-        w = win["milestone"][:, :2]
-        stats.groups["root_in_start"] = fit_root_in_start(store, w)
-        return StageData(
-            len(w),
-            lambda i: D.single_stage_batch(store, stats, w[i], FRAMES_PER_TOKEN),
-            stats.subset(["pose", "state", "object_grid", "cylinder", "token", "root_in_start"]),
-            info,
-        )
-    frames = win["goal_pose"]
-    pose_stats = stats.subset(["pose", "contact", "cylinder"])
-    if stage == "goalpose-vqvae":
-        return StageData(len(frames), lambda i: D.goal_pose_batch(store, stats, frames[i]), pose_stats, info)
-    if stage == "goalpose-prior":
-        codes = _goal_codes(store, stats, frames, run_dir / "goalpose-vqvae", device)
-
-        def batch(i):
-            b = D.goal_pose_batch(store, stats, frames[i])
-            return {"cyl_goal": b["cyl_goal"], "action": b["action"], "codes": codes[i]}
-
-        return StageData(len(frames), batch, pose_stats, {**info, "vqvae": str(run_dir / "goalpose-vqvae")})
-    raise ValueError(f"unknown stage {stage!r}")
+    return store, stats, win[table], stats.subset(groups), {"cache": str(data)}
 
 
-def goalnet_data(objects_dir: Path, run_dir: Path | None = None) -> StageData:
+_MILESTONE_STATS = ["pose", "state", "object_grid", "cylinder", "token", "traj_milestone"]
+_POSE_STATS = ["pose", "state", "object_grid", "cylinder"]
+
+
+def milestone_data(data: Path, run_dir: Path, device, state_augment: float) -> StageData:
+    store, stats, w, kept, info = _windows(data, "milestone", _MILESTONE_STATS)
+    w = w[:, :2]  # (N, 2) the window's first and last frame
+    return StageData(len(w), lambda i: D.milestone_batch(store, stats, w[i]), kept, info)
+
+
+def milestone_pose_data(data: Path, run_dir: Path, device, state_augment: float) -> StageData:
+    store, stats, w, kept, info = _windows(data, "milestone", _POSE_STATS)
+    w = w[:, :2]
+    return StageData(len(w), lambda i: D.milestone_pose_batch(store, stats, w[i]), kept, info)
+
+
+def trajectory_data(data: Path, run_dir: Path, device, state_augment: float) -> StageData:
+    groups = ["state", "object_grid", "cylinder", "token", "traj_window"]
+    store, stats, w, kept, info = _windows(data, "trajectory", groups)
+    return StageData(len(w), lambda i: D.trajectory_batch(store, stats, w[i]), kept, info)
+
+
+def motion_data(data: Path, run_dir: Path, device, state_augment: float) -> StageData:
+    store, stats, w, kept, info = _windows(data, "motion", _POSE_STATS)  # w (N, 2): first, last frame
+    plain = (lambda i: D.motion_batch(store, stats, w[i, 0], w[i, 1])) if state_augment > 0 else None
+    batch = lambda i: D.motion_batch(store, stats, w[i, 0], w[i, 1], state_augment)  # noqa: E731
+    return StageData(len(w), batch, kept, info, plain)
+
+
+def single_stage_data(data: Path, run_dir: Path, device, state_augment: float) -> StageData:
+    from hoigen.models.single_stage import FRAMES_PER_TOKEN
+
+    store, win, stats = _open_cache(data)
+    w = win["milestone"][:, :2]
+    stats.groups["root_in_start"] = fit_root_in_start(store, w)
+    return StageData(
+        len(w),
+        lambda i: D.single_stage_batch(store, stats, w[i], FRAMES_PER_TOKEN),
+        stats.subset(["pose", "state", "object_grid", "cylinder", "token", "root_in_start"]),
+        {"cache": str(data)},
+    )
+
+
+def goal_pose_data(data: Path, run_dir: Path, device, state_augment: float) -> StageData:
+    store, stats, frames, kept, info = _windows(data, "goal_pose", ["pose", "contact", "cylinder"])
+    return StageData(len(frames), lambda i: D.goal_pose_batch(store, stats, frames[i]), kept, info)
+
+
+def goal_code_data(data: Path, run_dir: Path, device, state_augment: float) -> StageData:
+    """The goal poses as the run's trained VQ-VAE codes them (the code prior's targets)."""
+    store, stats, frames, kept, info = _windows(data, "goal_pose", ["pose", "contact", "cylinder"])
+    codes = _goal_codes(store, stats, frames, run_dir / "goalpose-vqvae", device)
+
+    def batch(i):
+        b = D.goal_pose_batch(store, stats, frames[i])
+        return {"cyl_goal": b["cyl_goal"], "action": b["action"], "codes": codes[i]}
+
+    return StageData(len(frames), batch, kept, {**info, "vqvae": str(run_dir / "goalpose-vqvae")})
+
+
+def goalnet_data(objects_dir: Path, run_dir: Path | None = None, device=None, state_augment=0.0) -> StageData:
     """GoalNet's training pairs (object grid, goal), z-scored; the held-out objects left out."""
     from hoigen.data.goals import build_goal_samples
 
@@ -155,20 +164,31 @@ def _goal_codes(store, stats, frames, vqvae_dir: Path, device) -> np.ndarray:
 
 
 def stage_loss(
-    stage: str, model, batch: dict, scheduler, generator, step: int, foot_weights: dict | None = None
+    stage: str, model, batch: dict, scheduler, generator, step: int, tc=None
 ) -> dict[str, torch.Tensor]:
-    """The stage's training loss terms on a batch (``loss`` is the total); ``foot_weights``: the
-    motion stage's ``foot_weight`` and ``contact_weight`` (``TrainConfig``)."""
-    if stage == "motion":
-        return model.loss(batch, scheduler, generator, **(foot_weights or {}))
-    if stage in ("milestone", "milestone-pose", "trajectory", "single-stage"):
-        return model.loss(batch, scheduler, generator)
-    if stage == "goalpose-vqvae":
-        out = model(batch["pose"], batch["contact"])
-        return {k: v for k, v in out.items() if k.startswith("loss")}
-    if stage == "goalpose-prior":
-        return {"loss": model.loss(batch["cyl_goal"], batch["action"], batch["codes"])}
-    if stage == "goalnet":
-        out = model(batch["grid"], batch["goal"], kl_weight=model.config.kl_weight(step), generator=generator)
-        return {k: v for k, v in out.items() if k.startswith("loss")}
-    raise ValueError(f"unknown stage {stage!r}")
+    """The stage's training loss terms on a batch (``loss`` is the total), by its registry spec's
+    ``loss`` function; ``tc``: the ``TrainConfig`` (the motion stage reads its feet's weights)."""
+    return spec(stage).loss_fn(model, batch, scheduler, generator, step, tc)
+
+
+def denoiser_loss(model, batch, scheduler, generator, step, tc) -> dict[str, torch.Tensor]:
+    return model.loss(batch, scheduler, generator)
+
+
+def motion_loss(model, batch, scheduler, generator, step, tc) -> dict[str, torch.Tensor]:
+    weights = {} if tc is None else dict(foot_weight=tc.foot_weight, contact_weight=tc.contact_weight)
+    return model.loss(batch, scheduler, generator, **weights)
+
+
+def vqvae_loss(model, batch, scheduler, generator, step, tc) -> dict[str, torch.Tensor]:
+    out = model(batch["pose"], batch["contact"])
+    return {k: v for k, v in out.items() if k.startswith("loss")}
+
+
+def prior_loss(model, batch, scheduler, generator, step, tc) -> dict[str, torch.Tensor]:
+    return {"loss": model.loss(batch["cyl_goal"], batch["action"], batch["codes"])}
+
+
+def goalnet_loss(model, batch, scheduler, generator, step, tc) -> dict[str, torch.Tensor]:
+    out = model(batch["grid"], batch["goal"], kl_weight=model.config.kl_weight(step), generator=generator)
+    return {k: v for k, v in out.items() if k.startswith("loss")}

@@ -113,3 +113,23 @@ def test_a_z_up_mesh_is_named_as_such_and_the_up_axis_seats_it(tmp_path, piece, 
         else:
             with pytest.raises(HoigenError, match="looks Z-up: pass --up-axis z"):
                 geometric_goals(mesh, field, action)
+
+
+def test_hold_seconds_is_the_time_added_between_sitting_down_and_getting_up(tiny_weights):
+    """``hold_seconds`` adds exactly that many seconds between the walk's end (seated: the walk itself
+    ends with sitting down and a few seated seconds) and getting up; 0 adds none: the interaction
+    phase is empty and the leave starts at the walk's last frame. The walk itself is the same."""
+    from hoigen.models.weights import load_weights
+    from hoigen.pipeline.generate import generate
+    from test_pipeline import chair_request
+
+    w = load_weights(tiny_weights)
+    none, one = (generate(chair_request(hold_seconds=h, samples=1), w).sequences[0] for h in (0.0, 1.0))
+    a0, i0, l0 = (none.phases[p] for p in ("approach", "interaction", "leave"))
+    assert i0 == (a0[1], a0[1]) and l0[0] == a0[1]  # nothing held: up again from the walk's last frame
+    a1, i1, l1 = (one.phases[p] for p in ("approach", "interaction", "leave"))
+    assert a1 == a0 and i1 == (a1[1], a1[1] + 30) and l1[0] == i1[1]  # 1 s = 30 frames, no more
+    np.testing.assert_array_equal(none.root[: a0[1] + 1], one.root[: a1[1] + 1])  # the same walk
+    from hoigen.pipeline.request import HOLD_HELP
+
+    assert "0: up again at once" in HOLD_HELP and "sitting down still takes" in HOLD_HELP

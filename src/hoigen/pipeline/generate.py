@@ -171,6 +171,27 @@ def to_sequence(
     )
 
 
+@dataclass(frozen=True)
+class TaskSpan:
+    """One task's frames in a sample: its walk (first, last) and its interaction, the hold, from the
+    walk's last frame to the hold's last (first, last); inclusive, as ``MotionSequence.phases``."""
+
+    approach: tuple[int, int]
+    interaction: tuple[int, int]
+
+
+def phase_names(spans: list[TaskSpan], leave: tuple[int, int] | None) -> dict[str, tuple[int, int]]:
+    """A sample's ``MotionSequence.phases``: ``approach`` and ``interaction`` for one task, numbered
+    ``approach_1``, ``interaction_1``, ... for several (a scene), then ``leave`` where it walks away."""
+    out = {}
+    for j, span in enumerate(spans):
+        tag = "" if len(spans) == 1 else f"_{j + 1}"
+        out[f"approach{tag}"], out[f"interaction{tag}"] = span.approach, span.interaction
+    if leave is not None:
+        out["leave"] = leave
+    return out
+
+
 def _given_goals(req: Request, k: int) -> list[ChosenGoal]:
     x, y, z, yaw = (float(v) for v in req.goal)
     fwd = np.array([np.sin(np.radians(yaw)), 0.0, np.cos(np.radians(yaw))])
@@ -229,7 +250,8 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
     )
     start_action = np.repeat(chain.one_hot(IDLE)[None], k, 0)
     parts: list[list] = [[] for _ in range(k)]
-    phases: list[dict] = [{} for _ in range(k)]
+    spans: list[list[TaskSpan]] = [[] for _ in range(k)]  # per sample, per task
+    leaves: list[tuple[int, int] | None] = [None] * k  # per sample: the leave's frames
     hold = int(round(req.hold_seconds * FPS))
     for j, (t, goals, goal_pose) in enumerate(zip(tasks, task_goals, goal_poses, strict=True)):
         ctx_t = replace(ctx, field=t.field)
@@ -240,7 +262,6 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
         walk = chain.run_leg(method, ctx_t, leg, timer)
         with timer("hold"):
             held = method.hold(ctx_t, walk, hold)
-        tag = "" if len(tasks) == 1 else f"_{j + 1}"
         for i in range(k):
             r, p, st = (
                 walk[i] if j == 0 else (x[1:] for x in walk[i])
@@ -248,8 +269,7 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
             first = sum(len(x[0]) for x in parts[i]) - (1 if j else 0)
             parts[i] += [(r, p, st), held[i]]
             a = first + len(walk[i][0]) - 1
-            phases[i][f"approach{tag}"] = (max(first, 0), a)
-            phases[i][f"interaction{tag}"] = (a, a + len(held[i][0]))
+            spans[i].append(TaskSpan((max(first, 0), a), (a, a + len(held[i][0]))))
         start_root, start_pose, start_action = _last_frames(
             [h if len(h[0]) else wk for wk, h in zip(walk, held, strict=True)]
         )
@@ -264,18 +284,19 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
         ):
             first = sum(len(x[0]) for x in parts[i]) - 1
             parts[i].append((r[1:], p[1:], st[1:]))
-            phases[i]["leave"] = (first, first + len(r) - 1)
+            leaves[i] = (first, first + len(r) - 1)
     # 4. assemble, each task's seated frames at its goal's height
     features = []  # per sample (roots, poses, states)
     for i in range(k):
         roots, poses, states = (np.concatenate([x[c] for x in parts[i]]) for c in range(3))
-        for j, (t, goals) in enumerate(zip(tasks, task_goals, strict=True)):
+        for t, goals, span in zip(tasks, task_goals, spans[i], strict=True):
             if method.settle is not None:
-                tag = "" if len(tasks) == 1 else f"_{j + 1}"
-                first, hold_frames = phases[i][f"approach{tag}"][0], phases[i][f"interaction{tag}"]
                 height = float(goals[i].position[1])
-                poses = method.settle(poses, states, first, hold_frames, height, ACTION_INDEX[t.action])
+                poses = method.settle(
+                    poses, states, span.approach[0], span.interaction, height, ACTION_INDEX[t.action]
+                )
         features.append((roots, poses, states))
+    phases = [phase_names(spans[i], leaves[i]) for i in range(k)]
     fit = None if method.refine is None else (lambda p, r, o: method.refine(p, r, o, prepared.field))
     feet = method.feet if req.foot_cleanup else None
     with timer("skeleton"), ThreadPoolExecutor(min(k, os.cpu_count() or 1)) as pool:

@@ -1,6 +1,8 @@
 """Run fixed-seed generations (the demo, the demo's scene, a two-line jobs file) into a folder and
-compare them with an earlier run's folder, file by file: npz arrays, BVH and OBJ text, GLB and
-viewer bytes, summary.json less its timing fields (``seconds``).
+compare them with an earlier run's folder, file by file: npz arrays, BVH and OBJ text, GLB bytes,
+summary.json less its timing fields (``seconds``), and the data a viewer.html embeds (its
+``hoigen-data`` JSON: every number it draws); the page's script is code, not output, and is said
+apart when it differs (``page script changed``).
 
     python scripts/compare_outputs.py run OUT [--jobs JOBS.jsonl]
     python scripts/compare_outputs.py compare REFERENCE OUT
@@ -11,6 +13,7 @@ Why: a refactor must leave every command's output unchanged to the bit.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -34,7 +37,16 @@ def _summary(path: Path) -> dict:
     return s
 
 
+def _viewer_data(path: Path) -> str:
+    page = path.read_text(encoding="utf-8")
+    return re.search(r'id="hoigen-data">(.*?)</script>', page, re.S).group(1)
+
+
 def same(a: Path, b: Path) -> bool:
+    if a.name == "viewer.html":
+        if a.read_bytes() != b.read_bytes():
+            print("page script changed:", b)
+        return _viewer_data(a) == _viewer_data(b)
     if a.name.endswith(".npz"):
         x, y = np.load(a), np.load(b)
         return sorted(x.files) == sorted(y.files) and all(np.array_equal(x[k], y[k]) for k in x.files)

@@ -332,6 +332,13 @@ def create_app(
         # a web page elsewhere can point a name of its own at 127.0.0.1 (DNS rebinding) and then
         # read this API as its own origin; its requests carry that name, not ours
         app.add_middleware(TrustedHostMiddleware, allowed_hosts=hosts)
+    for add in (_error_handlers, _page_routes, _object_routes, _generation_routes):
+        add(app)
+    return app
+
+
+def _error_handlers(app: FastAPI) -> None:
+    """Every error as a status and one JSON line (``_error``)."""
 
     @app.exception_handler(HoigenError)
     async def _bad_input(request, e: HoigenError):
@@ -357,6 +364,10 @@ def create_app(
     async def _invalid(request, e: RequestValidationError):
         first = e.errors()[0]
         return _error(400, f"{'.'.join(str(x) for x in first['loc'][1:])}: {first['msg']}")
+
+
+def _page_routes(app: FastAPI) -> None:
+    """The page and its scripts, what the page asks first (/info) and the bundled room."""
 
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     async def page():
@@ -390,6 +401,10 @@ def create_app(
         if name != "room":
             raise NotFound(f"no scene {name!r}: the bundled one is 'room'")
         return room()
+
+
+def _object_routes(app: FastAPI) -> None:
+    """An object's triangles for drawing, and uploads."""
 
     @app.get("/objects/{oid}", summary="An object's triangles (vertices in mm, flat) for drawing")
     async def object_mesh(oid: str, request: Request):
@@ -425,6 +440,10 @@ def create_app(
             raise
         return await server.files.run(server.upload, path, name)  # removes the folder when refused
 
+
+def _generation_routes(app: FastAPI) -> None:
+    """Generating, and the files of a result."""
+
     @app.post("/generate", summary="Generate motions (the CLI's request fields)", openapi_extra=_field_doc())
     async def generate_route(request: Request):
         t0 = time.perf_counter()
@@ -457,8 +476,6 @@ def create_app(
         download = f"hoigen-{rid}.zip" if name == "all.zip" else name
         media = MEDIA.get(path.suffix, "application/octet-stream")
         return FileResponse(path, media_type=media, filename=download)
-
-    return app
 
 
 def listen(host: str, port: int) -> socket.socket:

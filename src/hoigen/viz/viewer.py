@@ -108,46 +108,17 @@ const controls = new THREE.OrbitControls(camera, renderer.domElement);
 controls.target.copy(centre);
 controls.update();
 
-// ---- UI
-const sel = document.getElementById('sample');
-const scrub = document.getElementById('scrub');
-const playBtn = document.getElementById('play');
-const timeBox = document.getElementById('time');
-const labelBox = document.getElementById('labels');
-samples.forEach((s, i) => sel.add(new Option(s.name, String(i))));
-const fps = Math.max(...samples.map((s) => s.fps));
-const visible = () => samples.filter((s, i) => sel.value === 'all' || Number(sel.value) === i);
-let t = Math.max(0, Number(params.get('t')) || 0);
-let playing = params.get('paused') !== '1';
-if (params.has('sample') && Number(params.get('sample')) < samples.length) sel.value = params.get('sample');
-const duration = () => Math.max(...visible().map((s) => (s.T - 1) / s.fps));
-function esc(x) { const d = document.createElement('span'); d.textContent = x; return d.innerHTML; }
-function show() {
-  const dur = duration();
-  scrub.max = String(Math.round(dur * fps));
-  t = Math.min(t, dur);
-  scrub.value = String(Math.round(t * fps));
-  const lines = [];
-  samples.forEach((s, i) => {
-    const on = visible().includes(s);
-    s.group.visible = s.path.visible = on;
-    if (!on) return;
-    const f = Math.min(Math.round(t * s.fps), s.T - 1);
-    s.pose(f);
-    const swatch = `<span class="sw" style="background:${s.color}"></span>`;
-    lines.push(`<div>${swatch}${esc(s.name)}: frame ${f}/${s.T - 1} · ` +
-      `${esc(hoigenFrameText(s, f, D.actions))}</div>`);
-  });
-  labelBox.innerHTML = lines.join('');
-  timeBox.textContent = `t = ${t.toFixed(2)} s / ${dur.toFixed(2)} s`;
-  playBtn.textContent = playing ? 'pause' : 'play';
-}
-playBtn.onclick = () => { playing = !playing; show(); };
-sel.onchange = () => show();
-scrub.oninput = () => { t = Number(scrub.value) / fps; playing = false; show(); };
-window.addEventListener('keydown', (ev) => {
-  if (ev.code === 'Space' && ev.target.tagName !== 'SELECT') { ev.preventDefault(); playBtn.onclick(); }
-});
+// ---- UI (the player: assets/skeleton.js)
+const ui = {sel: document.getElementById('sample'), play: document.getElementById('play'),
+  scrub: document.getElementById('scrub'), time: document.getElementById('time'),
+  labels: document.getElementById('labels')};
+samples.forEach((s, i) => ui.sel.add(new Option(s.name, String(i))));
+const player = hoigenPlayer(ui, () => samples, () => D.actions);
+player.fps = Math.max(...samples.map((s) => s.fps));
+player.t = Math.max(0, Number(params.get('t')) || 0);
+player.playing = params.get('paused') !== '1';
+const chosen = params.get('sample');
+if (chosen !== null && Number(chosen) < samples.length) ui.sel.value = chosen;
 window.addEventListener('resize', () => {
   camera.aspect = window.innerWidth / window.innerHeight;
   camera.updateProjectionMatrix();
@@ -157,16 +128,15 @@ let last = performance.now();
 function tick(now) {
   const dt = Math.min((now - last) / 1000, 0.25);
   last = now;
-  if (playing) {
-    t += dt;
-    if (t > duration()) t = 0;
-    show();
+  if (player.playing) {
+    player.advance(dt);
+    player.show();
   }
   controls.update();
   renderer.render(scene, camera);
   requestAnimationFrame(tick);
 }
-show();
+player.show();
 renderer.render(scene, camera);
 requestAnimationFrame(tick);
 console.log(`hoigen viewer ready: ${samples.length} samples, three.js r${THREE.REVISION}`);

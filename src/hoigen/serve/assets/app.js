@@ -370,8 +370,12 @@ function setPoint(p, yaw) {
 
 // ---- generation
 let samples = [];
-let fps = 30, t = 0, playing = true, resultId = null, firstFrame = null;
-const sel = $('sample'), scrub = $('scrub');
+let resultId = null, firstFrame = null;
+let actions = [];
+const sel = $('sample');
+// the player (the viewer's too: skeleton.js)
+const ui = {sel, play: $('play'), scrub: $('scrub'), time: $('time'), labels: $('labels')};
+const player = hoigenPlayer(ui, () => samples, () => actions);
 function numberField(id) { const v = $(id).value.trim(); return v === '' ? null : Number(v); }
 function request() {
   const body = {
@@ -418,18 +422,17 @@ function showResult(r) {
     hoigenSkeleton(THREE, hoigenSample(s, r.joints.length), r.joints, r.parents));
   for (const s of samples) scene.add(s.group, s.path);
   actions = r.actions;
-  fps = Math.max(...samples.map((s) => s.fps));
+  player.fps = Math.max(...samples.map((s) => s.fps));
   while (sel.options.length > 1) sel.remove(1);
   samples.forEach((s, i) => sel.add(new Option(s.name, String(i))));
   sel.value = 'all';
   resultId = r.id;
-  t = 0;
-  playing = true;
+  player.t = 0;
+  player.playing = true;
   $('downloads').textContent = 'writing the files ...';
   api(`results/${r.id}`).then((m) => { if (m.id === resultId) showDownloads(m); })
     .catch((e) => { $('downloads').textContent = e.message; });
 }
-let actions = [];
 let manifest = null;
 function showDownloads(m) {
   manifest = m;
@@ -443,7 +446,7 @@ function showDownloads(m) {
     a.download = '';
     return a;
   };
-  visible().forEach((s) => {
+  player.visible().forEach((s) => {
     const row = document.createElement('div');
     row.append(`${s.name}: `);
     for (const [ext, text] of [['bvh', 'BVH'], ['glb', 'GLB'], ['npz', 'npz'], ['smplx.npz', 'SMPL-X']])
@@ -456,38 +459,7 @@ function showDownloads(m) {
 }
 
 // ---- playback
-const visible = () => samples.filter((s, i) => sel.value === 'all' || Number(sel.value) === i);
-const duration = () => Math.max(0, ...visible().map((s) => (s.T - 1) / s.fps));
-function esc(x) { const d = document.createElement('span'); d.textContent = x; return d.innerHTML; }
-function show() {
-  const dur = duration();
-  scrub.max = String(Math.round(dur * fps));
-  t = Math.min(t, dur);
-  scrub.value = String(Math.round(t * fps));
-  const lines = [];
-  samples.forEach((s) => {
-    const on = visible().includes(s);
-    s.group.visible = s.path.visible = on;
-    if (!on) return;
-    const f = Math.min(Math.round(t * s.fps), s.T - 1);
-    s.pose(f);
-    const swatch = `<span class="sw" style="background:${s.color}"></span>`;
-    lines.push(`<div>${swatch}${esc(s.name)}: frame ${f}/${s.T - 1}` +
-      ` · ${esc(hoigenFrameText(s, f, actions))}</div>`);
-  });
-  $('labels').innerHTML = lines.join('');
-  $('time').textContent = samples.length ? `t = ${t.toFixed(2)} s / ${dur.toFixed(2)} s` : '';
-  $('play').textContent = playing ? 'pause' : 'play';
-}
-$('play').onclick = () => { playing = !playing; show(); };
-sel.onchange = () => { show(); if (manifest) showDownloads(manifest); };
-scrub.oninput = () => { t = Number(scrub.value) / fps; playing = false; show(); };
-window.addEventListener('keydown', (ev) => {
-  if (ev.code === 'Space' && !['INPUT', 'SELECT', 'BUTTON'].includes(ev.target.tagName)) {
-    ev.preventDefault();
-    $('play').onclick();
-  }
-});
+player.onSample = () => { if (manifest) showDownloads(manifest); };
 function fitView() {
   // the scene's centre in the middle of what the panel leaves visible
   const w = window.innerWidth, h = window.innerHeight;
@@ -501,11 +473,8 @@ let last = performance.now();
 function tick(now) {
   const dt = Math.min((now - last) / 1000, 0.25);
   last = now;
-  if (playing && samples.length) {
-    t += dt;
-    if (t > duration()) t = 0;
-  }
-  show();
+  player.advance(dt);
+  player.show();
   controls.update();
   renderer.render(scene, camera);
   if (firstFrame) {

@@ -1,7 +1,7 @@
-// Drawing hoigen's data with three.js: the object mesh and the per-sample skeletons.
-// Shared by the offline viewer (hoigen.viz.viewer inlines this file into its page) and `hoigen serve`'s
-// page (which loads it as a classic script), so that there is one skeleton renderer. Plain function
-// declarations, no import/export: each page passes in its THREE module. Data as in
+// Drawing and playing hoigen's data with three.js: the object mesh, the per-sample skeletons, the
+// player. Shared by the offline viewer (hoigen.viz.viewer inlines this file into its page) and `hoigen
+// serve`'s page (which loads it as a classic script), so that there is one skeleton renderer and one
+// player. Plain function declarations, no import/export: each page passes in its THREE module. Data as in
 // hoigen.viz.viewer.viewer_data: positions and vertices in millimetres, flat.
 
 // The canvas, lights and background both pages use: -> {renderer, scene}, the canvas in the body.
@@ -100,4 +100,51 @@ function hoigenFrameText(s, f, actions) {
   for (const [name, [first, last]] of Object.entries(s.phases))
     if (f >= first && f <= last) return `${label} · ${name}`;
   return label;
+}
+
+// The player both pages share: the sample selector ("all" or one), the play button (and the space
+// bar), the timeline and the time and label boxes, over the samples of hoigenSkeleton.
+// ui: {sel, play, scrub, time, labels} (the elements); samples(), actions(): the samples and action
+// names shown now. Returns p: p.t (seconds), p.playing, p.fps (the timeline's steps per second),
+// p.show() (poses the visible samples at p.t and writes the boxes), p.advance(dt) (plays dt seconds,
+// looping), p.visible(), p.onSample (called after the selector changes).
+function hoigenPlayer(ui, samples, actions) {
+  const p = {t: 0, playing: true, fps: 30, onSample: null};
+  p.visible = () => samples().filter((s, i) => ui.sel.value === 'all' || Number(ui.sel.value) === i);
+  const duration = () => Math.max(0, ...p.visible().map((s) => (s.T - 1) / s.fps));
+  const esc = (x) => { const d = document.createElement('span'); d.textContent = x; return d.innerHTML; };
+  p.show = () => {
+    const dur = duration();
+    ui.scrub.max = String(Math.round(dur * p.fps));
+    p.t = Math.min(p.t, dur);
+    ui.scrub.value = String(Math.round(p.t * p.fps));
+    const shown = p.visible(), lines = [];
+    for (const s of samples()) {
+      s.group.visible = s.path.visible = shown.includes(s);
+      if (!shown.includes(s)) continue;
+      const f = Math.min(Math.round(p.t * s.fps), s.T - 1);
+      s.pose(f);
+      const swatch = `<span class="sw" style="background:${s.color}"></span>`;
+      lines.push(`<div>${swatch}${esc(s.name)}: frame ${f}/${s.T - 1} · ` +
+        `${esc(hoigenFrameText(s, f, actions()))}</div>`);
+    }
+    ui.labels.innerHTML = lines.join('');
+    ui.time.textContent = samples().length ? `t = ${p.t.toFixed(2)} s / ${dur.toFixed(2)} s` : '';
+    ui.play.textContent = p.playing ? 'pause' : 'play';
+  };
+  p.advance = (dt) => {
+    if (!p.playing || !samples().length) return;
+    p.t += dt;
+    if (p.t > duration()) p.t = 0;
+  };
+  ui.play.onclick = () => { p.playing = !p.playing; p.show(); };
+  ui.sel.onchange = () => { p.show(); if (p.onSample) p.onSample(); };
+  ui.scrub.oninput = () => { p.t = Number(ui.scrub.value) / p.fps; p.playing = false; p.show(); };
+  window.addEventListener('keydown', (ev) => {  // a focused field or button keeps its own space
+    if (ev.code === 'Space' && !['INPUT', 'SELECT', 'BUTTON'].includes(ev.target.tagName)) {
+      ev.preventDefault();
+      ui.play.onclick();
+    }
+  });
+  return p;
 }

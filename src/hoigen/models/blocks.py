@@ -8,6 +8,7 @@ Items marked [inferred] are choices where the spec leaves the detail open.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
@@ -98,7 +99,13 @@ class ConditionEncoder(nn.Sequential):
 
 # ------------------------------------------------------------------ sinusoids
 def sinusoid_table(n: int, d: int) -> torch.Tensor:
-    """(n, d) table: sin at even, cos at odd features, wavelengths 2 pi .. 10000 * 2 pi."""
+    """(n, d) table: sin at even, cos at odd features, wavelengths 2 pi .. 10000 * 2 pi; a copy of
+    the one made for (n, d) first: loading the chain builds nine 5000-row tables, of four shapes."""
+    return _sinusoids(n, d).clone()
+
+
+@functools.cache
+def _sinusoids(n: int, d: int) -> torch.Tensor:
     pos = torch.arange(n, dtype=torch.float32)[:, None]  # (n, 1)
     div = torch.exp(torch.arange(0, d, 2, dtype=torch.float32) * (-math.log(10000.0) / d))  # (d/2,)
     table = torch.zeros(n, d)

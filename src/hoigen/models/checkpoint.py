@@ -88,11 +88,15 @@ def read_config(folder: str | Path) -> dict:
 
 
 def load_checkpoint(
-    folder: str | Path, device: str | torch.device = "cpu", expect_stage: str | None = None
+    folder: str | Path,
+    device: str | torch.device = "cpu",
+    expect_stage: str | None = None,
+    config: dict | None = None,
 ) -> tuple[torch.nn.Module, Stats | None, dict]:
-    """Rebuild a model from its folder alone: (model in eval mode, statistics or None, config dict)."""
+    """Rebuild a model from its folder alone: (model in eval mode, statistics or None, config dict).
+    ``config``: its ``read_config`` where the caller read it already (one read per file)."""
     folder = Path(folder)
-    config = read_config(folder)
+    config = read_config(folder) if config is None else config
     if expect_stage is not None and config["stage"] != expect_stage:
         raise HoigenError(
             f"checkpoint is for stage {config['stage']!r}, expected {expect_stage!r}", folder / "config.json"

@@ -85,17 +85,17 @@ def load_weights(folder: str | Path | None = None, device: str = "cpu") -> Chain
             folder,
         )
     present = [s for s in REQUIRED_STAGES + OPTIONAL_STAGES if (folder / s / "config.json").exists()]
+    configs = {s: read_config(folder / s) for s in present}  # each read once, for the check and the load
     scheduler_config = None
     for s in present:  # one noise schedule for all: checked from the configs, before any weights load
-        config = read_config(folder / s)
-        if config.get("scheduler_config"):
-            sc = SchedulerConfig(**config["scheduler_config"])
+        if configs[s].get("scheduler_config"):
+            sc = SchedulerConfig(**configs[s]["scheduler_config"])
             if scheduler_config is not None and sc != scheduler_config:
                 raise HoigenError(
                     "stages were trained with different noise schedules", folder / s / "config.json"
                 )
             scheduler_config = sc
-    stages = {s: load_stage(folder, s, device) for s in REQUIRED_STAGES}
+    stages = {s: load_stage(folder, s, device, configs[s]) for s in REQUIRED_STAGES}
     offsets, standing = load_skeleton(folder)
     return ChainWeights(
         stages,
@@ -108,9 +108,10 @@ def load_weights(folder: str | Path | None = None, device: str = "cpu") -> Chain
     )
 
 
-def load_stage(folder: Path, stage: str, device) -> Stage:
-    """One stage's model, statistics and config from ``folder/<stage>``."""
-    model, stats, config = load_checkpoint(folder / stage, device, expect_stage=stage)
+def load_stage(folder: Path, stage: str, device, config: dict | None = None) -> Stage:
+    """One stage's model, statistics and config from ``folder/<stage>`` (``config``: its config.json,
+    where read already)."""
+    model, stats, config = load_checkpoint(folder / stage, device, expect_stage=stage, config=config)
     if stats is None:
         raise HoigenError("checkpoint has no normalisation statistics", folder / stage / "model.safetensors")
     return Stage(model, stats, config)

@@ -220,30 +220,74 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
     prepared = prepared or prepare(req)
     timer.seconds["sensing"] = prepared.seconds
     ctx = chain.Context(w, prepared.field, chain.Sampling.start(req.sampling, w.device))
-    rng = np.random.default_rng(req.sampling.seed)
-    method = _chain(req)
-    k = req.samples
-    n_approach, n_leave = req.milestones or (None, None)
-    tasks = targets(req, prepared)
-    # 1. goals and goal poses, task by task
+    job = _Job(req, w, ctx, _chain(req), timer, targets(req, prepared))
+    task_goals, goal_poses = _goals(job, np.random.default_rng(req.sampling.seed))
+    parts, spans, leaves = _walks(job, task_goals, goal_poses)
+    features = _features(job, parts, spans, task_goals)
+    phases = [phase_names(spans[i], leaves[i]) for i in range(req.samples)]
+    method, k, tasks = job.method, req.samples, job.tasks
+    fit = None if method.refine is None else (lambda p, r, o: method.refine(p, r, o, prepared.field))
+    feet = method.feet if req.foot_cleanup else None
+    with timer("skeleton"), ThreadPoolExecutor(min(k, os.cpu_count() or 1)) as pool:
+        # the samples' skeletons are independent numpy work that releases the GIL for most of its
+        # time: a batch of 10 took 0.19 s instead of 0.29 on the 2-core CPU, with the same result
+        sequences = list(pool.map(lambda i: to_sequence(w, *features[i], phases[i], fit, feet), range(k)))
+    with timer("checks"):
+        checks = [
+            plausibility.sample_failures(s, [(t.action, t.name, t.goal_field) for t in tasks],
+                                         [g[i] for g in task_goals])
+            for i, s in enumerate(sequences)
+        ]  # fmt: skip
+    timer.seconds["total"] = time.perf_counter() - t_total + (prepared.seconds if given else 0.0)
+    seconds = {k_: round(v, 4) for k_, v in timer.seconds.items()}
+    res = Result(sequences, task_goals, prepared.mesh_world, seconds, checks)
+    return plausibility.redraw_failing(req, res, lambda r: generate(r, w, prepared))
+
+
+@dataclass
+class _Job:
+    """What every step of one generation reads."""
+
+    req: Request
+    w: ChainWeights
+    ctx: chain.Context
+    method: chain.Chain
+    timer: chain.StageTimer
+    tasks: list[Target]
+
+
+def _goals(job: _Job, rng) -> tuple[list[list[ChosenGoal]], list[np.ndarray]]:
+    """Per task the K goals and goal poses ((K, 264) each), task by task."""
+    req, k, timer = job.req, job.req.samples, job.timer
     task_goals, goal_poses = [], []
-    for t in tasks:
+    for t in job.tasks:
         if req.goal is not None:
             goals = _given_goals(req, k)
         else:
             with timer("goal"):
                 goals = choose_goals(
-                    w, t.mesh_world, t.goal_field, t.action, k, req.goal_source, rng,
-                    ctx.sampling.generator, t.mesh_path, t.admissible,
+                    job.w, t.mesh_world, t.goal_field, t.action, k, req.goal_source, rng,
+                    job.ctx.sampling.generator, t.mesh_path, t.admissible,
                 )  # fmt: skip
         with timer("goal_pose"):
             goal_root = np.stack([g.root for g in goals])  # (K, 4)
             heights = np.array([g.position[1] for g in goals])
             goal_poses.append(
-                method.goal_pose(replace(ctx, field=t.field), goal_root, heights, ACTION_INDEX[t.action])
+                job.method.goal_pose(
+                    replace(job.ctx, field=t.field), goal_root, heights, ACTION_INDEX[t.action]
+                )
             )
         task_goals.append(goals)
-    # 2. a leg and a hold per task
+    return task_goals, goal_poses
+
+
+def _walks(job: _Job, task_goals, goal_poses) -> tuple[list[list], list[list[TaskSpan]], list]:
+    """A leg and a hold per task, then the leave to the end point from the last hold's last frame.
+    Returns per sample its parts (roots (T, 4), poses (T, 264), states (T, 122)) in order, its
+    tasks' spans and its leave's frames (None without an end)."""
+    req, w, ctx, method, timer, tasks = job.req, job.w, job.ctx, job.method, job.timer, job.tasks
+    k = req.samples
+    n_approach, n_leave = req.milestones or (None, None)
     start_root = np.repeat(root_from_xz_yaw_deg(req.start)[None], k, 0)
     start_pose = (
         chain.standing_pose(w, k) if req.start_pose is None else np.repeat(req.start_pose[None], k, 0)
@@ -273,7 +317,6 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
         start_root, start_pose, start_action = _last_frames(
             [h if len(h[0]) else wk for wk, h in zip(walk, held, strict=True)]
         )
-    # 3. leave to the end point, from the last frame of the last hold
     if req.end is not None:
         leave_leg = chain.Leg(
             start_root, start_pose, start_action, np.repeat(root_from_xz_yaw_deg(req.end)[None], k, 0),
@@ -285,34 +328,23 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
             first = sum(len(x[0]) for x in parts[i]) - 1
             parts[i].append((r[1:], p[1:], st[1:]))
             leaves[i] = (first, first + len(r) - 1)
-    # 4. assemble, each task's seated frames at its goal's height
-    features = []  # per sample (roots, poses, states)
-    for i in range(k):
+    return parts, spans, leaves
+
+
+def _features(job: _Job, parts, spans, task_goals) -> list[tuple[np.ndarray, ...]]:
+    """Per sample (roots (T, 4), poses (T, 264), states (T, 122)), its parts joined, each task's
+    seated frames at its goal's height (``Chain.settle``)."""
+    features = []
+    for i in range(job.req.samples):
         roots, poses, states = (np.concatenate([x[c] for x in parts[i]]) for c in range(3))
-        for t, goals, span in zip(tasks, task_goals, spans[i], strict=True):
-            if method.settle is not None:
+        for t, goals, span in zip(job.tasks, task_goals, spans[i], strict=True):
+            if job.method.settle is not None:
                 height = float(goals[i].position[1])
-                poses = method.settle(
+                poses = job.method.settle(
                     poses, states, span.approach[0], span.interaction, height, ACTION_INDEX[t.action]
                 )
         features.append((roots, poses, states))
-    phases = [phase_names(spans[i], leaves[i]) for i in range(k)]
-    fit = None if method.refine is None else (lambda p, r, o: method.refine(p, r, o, prepared.field))
-    feet = method.feet if req.foot_cleanup else None
-    with timer("skeleton"), ThreadPoolExecutor(min(k, os.cpu_count() or 1)) as pool:
-        # the samples' skeletons are independent numpy work that releases the GIL for most of its
-        # time: a batch of 10 took 0.19 s instead of 0.29 on the 2-core CPU, with the same result
-        sequences = list(pool.map(lambda i: to_sequence(w, *features[i], phases[i], fit, feet), range(k)))
-    with timer("checks"):
-        checks = [
-            plausibility.sample_failures(s, [(t.action, t.name, t.goal_field) for t in tasks],
-                                         [g[i] for g in task_goals])
-            for i, s in enumerate(sequences)
-        ]  # fmt: skip
-    timer.seconds["total"] = time.perf_counter() - t_total + (prepared.seconds if given else 0.0)
-    seconds = {k_: round(v, 4) for k_, v in timer.seconds.items()}
-    res = Result(sequences, task_goals, prepared.mesh_world, seconds, checks)
-    return plausibility.redraw_failing(req, res, lambda r: generate(r, w, prepared))
+    return features
 
 
 def _chain(req: Request) -> chain.Chain:

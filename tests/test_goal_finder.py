@@ -179,3 +179,23 @@ def test_a_near_square_double_bed_is_lain_along_its_length():
     assert goals[0].forward[2] > 0.99
     best = goals[0].score
     assert all(abs(g.forward[2]) > 0.99 for g in goals if g.score >= 0.75 * best)
+
+
+def test_a_lying_goal_pose_across_its_root_is_turned_along_the_bed():
+    """A goal pose lying across its root heading (head to the root's left), on a bed along z whose
+    goal faces +z (head end at -z): the root turns so the body lies along z, head toward -z; the
+    pelvis stays. A pose that does not lie flat keeps its goal."""
+    from hoigen.data.skeleton import HEAD
+    from hoigen.pipeline.engine.goal import ChosenGoal, align_lying
+
+    goal = ChosenGoal(np.array([0.2, 0.55, -0.1]), np.array([0.0, 0.0, 1.0]), "geometric")
+    lying, sitting = np.zeros((22, 12)), np.zeros((22, 12))
+    lying[HEAD, :3] = [0.7, 0.1, 0.0]  # the head 0.7 m along the root frame's +x
+    sitting[HEAD, :3] = [0.0, 0.6, 0.1]
+    turned, kept = align_lying([goal, goal], np.stack([lying.ravel(), sitting.ravel()]))
+    yaw = np.arctan2(turned.forward[0], turned.forward[2])
+    # the root frame's +x in the world for a root facing f = (sin yaw, cos yaw): (cos yaw, -sin yaw)
+    head_world = 0.7 * np.array([np.cos(yaw), -np.sin(yaw)])
+    np.testing.assert_allclose(head_world, [0.0, -0.7], atol=1e-9)  # along the bed, toward -z
+    np.testing.assert_array_equal(turned.position, goal.position)
+    assert kept is goal

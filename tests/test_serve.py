@@ -101,7 +101,8 @@ def test_generate_then_files(client, tmp_path):
     (tmp_path / "s.npz").write_bytes(npz.content)
     joints = read_npz(tmp_path / "s.npz").positions
     page = np.array(d["samples"][0]["positions"]).reshape(frames, 22, 3) / 1000.0
-    assert np.abs(joints - page).max() <= 0.0005 + 1e-9  # the page's motion is the file's, in mm
+    # the page's motion is the file's, in mm (the file holds float32: about 2e-7 m of rounding at 2 m)
+    assert np.abs(joints - page).max() <= 0.0005 + 1e-6
     bvh = client.get(manifest["files"]["sample_0.bvh"])
     assert bvh.text.startswith("HIERARCHY") and "attachment" in bvh.headers["content-disposition"]
     summary = client.get(manifest["files"]["summary.json"]).json()

@@ -40,8 +40,7 @@ Algorithm
    (>= 0.5 m); the pelvis goes to the centre of both, shifted 0.1 m toward the head end; when the head
    end is unclear the reverse heading is offered too, with a lower score. An axis shorter than the
    run across it (lying across a bed) loses up to 1.
-6. The pelvis is ``pelvis_above`` over the surface (sit: 0.165 - 0.192 x the seat height, fitted to the
-   annotated training furniture; lie: the data median 0.056 m); non-maximum
+6. The pelvis is ``pelvis_above`` over the surface (data medians: 0.10 m sit, 0.056 m lie); non-maximum
    suppression keeps goals >= 0.4 m apart unless their headings differ by 45 degrees or more;
    alternatives scoring <= 0 are dropped; best first.
 """
@@ -94,20 +93,6 @@ class SurfaceSpec:
     preferred_height: float  # seat height of the best score
 
 
-def pelvis_above(spec: SurfaceSpec, seat_height: float) -> float:
-    """The pelvis's height above a surface ``seat_height`` m above the floor. Sitting: the annotated
-    goals of the training furniture sit higher over low seats than over high ones (13 cm over 0.33 m
-    tables, 5-9 cm over 0.45 m chairs), fitted (object-weighted least squares, the split's train
-    objects) as ``SIT_ABOVE[0] + SIT_ABOVE[1] * seat_height`` within ``SIT_ABOVE_RANGE``; on the
-    validation objects the median height error fell from 5.0 to 3.1 cm against the constant 0.10 m.
-    Lying: the constant ``spec.pelvis_above``."""
-    if spec is not SPECS["sit"]:
-        return spec.pelvis_above
-    return float(np.clip(SIT_ABOVE[0] + SIT_ABOVE[1] * seat_height, *SIT_ABOVE_RANGE))
-
-
-SIT_ABOVE = (0.165, -0.192)  # m, m per m of seat height (pelvis_above)
-SIT_ABOVE_RANGE = (0.05, 0.12)
 SPECS = {
     "sit": SurfaceSpec(0.18, 0.85, 0.5, 0.28, 0.28, 0.06, 0.8, 0.10, 0.45),
     "lie": SurfaceSpec(0.15, 0.8, 0.4, 1.5, 0.6, 0.08, 0.8, 0.056, 0.5),
@@ -523,7 +508,7 @@ def find_goals(
     rot, trans = local_to_world[:3, :3], local_to_world[:3, 3]
     goals = []
     for i in kept:
-        pos = rot @ np.array([p[i, 0], h[i] + pelvis_above(spec, h[i] - grid.floor), p[i, 1]]) + trans
+        pos = rot @ np.array([p[i, 0], h[i] + spec.pelvis_above, p[i, 1]]) + trans
         fwd = rot @ np.array([d[i, 0], 0.0, d[i, 1]])
         fwd[1] = 0.0
         fwd /= max(np.linalg.norm(fwd), 1e-12)

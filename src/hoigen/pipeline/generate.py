@@ -30,7 +30,7 @@ from hoigen.pipeline import plausibility
 from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 from hoigen.pipeline.engine import chain
 from hoigen.pipeline.engine.ablations import chains_for
-from hoigen.pipeline.engine.goal import ChosenGoal, choose_goals
+from hoigen.pipeline.engine.goal import ChosenGoal, align_lying, choose_goals
 from hoigen.pipeline.engine.scene import MAP_MARGIN, Scene, build_scene, check_point, goal_admissible
 from hoigen.pipeline.request import Request, placed
 
@@ -272,11 +272,12 @@ def _goals(job: _Job, rng) -> tuple[list[list[ChosenGoal]], list[np.ndarray]]:
         with timer("goal_pose"):
             goal_root = np.stack([g.root for g in goals])  # (K, 4)
             heights = np.array([g.position[1] for g in goals])
-            goal_poses.append(
-                job.method.goal_pose(
-                    replace(job.ctx, field=t.field), goal_root, heights, ACTION_INDEX[t.action]
-                )
-            )
+            poses = job.method.goal_pose(
+                replace(job.ctx, field=t.field), goal_root, heights, ACTION_INDEX[t.action]
+            )  # (K, 264)
+            if t.action == "lie" and req.goal is None:
+                goals = align_lying(goals, poses)
+            goal_poses.append(poses)
         task_goals.append(goals)
     return task_goals, goal_poses
 

@@ -11,7 +11,7 @@ Conventions: right-handed, +Y up, metres; a goal root is the planar (x, z, fx, f
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -26,6 +26,7 @@ GoalSource = Literal["auto", "goalnet", "geometric"]
 GOAL_SOURCES = ("auto", "goalnet", "geometric")
 
 
+FLAT_AXIS = 0.3  # m: a goal pose's pelvis-to-head line on the floor, at least, to count as lying
 # the finder's alternatives scoring below this fraction of its best are not offered: a chair's
 # sideways seats (no backrest behind, score ~1.0 against ~2.0 facing forward) went to 2 of 3 samples
 SCORE_RATIO = 0.75
@@ -165,6 +166,30 @@ def _goalnet_choice(w, field, k, generator, strict: bool, admissible=None) -> li
     if chosen and len(chosen) < k:
         chosen = [chosen[i % len(chosen)] for i in range(k)]
     return chosen
+
+
+def align_lying(goals: list[ChosenGoal], poses: np.ndarray) -> list[ChosenGoal]:
+    """Lie goals whose root heading turns each goal pose (K, 264, in its root frame) so that its
+    body lies along the goal's forward (the lying surface's length, head end behind the forward).
+
+    Why: the SAMP clips' lying roots face along the body in six clips and 40-80 degrees across it in
+    five (their body along the bed either way), so the goal-pose network lies along or across its
+    root heading; with the heading along the bed, 9 of 12 samples on a double bed lay across it.
+    The pelvis stays; a pose whose pelvis-to-head line is under ``FLAT_AXIS`` m long on the floor
+    (not lying flat) keeps its goal."""
+    from hoigen.data.skeleton import HEAD, PELVIS
+
+    out = []
+    for g, pose in zip(goals, poses, strict=True):
+        p = pose.reshape(22, 12)
+        vx, _, vz = p[HEAD, :3] - p[PELVIS, :3]  # the body axis in the root frame (+Z forward)
+        if np.hypot(vx, vz) < FLAT_AXIS:
+            out.append(g)
+            continue
+        head = -g.forward  # the head end: the forward runs from the head to the feet
+        yaw = np.arctan2(head[0], head[2]) - np.arctan2(vx, vz)  # root yaw that turns the axis there
+        out.append(replace(g, forward=np.array([np.sin(yaw), 0.0, np.cos(yaw)])))
+    return out
 
 
 def _weights(goals: list[ChosenGoal]) -> np.ndarray:

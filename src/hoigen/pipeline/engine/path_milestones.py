@@ -42,6 +42,9 @@ APPROACH = 0.6
 SPEED = 1.2  # m/s
 NEAR_METRES = 3.5  # the last part of a leg that the milestone DDPM samples (its data: <= ~4 m)
 WALK_CLEARANCE = 0.2  # m between a walking milestone's root and any object's solid footprint
+# a walk's 2-s segment shorter than PARKED between moving ones is a stop, longer than RUSHED a rush
+# (1.1 m/s; the SAMP clips' approaches: 0.14-0.60 m/s on average); only such walks are re-paced
+PARKED, RUSHED = 0.15, 2.2
 
 
 def occupancy_map(field: ObjectField, lo: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -300,6 +303,14 @@ def _crosses(floor, target: int, pts: np.ndarray) -> bool:
     return bool(floor.hits(floor.blocked(radius=0.0, only=target), dense).any())
 
 
+def _uneven(pts: np.ndarray) -> bool:
+    """Whether a walk's milestones (n + 1, 2) stop and rush: an interior segment shorter than
+    ``PARKED`` in a walk of at least 1 m, or a segment longer than ``RUSHED``."""
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)  # (n,)
+    parked = len(seg) > 2 and seg[1:-1].min() < PARKED and seg.sum() > 1.0
+    return bool(parked or seg.max() > RUSHED)
+
+
 def _pace_profile(n: int) -> np.ndarray:
     """Arc-length fractions (n + 1,) of a walk's milestones over n segments: the first and the last
     segment half as long as the others (a person speeds up from standing and slows to a stop)."""
@@ -338,13 +349,17 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
             roots.append(r)
             continue
         pts = r[a : b + 1, :2].copy()
+        redo = _uneven(pts)
         if sits and b < len(r) - 1:  # the approach's last step: in front of the seat
             goal = leg.goal_root[i]
             if (pts[-1] - goal[:2]) @ goal[2:4] < 0.5 * APPROACH:
-                pts[-1] = goal[:2] + APPROACH * goal[2:4]
+                pts[-1], redo = goal[:2] + APPROACH * goal[2:4], True
         if floor is not None and _crosses(floor, ctx.field.target, pts):
             routed = _route(floor, pts[0], pts[-1])
-            pts = pts if routed is None else routed
+            pts, redo = (pts, redo) if routed is None else (routed, True)
+        if not redo:  # the sampled walk as it is: its own pace is the data's (held-out FD)
+            roots.append(r)
+            continue
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
         if s[-1] < 1e-6:
             roots.append(r)

@@ -99,7 +99,7 @@ def main() -> None:
             )
         print(f"(data: {len(rows)} clip approaches; each column's own min / median / max)")
     for d in (float(x) for x in a.distances.split(",")):
-        for speeds in (None, (0.8, 1.6)):
+        for speeds in (None, SamplingOptions.walk_speeds):
             req = new_request(
                 one_object(mesh, placement_matrix(0.0, 0.0, 0.0), "sit", None),
                 start=(0.0, d, 180.0),

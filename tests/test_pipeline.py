@@ -263,24 +263,25 @@ def test_missing_weights_and_nothing_written(tmp_path):
 
 @pytest.mark.parametrize("distance", [2.0, 8.0, 20.0])
 def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance):
-    """With walk_speeds the approach lasts what walking its distance takes at 0.8-1.6 m/s (plus the
+    """With walk_speeds the approach lasts what walking its distance takes at 0.6-1.0 m/s (plus the
     transition segments); the tiny model's length head alone knows nothing of the distance."""
     from hoigen.pipeline.engine.chain import SEGMENT_SECONDS, TRANSITION_SEGMENTS
+    from hoigen.pipeline.engine.path_milestones import SPEED
 
     w = load_weights(tiny_weights)
-    req = chair_request(end=None, samples=4, walk_speeds=(0.8, 1.6), start=(0.0, distance, 180.0))
+    req = chair_request(end=None, samples=4, walk_speeds=(0.6, 1.0), start=(0.0, distance, 180.0))
     start = np.array(req.start[:2])
     for s in generate(req, w).sequences:
         a0, a1 = s.phases["approach"]
         seconds = (a1 - a0) / 30.0
         d = np.linalg.norm(s.root[a1, :2] - start)
         slack = SEGMENT_SECONDS * (TRANSITION_SEGMENTS + 1)  # the transition, the distance rounded up
-        assert d / 1.6 <= seconds <= d / 0.8 + slack, (d, seconds)
-        if d > 3.5:  # the far part is walked along the path at 1.2 m/s (the trajectory stage smooths it)
+        assert d / 1.0 <= seconds <= d / 0.6 + slack, (d, seconds)
+        if d > 3.5:  # the far part is walked along the path at SPEED (the tiny trajectory stage wobbles)
             left = np.linalg.norm(s.root[a0 : a1 + 1, :2] - s.root[a1, :2], axis=1)
             far = np.flatnonzero(left > 4.5)
             speed = np.linalg.norm(np.diff(s.root[far, :2], axis=0), axis=1) * 30.0
-            assert len(far) > 30 and np.median(speed) < 1.3, np.median(speed)
+            assert len(far) > 30 and np.median(speed) < 1.25 * SPEED, np.median(speed)
 
 
 def test_length_band_and_restricted_draws():

@@ -44,7 +44,7 @@ class SamplingOptions:
     # speeds (m/s), plus the time to sit down or get up (hoigen.pipeline.engine.chain.length_band), and legs
     # beyond the data's 3.5 m walked in their far part; None: the head alone, which ignores the
     # distance (docs/eval/motion_quality.md)
-    walk_speeds: tuple[float, float] | None = (0.8, 1.6)
+    walk_speeds: tuple[float, float] | None = (0.6, 1.0)
 
     def __post_init__(self):
         if not isinstance(self.steps, int) or self.steps < 1:

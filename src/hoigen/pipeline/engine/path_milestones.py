@@ -5,9 +5,9 @@ The path runs from the start to an approach point 0.6 m in front of the goal (th
 the object), then to the goal. ``astar`` plans it on a 5 cm floor occupancy map of the object (solid
 between 5 cm and 1.6 m above the floor, grown by a 0.3 m body radius), 8-connected, Euclidean
 heuristic; the straight line ignores the object. Milestones are spaced by the distance walked in 60
-frames at ``speed`` (1.2 m/s, SAMP's typical walk); headings follow the path, the last milestone is
-the goal. Their states carry Walk weights (the goal action at the last) and no contacts, with
-windows recomputed from the milestone track.
+frames at ``SPEED`` (0.9 m/s, under the SAMP clips' fastest 0.99 m/s); headings follow the path, the
+last milestone is the goal. Their states carry Walk weights (the goal action at the last) and no
+contacts, with windows recomputed from the milestone track.
 
 ``far_walk_milestones`` is our chain's milestone stage: the training windows hold approaches of up to
 about 4 m, and beyond that the milestone DDPM crams the walk into a few segments (2 m/s and more in
@@ -39,7 +39,7 @@ from hoigen.pipeline.engine.chain import (
 CELL = 0.05
 BODY_RADIUS = 0.3
 APPROACH = 0.6
-SPEED = 1.2  # m/s
+SPEED = 0.9  # m/s: the SAMP clips' root peaks at 0.80 m/s (median) to 0.99 (their fastest)
 NEAR_METRES = 3.5  # the last part of a leg that the milestone DDPM samples (its data: <= ~4 m)
 WALK_CLEARANCE = 0.2  # m between a walking milestone's root and any object's solid footprint
 # a walk's 2-s segment shorter than PARKED between moving ones is a stop, longer than RUSHED a rush

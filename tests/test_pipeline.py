@@ -46,16 +46,19 @@ def chair_request(**kw):
     return new_request(scene, **base, sampling=SamplingOptions(**sampling))
 
 
-def test_chain_shapes_frames_and_phases(tiny_weights):
+@pytest.mark.parametrize("method", ["no-retime", "hoigen"])
+def test_chain_shapes_frames_and_phases(tiny_weights, method):
     w = load_weights(tiny_weights)
-    res = generate(chair_request(), w)
+    res = generate(chair_request(method=method), w)
     assert len(res.sequences) == 2
     for s in res.sequences:
         a0, a1 = s.phases["approach"]
         i0, i1 = s.phases["interaction"]
         l0, l1 = s.phases["leave"]
-        assert a0 == 0 and (a1 - a0) % 60 == 0 and a1 > 0  # 60 (N - 1) frames: milestones 60 apart
-        assert i0 == a1 and i1 - i0 == 30 and l0 == i1 and l1 == s.num_frames - 1 and (l1 - l0) % 60 == 0
+        # 60 (N - 1) frames: milestones 60 apart, and more where a sit-down or get-up was slowed
+        whole = (a1 - a0) % 60 == 0 and (l1 - l0) % 60 == 0
+        assert a0 == 0 and a1 > 0 and (whole or method == "hoigen")
+        assert i0 == a1 and i1 - i0 == 30 and l0 == i1 and l1 == s.num_frames - 1
         assert s.positions.shape == (s.num_frames, 22, 3) and s.rotations.shape == (s.num_frames, 22, 3, 3)
         assert np.all(np.isfinite(s.positions))
         # the root starts at the start and ends at the end point
@@ -73,7 +76,7 @@ def test_single_stage_baseline(tiny_weights):
     res = generate(chair_request(method="single-stage"), load_weights(tiny_weights))
     for s in res.sequences:
         a0, a1 = s.phases["approach"]
-        assert a0 == 0 and a1 % 60 == 0 and a1 >= 120  # N >= 3 milestones' worth of frames
+        assert a0 == 0 and a1 >= 120  # N >= 3 milestones' worth of frames (more where slowed)
         np.testing.assert_allclose(s.root[0, :2], [0.0, 3.0], atol=1e-6)
         np.testing.assert_allclose(s.root[-1, :2], [2.5, 2.5], atol=1e-6)  # the drift spread out
         assert np.all(np.isfinite(s.positions))

@@ -124,7 +124,12 @@ def test_hold_seconds_is_the_time_added_between_sitting_down_and_getting_up(tiny
     from test_pipeline import chair_request
 
     w = load_weights(tiny_weights)
-    none, one = (generate(chair_request(hold_seconds=h, samples=1), w).sequences[0] for h in (0.0, 1.0))
+    # without the retime: the tiny model's flailing pelvis is slowed where the seat-height shift,
+    # which reads the hold, put it, so the walks would differ by that (the hold itself never is)
+    none, one = (
+        generate(chair_request(hold_seconds=h, samples=1, method="no-retime"), w).sequences[0]
+        for h in (0.0, 1.0)
+    )
     a0, i0, l0 = (none.phases[p] for p in ("approach", "interaction", "leave"))
     assert i0 == (a0[1], a0[1]) and l0[0] == a0[1]  # nothing held: up again from the walk's last frame
     a1, i1, l1 = (one.phases[p] for p in ("approach", "interaction", "leave"))

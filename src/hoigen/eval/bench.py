@@ -56,6 +56,7 @@ def _request(samples: int, options: SamplingOptions):
         hold_seconds=HOLD_FRAMES / FPS,
         milestones=(APPROACH_N, LEAVE_N),
         sampling=options,
+        method="no-retime",  # fixed frames to time: retiming (about a millisecond) adds a varying few
     )
 
 

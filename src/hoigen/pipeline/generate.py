@@ -226,6 +226,9 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
     features = _features(job, parts, spans, task_goals)
     phases = [phase_names(spans[i], leaves[i]) for i in range(req.samples)]
     method, k, tasks = job.method, req.samples, job.tasks
+    if method.retime is not None:
+        for i in range(k):
+            *features[i], phases[i] = method.retime(*features[i], phases[i])
     fit = None if method.refine is None else (lambda p, r, o: method.refine(p, r, o, prepared.field))
     feet = method.feet if req.foot_cleanup else None
     with timer("skeleton"), ThreadPoolExecutor(min(k, os.cpu_count() or 1)) as pool:

@@ -1,0 +1,71 @@
+"""Sitting down and getting up at a person's pace: frames where the pelvis rises or sinks faster than
+``PELVIS_SPEED`` are stretched in time.
+
+The motion stage infills a leg between keyframes 2 s apart, and between the seated pose and the
+first walking milestone it stands up in 0.3-0.4 s: on unseen furniture the pelvis rose at up to
+1.2-1.9 m/s (the SAMP clips: at most 0.74 m/s up, 0.65 down), the toes swinging 0.13-0.2 m a frame
+as the body walked off (the clips' largest step: 0.111 m). Here every step from one frame to the
+next lasts ``max(1, speed / PELVIS_SPEED)`` frames (at most ``MAX_STRETCH``; speed: the pelvis
+height's change over the step), each run of stretched steps rounded to a whole number of added
+frames, and the sample is resampled on the new time axis: roots (positions linear,
+headings renormalised), poses and states interpolated linearly, the pose velocities divided by the
+stretch. Frames outside the runs are copied as they are, only later; the phases move with them;
+the holds (the ``interaction`` phases) are never stretched, so that they last what was asked.
+Conventions: 30 fps, pose features (T, 22 x 12) with the pelvis height at element 1 (features
+``hoigen.data.features``), roots planar (x, z, fx, fz).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hoigen.data.windows import FPS
+from hoigen.geometry import planar
+
+PELVIS_SPEED = 0.7  # m/s: the clips' fastest rise is 0.74, their fastest drop 0.65
+MAX_STRETCH = 3.0  # a step lasts at most this many frames
+VELOCITY = slice(9, 12)  # a joint's velocity inside its 12 pose features
+
+
+def durations(pelvis_height: np.ndarray) -> np.ndarray:
+    """(T - 1,) the new duration, in frames, of each step between consecutive frames of a pelvis
+    height track (T,) (see the module docstring); each run of stretched steps adds a whole number of
+    frames."""
+    speed = np.abs(np.diff(np.asarray(pelvis_height, np.float64))) * FPS  # (T - 1,) m/s
+    d = np.clip(speed / PELVIS_SPEED, 1.0, MAX_STRETCH)
+    excess = d - 1.0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], (excess > 0).astype(np.int8), [0]])))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):  # runs [a, b)
+        total = excess[a:b].sum()
+        excess[a:b] *= round(total) / total if total > 0 else 0.0
+    return 1.0 + excess
+
+
+def slow_rises(
+    roots: np.ndarray, poses: np.ndarray, states: np.ndarray, phases: dict[str, tuple[int, int]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, tuple[int, int]]]:
+    """One sample's roots (T, 4), poses (T, 264) and states (T, 122) on the stretched time axis (see
+    the module docstring), and its phases (name -> (first, last), inclusive) moved with them."""
+    t_len = len(roots)
+    d = durations(poses.reshape(t_len, 22, 12)[:, 0, 1])
+    for name, (a, b) in phases.items():  # a hold lasts what was asked (``hold_seconds``)
+        if name.startswith("interaction"):
+            d[a:b] = 1.0
+    if np.all(d == 1.0):
+        return roots, poses, states, phases
+    # frame t comes at new time at[t]; between two frames the old time runs linearly
+    at = np.concatenate([[0.0], np.cumsum(d)])  # (T,)
+    new_len = int(round(at[-1])) + 1
+    tau = np.interp(np.arange(new_len), at, np.arange(t_len, dtype=np.float64))  # (T',) old times
+    lo = np.minimum(np.floor(tau).astype(int), t_len - 2)
+    f = (tau - lo)[:, None]
+
+    def resample(x: np.ndarray) -> np.ndarray:
+        return (1.0 - f) * x[lo] + f * x[lo + 1]
+
+    new_roots = planar.normalize_root(resample(roots))
+    new_poses = resample(poses).reshape(new_len, 22, 12)
+    stretch = d[np.minimum(lo, t_len - 2)]  # (T',) the stretch of the step each new frame is on
+    new_poses[:, :, VELOCITY] /= stretch[:, None, None]
+    moved = {name: (int(round(at[a])), int(round(at[b]))) for name, (a, b) in phases.items()}
+    return new_roots, new_poses.reshape(new_len, -1), resample(states), moved

@@ -1,0 +1,43 @@
+"""Sitting down and getting up at a person's pace: a too fast rise is stretched in time, the rest of
+the sample copied frame for frame, later by whole frames, the phases moved with it."""
+
+import numpy as np
+
+from hoigen.data.windows import FPS
+from hoigen.pipeline.engine.retime import PELVIS_SPEED, durations, slow_rises
+
+
+def sample(height: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots walking along +z at 0.03 m a frame, poses whose every joint follows the pelvis height
+    (T,), states counting the frames."""
+    t_len = len(height)
+    roots = np.stack([np.zeros(t_len), 0.03 * np.arange(t_len), np.zeros(t_len), np.ones(t_len)], 1)
+    poses = np.zeros((t_len, 22, 12))
+    poses[:, :, 1] = height[:, None]
+    states = np.repeat(np.arange(t_len, dtype=np.float64)[:, None], 122, 1)
+    return roots, poses.reshape(t_len, -1), states
+
+
+def test_a_leap_up_is_slowed_to_a_persons_pace_and_the_rest_kept():
+    # seated at 0.5 m for 40 frames, up to 0.95 m in 6 frames (2.25 m/s), standing for 40
+    height = np.concatenate([np.full(40, 0.5), np.linspace(0.5, 0.95, 7)[1:], np.full(40, 0.95)])
+    roots, poses, states = sample(height)
+    phases = {"interaction": (0, 39), "leave": (39, len(height) - 1)}  # the leap starts after 39
+    r, p, st, moved = slow_rises(roots, poses, states, phases)
+    added = len(r) - len(roots)
+    assert added == round(durations(height).sum() - (len(height) - 1)) and added >= 6
+    y = p.reshape(len(r), 22, 12)[:, 0, 1]
+    assert np.abs(np.diff(y)).max() * FPS <= 2.25 / 2.0  # the leap at least halved in speed
+    np.testing.assert_array_equal(r[:36], roots[:36])  # before it: the same frames
+    np.testing.assert_array_equal(r[-30:], roots[-30:])  # after it: the same frames, later
+    np.testing.assert_array_equal(st[-30:], states[-30:])
+    assert moved["interaction"] == (0, 39) and moved["leave"][0] == 39
+    assert moved["leave"][1] == len(r) - 1
+
+
+def test_a_calm_sample_is_left_alone():
+    height = np.concatenate([np.full(30, 0.95), np.linspace(0.95, 0.5, 40), np.full(30, 0.5)])  # 0.34 m/s
+    assert 0.45 / 39 * FPS < PELVIS_SPEED
+    roots, poses, states = sample(height)
+    out = slow_rises(roots, poses, states, {"approach": (0, 99)})
+    assert out[0] is roots and out[1] is poses and out[3] == {"approach": (0, 99)}

@@ -146,6 +146,23 @@ BAD_FIELDS = [
     ({**QUICK, "object": "../../etc/passwd"}, "object"),
     ({**QUICK, "object": None}, "object"),
     ([1, 2, 3], "JSON object"),
+    # issue 30's classes: wrong types and numbers past what torch or a float takes
+    ({**QUICK, "action": ["sit"]}, "unknown action"),
+    ({**QUICK, "action": {"a": 1}}, "unknown action"),
+    ({**QUICK, "milestone_guidance": "x"}, "milestone guidance"),
+    ({**QUICK, "milestone_guidance": [1]}, "milestone guidance"),
+    ({**QUICK, "seed": 2**64}, "seed"),
+    ({**QUICK, "start_pose": 1}, "start_pose"),
+    ({**QUICK, "object": "ch\u0000air"}, "object"),
+]
+# bodies that are no plain JSON document: each a 400 naming the body
+HOSTILE_BODIES = [
+    (b"[" * 30_000 + b"]" * 30_000, "30,000 levels deep"),  # under the size limit, past the stack
+    (b'{"object": "chair", "seed": ' + b"7" * 5000 + b"}", "5,000 digits"),
+    (b'{"object": "chair", "start": [1' + b"0" * 400 + b', 2, 180]}', "401 digits"),
+    (b'{"object": "chair", "start": [1e400, 2, 180]}', "1e400"),
+    (b'{"object": "chair", "start": [NaN, 2, 180]}', "NaN"),
+    (b'{"object": "\xff\xfe"}', "UTF-8"),
 ]
 
 
@@ -160,6 +177,59 @@ def test_bad_bodies(client):
     one_line_error(client.post("/generate", content=b"{not json"), 400, "not JSON")
     big = json.dumps({**QUICK, "goal_source": "x" * 70_000})
     one_line_error(client.post("/generate", content=big), 413, "65,536")
+
+
+@pytest.mark.parametrize("body,word", HOSTILE_BODIES, ids=[w.split()[-1] for _, w in HOSTILE_BODIES])
+def test_hostile_bodies_are_one_line_400s(client, body, word):
+    before = stored(client)
+    one_line_error(client.post("/generate", content=body), 400, "the body", word)
+    assert stored(client) == before
+
+
+def test_a_method_a_path_does_not_take_is_a_json_405(client):
+    r = client.delete("/generate")
+    one_line_error(r, 405, "DELETE /generate", "POST")
+    assert r.headers["allow"] == "POST"
+    one_line_error(client.put("/info"), 405, "PUT /info")
+
+
+def test_an_internal_error_is_a_logged_500_without_its_traceback(client, monkeypatch, caplog):
+    def broken(fields):
+        raise RuntimeError("secret detail /srv/internal/path")
+
+    monkeypatch.setattr(server(client), "build", broken)
+    r = client.post("/generate", json=QUICK)
+    one_line_error(r, 500, "internal error")
+    assert "secret" not in r.text and "Traceback" not in r.text
+    [record] = [r for r in caplog.records if r.name == "hoigen.serve"]
+    assert record.levelname == "ERROR" and record.exc_info is not None  # the log has the traceback
+    monkeypatch.undo()
+    assert client.post("/generate", json=QUICK).status_code == 200  # and it keeps serving
+
+
+def test_a_client_gone_mid_body_is_one_log_line(client, caplog):
+    import asyncio
+
+    part = {"type": "http.request", "body": b'{"object": "ch', "more_body": True}
+    messages = [part, {"type": "http.disconnect"}]
+    sent = []
+
+    async def receive():
+        return messages.pop(0) if messages else {"type": "http.disconnect"}
+
+    async def send(message):
+        sent.append(message)
+
+    scope = {
+        "type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
+        "scheme": "http", "path": "/generate", "raw_path": b"/generate", "query_string": b"",
+        "root_path": "", "headers": [(b"host", b"testserver"), (b"content-length", b"100")],
+        "client": ("127.0.0.1", 5000), "server": ("testserver", 80),
+    }  # fmt: skip
+    asyncio.run(client.app(scope, receive, send))
+    records = [r for r in caplog.records if r.name.startswith(("hoigen", "uvicorn", "starlette"))]
+    assert len(records) == 1 and records[0].levelname == "WARNING" and records[0].exc_info is None, records
+    assert "mid-body" in records[0].getMessage() and "\n" not in records[0].getMessage()
 
 
 def test_bad_uploads_leave_nothing_and_the_server_keeps_serving(client):
@@ -417,7 +487,9 @@ def test_a_loopback_server_answers_its_own_names_only(weights):
     c = TestClient(app, base_url="http://127.0.0.1:8000")
     assert c.get("/favicon.ico").status_code == 204
     assert c.get("/favicon.ico", headers={"host": "localhost:8000"}).status_code == 204
-    assert c.get("/favicon.ico", headers={"host": "rebound.example:8000"}).status_code == 400
+    r = c.get("/favicon.ico", headers={"host": "rebound.example:8000"})
+    one_line_error(r, 400, "unknown Host", "rebound.example")  # the JSON of every other refusal
+    assert c.get("/favicon.ico", headers={"host": "[::1]:8000"}).status_code == 204
 
 
 def test_temporary_folder_goes_at_shutdown(weights):

@@ -27,6 +27,12 @@ DEFAULT_STEPS = 3
 DEFAULT_MILESTONE_GUIDANCE = 0.5
 PRECISIONS = ("auto", "fp32", "bf16")
 Precision = Literal["auto", "fp32", "bf16"]
+# the largest seed torch.Generator.manual_seed takes (an unsigned 64-bit integer)
+MAX_SEED = 2**64 - 1
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 @dataclass(frozen=True)
@@ -49,13 +55,20 @@ class SamplingOptions:
     def __post_init__(self):
         if not isinstance(self.steps, int) or self.steps < 1:
             raise HoigenError(f"steps must be a whole number of at least 1, got {self.steps!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
+            raise HoigenError(f"seed must be a whole number from 0 to 2**64 - 1, got {self.seed!r:.40}")
         if self.precision not in PRECISIONS:
             raise HoigenError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
-        if self.milestone_guidance is not None and not 0.0 <= self.milestone_guidance <= 10.0:
-            raise HoigenError(f"milestone guidance must be in [0, 10], got {self.milestone_guidance}")
-        if self.walk_speeds is not None and not 0.1 <= self.walk_speeds[0] < self.walk_speeds[1] <= 10.0:
+        guidance = self.milestone_guidance
+        if guidance is not None and not (_is_number(guidance) and 0.0 <= guidance <= 10.0):
+            raise HoigenError(f"milestone guidance must be in [0, 10], got {guidance!r:.40}")
+        speeds = self.walk_speeds
+        if speeds is not None and not (
+            isinstance(speeds, tuple | list) and len(speeds) == 2 and all(map(_is_number, speeds))
+            and 0.1 <= speeds[0] < speeds[1] <= 10.0
+        ):  # fmt: skip
             raise HoigenError(
                 f"walk speeds must be 0.1 <= slowest < fastest <= 10 m/s, got {self.walk_speeds}"
             )
-        if not 0.0 <= self.eta <= 1.0:
+        if not (_is_number(self.eta) and 0.0 <= self.eta <= 1.0):
             raise HoigenError(f"eta must be in [0, 1], got {self.eta}")

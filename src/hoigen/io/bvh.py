@@ -28,6 +28,7 @@ from hoigen.errors import HoigenError
 from hoigen.geometry.kinematics import validate_parents
 from hoigen.geometry.rotations import axis_angle_to_mat, mat_to_euler
 from hoigen.io.atomic import atomic_write
+from hoigen.io.untrusted import check_path
 
 EulerOrder = Literal["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -35,6 +36,11 @@ POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 _CANONICAL = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _MOTION_RE = re.compile(r"^[ \t]*MOTION\b", re.MULTILINE)
+# bounds on the file's numbers: an offset or position past 1e6 (10 km in centimetres) or an angle past
+# a million degrees is garbage, and squaring or chaining such numbers overflows float64 downstream
+MAX_CHANNEL_VALUE = 1e6
+# a frame time outside these is no motion capture (1 MHz to a frame an hour); 1 / 1e-320 overflows
+FRAME_TIME_RANGE = (1e-6, 3600.0)
 
 
 @dataclass(eq=False)
@@ -307,6 +313,8 @@ class _Tokens:
             raise _ParseError(f"expected a number ({what}) at {at}, found {_short(t)!r}") from None
         if not np.isfinite(v):
             raise _ParseError(f"non-finite {what} {_short(t)!r} at {at}")
+        if abs(v) > MAX_CHANNEL_VALUE:
+            raise _ParseError(f"{what} {_short(t)!r} at {at} is beyond +-{MAX_CHANNEL_VALUE:g}")
         return v
 
 
@@ -433,6 +441,9 @@ def _parse_motion(text: str, num_channels: int) -> tuple[float, np.ndarray]:
         raise _ParseError(f"negative frame count {frames}")
     if not (np.isfinite(frame_time) and frame_time > 0):
         raise _ParseError(f"Frame Time must be a positive number, got {_short(tok[5])!r}")
+    if not FRAME_TIME_RANGE[0] <= frame_time <= FRAME_TIME_RANGE[1]:
+        lo, hi = FRAME_TIME_RANGE
+        raise _ParseError(f"Frame Time {_short(tok[5])!r} is outside {lo:g} to {hi:g} seconds")
     values = tok[6:]
     if len(values) != frames * num_channels:
         per = f"{len(values) / max(frames, 1):.6g}"
@@ -453,10 +464,11 @@ def _parse_motion(text: str, num_channels: int) -> tuple[float, np.ndarray]:
             except ValueError:
                 raise _ParseError(f"non-numeric value {_short(v)!r} in frame {k // num_channels}") from None
         raise _ParseError("non-numeric values in MOTION") from None
-    bad = ~np.isfinite(motion)
+    bad = ~(np.abs(motion) <= MAX_CHANNEL_VALUE)  # NaN compares False too
     if bad.any():
         f, c = np.argwhere(bad)[0]
-        raise _ParseError(f"non-finite value {motion[f, c]} in frame {f}, channel {c}")
+        kind = "non-finite" if not np.isfinite(motion[f, c]) else f"beyond +-{MAX_CHANNEL_VALUE:g}:"
+        raise _ParseError(f"{kind} value {motion[f, c]} in frame {f}, channel {c}")
     return frame_time, motion
 
 
@@ -482,7 +494,7 @@ def read_bvh(path: str | os.PathLike) -> Bvh:
         Unreadable file, missing MOTION, bad header (unbalanced braces, duplicate joint names,
         unknown channel names, missing numbers), wrong value count, non-numeric or non-finite values.
     """
-    path = Path(path)
+    path = check_path(path, "the BVH file")
     try:
         raw = path.read_bytes()
     except OSError as e:

@@ -15,6 +15,7 @@ import numpy as np
 from hoigen.errors import HoigenError
 from hoigen.geometry.rotations import yaw_to_mat
 from hoigen.io.atomic import atomic_write
+from hoigen.io.untrusted import check_path
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf")
 # metres: furniture is a few metres across; beyond this a file has garbage numbers or wrong units, and
@@ -95,7 +96,7 @@ def load_mesh(path: str | Path):
         vertex coordinates NaN, infinite or beyond ``MAX_COORDINATE`` metres, or degenerate (zero-volume
         bounding box or every face of zero area).
     """
-    path = Path(path)
+    path = check_path(path, "the mesh file")
     if not path.exists():
         raise HoigenError("mesh file not found", path)
     if not path.is_file():

@@ -16,7 +16,6 @@ Every problem is a one-line ``HoigenError`` naming the file.
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,10 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.errors import HoigenError
+from hoigen.io.untrusted import check_path, load_json, shown
 
 SCENE_SUFFIXES = (".json", ".glb", ".gltf")
 NAME = re.compile(r"[A-Za-z0-9_.-]{1,64}")
 MAX_OBJECTS = 64
+MAX_WALLS = 1024  # a floor plan's segments: a house has a few hundred at most
 
 
 @dataclass
@@ -58,29 +59,29 @@ def parse_task(text, where) -> tuple[str, str]:
     elif isinstance(text, str) and text.count(":") == 1:
         action, name = text.split(":")
     else:
-        raise HoigenError(f"a task must be 'ACTION:OBJECT' (e.g. sit:desk), got {text!r}", where)
+        raise HoigenError(f"a task must be 'ACTION:OBJECT' (e.g. sit:desk), got {shown(text)}", where)
     if action not in ("sit", "lie"):
-        raise HoigenError(f"unknown action {action!r} in task {text!r}: choose sit or lie", where)
+        raise HoigenError(f"unknown action {shown(action)} in task {shown(text)}: choose sit or lie", where)
     if not isinstance(name, str) or not name:
-        raise HoigenError(f"task {text!r} names no object", where)
+        raise HoigenError(f"task {shown(text)} names no object", where)
     return action, name
 
 
 def _numbers(value, n: int, what: str, where) -> tuple[float, ...]:
     if not isinstance(value, list | tuple) or len(value) != n:
-        raise HoigenError(f"{what} must be a list of {n} numbers, got {value!r}", where)
+        raise HoigenError(f"{what} must be a list of {n} numbers, got {shown(value)}", where)
     try:
         out = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise HoigenError(f"{what} must be numbers, got {value!r}", where) from None
+    except (TypeError, ValueError, OverflowError):
+        raise HoigenError(f"{what} must be numbers, got {shown(value)}", where) from None
     if not all(np.isfinite(out)):
-        raise HoigenError(f"{what} must be finite, got {value!r}", where)
+        raise HoigenError(f"{what} must be finite, got {shown(value)}", where)
     return out
 
 
 def _check_name(name, where) -> str:
     if not isinstance(name, str) or not NAME.fullmatch(name):
-        raise HoigenError(f"object name {name!r} must be 1-64 letters, digits, '_', '.' or '-'", where)
+        raise HoigenError(f"object name {shown(name)} must be 1-64 letters, digits, '_', '.' or '-'", where)
     return name
 
 
@@ -88,17 +89,14 @@ def _read_json(path: Path) -> SceneFile:
     from hoigen.io.mesh import load_mesh
 
     try:
-        doc = json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise HoigenError(
-            f"not a JSON scene ({type(e).__name__}: {str(e).splitlines()[0][:120]})", path
-        ) from None
+        data = path.read_bytes()
+    except OSError as e:
+        raise HoigenError(f"cannot read the scene ({e.strerror or e})", path) from None
+    doc = load_json(data, path, "the scene")
     meshes: dict[Path, object] = {}  # one load per file: several chairs may share a mesh
 
     def load(value, where) -> tuple[object, str]:
-        if not isinstance(value, str):
-            raise HoigenError(f"the mesh must be a path, got {value!r}", where)
-        mesh_path = (path.parent / value).resolve()
+        mesh_path = (path.parent / check_path(value, "the mesh", where)).resolve()
         if mesh_path not in meshes:
             meshes[mesh_path] = load_mesh(mesh_path)
         return meshes[mesh_path], str(mesh_path)
@@ -120,13 +118,15 @@ def scene_from_dict(doc, path, load, mesh_key: str = "mesh") -> SceneFile:
     unknown = sorted(set(doc) - {"objects", "walls", "tasks", "start", "end"})
     if unknown:
         raise HoigenError(f"unknown scene fields {', '.join(unknown)}", path)
-    shown = "PATH" if mesh_key == "mesh" else "ID"
+    if len(doc["objects"]) > MAX_OBJECTS:  # before any mesh loads
+        raise HoigenError(f"the scene has {len(doc['objects'])} objects (at most {MAX_OBJECTS})", path)
+    ref = "PATH" if mesh_key == "mesh" else "ID"
     objects = []
     for i, o in enumerate(doc["objects"]):
         where = f"{path} (object {i})"
         if not isinstance(o, dict) or set(o) - {"name", mesh_key, "placement"} or mesh_key not in o:
             raise HoigenError(
-                f'an object is {{"name": ..., "{mesh_key}": {shown}, "placement": [x, z, yaw, scale]}}', where
+                f'an object is {{"name": ..., "{mesh_key}": {ref}, "placement": [x, z, yaw, scale]}}', where
             )
         name = _check_name(o.get("name", f"object_{i}"), where)
         placement = o.get("placement", [0, 0, 0])
@@ -138,8 +138,8 @@ def scene_from_dict(doc, path, load, mesh_key: str = "mesh") -> SceneFile:
         mesh, mesh_path = load(o[mesh_key], where)
         objects.append(SceneObject(name, mesh, placement_matrix(*p), mesh_path))
     walls = doc.get("walls", [])
-    if not isinstance(walls, list):
-        raise HoigenError('"walls" must be a list of [x0, z0, x1, z1]', path)
+    if not isinstance(walls, list) or len(walls) > MAX_WALLS:
+        raise HoigenError(f'"walls" must be a list of at most {MAX_WALLS} [x0, z0, x1, z1]', path)
     walls = np.array([_numbers(w, 4, f"wall {j}", path) for j, w in enumerate(walls)]).reshape(-1, 4)
     tasks = doc.get("tasks", [])
     if not isinstance(tasks, list):
@@ -192,7 +192,7 @@ def _checked(scene: SceneFile) -> SceneFile:
 
 def read_scene(path: str | Path) -> SceneFile:
     """Read a JSON or GLB/glTF scene (see the module docstring)."""
-    path = Path(path)
+    path = check_path(path, "the scene file")
     if not path.is_file():
         raise HoigenError("scene file not found" if not path.exists() else "not a file", path)
     if path.suffix.lower() not in SCENE_SUFFIXES:

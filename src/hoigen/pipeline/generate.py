@@ -83,10 +83,10 @@ def root_from_xz_yaw_deg(xzy) -> np.ndarray:
 
 
 def check_choices(action: str, goal_source: str) -> None:
-    if action not in ACTION_INDEX:
-        raise HoigenError(f"unknown action {action!r}: choose sit or lie")
-    if goal_source not in GOAL_SOURCES:
-        raise HoigenError(f"unknown goal source {goal_source!r}: choose {', '.join(GOAL_SOURCES)}")
+    if not isinstance(action, str) or action not in ACTION_INDEX:  # a list or dict is no key
+        raise HoigenError(f"unknown action {action!r:.80}: choose sit or lie")
+    if not isinstance(goal_source, str) or goal_source not in GOAL_SOURCES:
+        raise HoigenError(f"unknown goal source {goal_source!r:.80}: choose {', '.join(GOAL_SOURCES)}")
 
 
 def check_request(req: Request) -> object:

@@ -21,16 +21,19 @@ r, r + P, r + 2P, ... (no process group is needed); with CUDA, rank r uses GPU L
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from hoigen.errors import HoigenError
+from hoigen.io.untrusted import check_path, check_text, load_json
 from hoigen.pipeline.request import FIELDS, request_options
 
 KEYS = {"id", *FIELDS}
+# an id names the job's output folder, written beside under a longer temporary name: well under the
+# 255 bytes a file name may have
+MAX_ID_BYTES = 200
 
 
 @dataclass(frozen=True)
@@ -48,10 +51,7 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     Every field is parsed and checked here (``request_options``), so a bad line fails before any
     model loads; the mesh is read when the job runs.
     """
-    try:
-        d = json.loads(line)
-    except json.JSONDecodeError as e:
-        raise HoigenError(f"not JSON: {e.msg}", where) from None
+    d = load_json(line, where, "the line")
     if not isinstance(d, dict):
         raise HoigenError("a job must be a JSON object", where)
     unknown = sorted(set(d) - KEYS)
@@ -60,8 +60,8 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     scene = d.get("scene") is not None
     if not scene and ("object" not in d or not isinstance(d["object"], str)):
         raise HoigenError("a job needs an object mesh path (or a scene file)", where)
-    job_id = str(d.pop("id", f"job_{number:05d}"))
-    if not job_id or "/" in job_id or "\\" in job_id or job_id.startswith("."):
+    job_id = check_text(str(d.pop("id", f"job_{number:05d}")), "id", where, MAX_ID_BYTES)
+    if "/" in job_id or "\\" in job_id or job_id.startswith("."):
         raise HoigenError(f"id {job_id!r} is not a plain folder name", where)
     fields = {"samples": 1, "seed": number, **d}
     if scene:
@@ -76,14 +76,14 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
             parse_task(t, where)
         plain = {k: v for k, v in fields.items() if k not in ("scene", "tasks")}
         return Job(job_id, None, request_options(plain, where, folder), where, fields)
-    obj = Path(fields.pop("object"))
+    obj = check_path(fields.pop("object"), "object", where)
     options = request_options(fields, where, folder)
     return Job(job_id, obj if obj.is_absolute() else (folder / obj).resolve(), options, where)
 
 
 def read_jobs(path: str | Path) -> list[Job]:
     """All jobs of a JSONL file (blank lines skipped); ids must be unique."""
-    path = Path(path)
+    path = check_path(path, "the jobs file")
     try:
         lines = path.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as e:
@@ -135,7 +135,6 @@ def run_jobs(
     jobs = read_jobs(jobs_path)
     rank, world = shard_info()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     mine = jobs[rank::world]
     todo = [j for j in mine if not (out / j.id / "summary.json").exists()]
     meshes: dict[Path, object] = {}
@@ -157,6 +156,7 @@ def run_jobs(
 
         body = load_smplx_body(smplx_model)
     weights = load_weights(weights_dir, device=resolve_device(device))
+    out.mkdir(parents=True, exist_ok=True)  # only now: a refused job or weights folder leaves no folder
     t0 = time.perf_counter()
     bar = tqdm(
         list(zip(todo, requests, strict=True)), desc=f"jobs (rank {rank}/{world})", disable=not progress

@@ -37,6 +37,7 @@ import numpy as np
 
 from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
+from hoigen.io.untrusted import check_path
 from hoigen.pipeline.generate import Request, check_choices
 
 SAMPLING_FIELDS = tuple(
@@ -56,7 +57,7 @@ def numbers(value, sizes: tuple[int, ...], what: str, where: str | None = None) 
         raise HoigenError(f"{what} must be {sizes_text} comma-separated numbers, got {value!r}", where)
     try:
         out = tuple(float(v) for v in items)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise HoigenError(f"{what} must be numbers, got {value!r}", where) from None
     if not all(np.isfinite(out)):
         raise HoigenError(f"{what} must be finite, got {value!r}", where)
@@ -75,8 +76,8 @@ def _flag(value, what: str, where) -> bool:
     return value
 
 
-def _path(value, base: Path | None) -> Path:
-    p = Path(value)
+def _path(value, base: Path | None, what: str, where) -> Path:
+    p = check_path(value, what, where)  # before any filesystem call
     return p if p.is_absolute() or base is None else (base / p).resolve()
 
 
@@ -121,13 +122,13 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
     placement = numbers(get("placement", "0,0,0"), (3, 4), "placement", where)
     if len(placement) == 4 and not 0.0 < placement[3] <= 100.0:
         raise HoigenError(f"the placement's scale must be in (0, 100], got {placement[3]}", where)
-    end, pose_path = get("end"), get("start_pose")
+    end, pose = get("end"), get("start_pose")
     return dict(
         placement=placement_matrix(*placement),
         action=get("action", "sit"),
         start=numbers(get("start", "0,3,180"), (3,), "start", where),
         end=None if end in (None, "none") else numbers(end, (3,), "end", where),
-        start_pose=None if pose_path is None else start_pose_features(_path(pose_path, base)),
+        start_pose=None if pose is None else start_pose_features(_path(pose, base, "start_pose", where)),
         samples=_whole(get("samples", 3), "samples", where, 1),
         goal_source=get("goal_source", "auto"),
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
@@ -161,7 +162,7 @@ def build_request(
     if mesh is None:
         if not isinstance(fields.get("object"), str | Path):
             raise HoigenError("an object mesh path is needed", where)
-        path = _path(fields["object"], base)
+        path = _path(fields["object"], base, "object", where)
         cache = {} if meshes is None else meshes
         if path not in cache:
             cache[path] = load_mesh(path)
@@ -179,7 +180,7 @@ def _scene_request(fields: dict, options: dict, where, base: Path | None, sf=Non
     if sf is None:
         if not isinstance(fields["scene"], str | Path):
             raise HoigenError(f"the scene must be a file path, got {fields['scene']!r}", where)
-        sf = read_scene(_path(fields["scene"], base))
+        sf = read_scene(_path(fields["scene"], base, "scene", where))
     tasks = fields.get("tasks")
     if tasks is not None and not isinstance(tasks, list | tuple):
         raise HoigenError(f"tasks must be a list such as ['sit:desk', 'lie:bed'], got {tasks!r}", where)

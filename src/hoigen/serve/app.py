@@ -15,14 +15,18 @@ The API (OpenAPI schema at ``/openapi.json``; no docs page, which would load fro
 - ``GET /scenes/room``: the bundled room as a ``scene`` for ``POST /generate``.
 - ``GET /info``: the bundled objects, the fields, the limits and the queue.
 
-Every problem is ``{"error": "one line"}``: 400 for a bad field, scene or upload (the message of the
-CLI's checks), 403 for a POST from another site's page (``hoigen.serve.origin``), 404 for an unknown
-id or file, 413 past a size limit, 503 when the queue is full. A refused request stores nothing.
+Every problem is ``{"error": "one line"}``: 400 for a bad field, scene, upload or body (the message
+of the CLI's checks; JSON bodies are read by ``hoigen.io.untrusted.load_json``, bounded) or an
+unknown Host, 403 for a POST from another site's page (``hoigen.serve.origin``), 404 for an unknown
+id or file, 405 for a method a path does not take, 413 past a size limit, 503 when the queue is full.
+A refused request stores nothing. Anything else is a bug: a 500 with a generic message, its
+traceback logged by the server only. A client that goes away mid-body is logged in one line.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import socket
@@ -38,11 +42,12 @@ from fastapi import FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from starlette.exceptions import HTTPException
-from starlette.middleware.trustedhost import TrustedHostMiddleware
+from starlette.requests import ClientDisconnect
 
 from hoigen.errors import HoigenError
+from hoigen.io.untrusted import load_json
 from hoigen.serve.objects import bundled_meshes, display_name, read_upload, upload_suffix
-from hoigen.serve.origin import SameOriginOnly
+from hoigen.serve.origin import KnownHostsOnly, SameOriginOnly
 from hoigen.serve.scenes import room, scene_file
 from hoigen.serve.store import NotFound, Store, Upload
 from hoigen.serve.work import Busy, Worker
@@ -88,6 +93,8 @@ PATH_FIELDS = {"start_pose": "start-pose BVH"}
 NOT_WITH_SCENE = {"object": "its objects name them", "placement": "each object has its own",
                   "action": "each task has its own: tasks [\"sit:NAME\", ...]"}  # fmt: skip
 FIELDS_KEPT = 8  # object fields of recent placements (a chair's is 0.5 MB)
+LOG = logging.getLogger("hoigen.serve")
+INTERNAL = "internal error: the server could not answer this request (the server's log has the details)"
 
 
 class TooLarge(Exception):
@@ -228,7 +235,7 @@ class Server:
 async def _receive(request: Request, limit: int, sink) -> int:
     """Stream the body into ``sink`` (a writer), refusing it past ``limit`` bytes; its size."""
     declared = request.headers.get("content-length", "")
-    if declared.isdigit() and int(declared) > limit:
+    if declared.isascii() and declared.isdigit() and int(declared) > limit:  # "²".isdigit() too
         raise TooLarge(f"the body is {int(declared):,} bytes; this server takes at most {limit:,}")
     size = 0
     async for chunk in request.stream():
@@ -245,6 +252,33 @@ def _goal(g) -> dict:
 
 def _error(status: int, message: str, **headers) -> JSONResponse:
     return JSONResponse({"error": message}, status_code=status, headers=headers or None)
+
+
+class InternalErrors:
+    """ASGI middleware: an exception no handler turned into an answer is a bug; it is logged once
+    with its traceback, and the client gets a 500 with the generic ``INTERNAL`` message (or, where
+    the answer had started, a cut connection), never the traceback."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def tracked(message):
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tracked)
+        except Exception:
+            LOG.exception("internal error on %s %s", scope["method"], scope["path"])
+            if not started:
+                await _error(500, INTERNAL)(scope, receive, send)
 
 
 def _field_doc() -> dict:
@@ -354,10 +388,9 @@ def create_app(
 
     # another site's page may send POSTs here (they need no permission); refused by their Origin
     app.add_middleware(SameOriginOnly)
-    if hosts is not None:
-        # a web page elsewhere can point a name of its own at 127.0.0.1 (DNS rebinding) and then
-        # read this API as its own origin; its requests carry that name, not ours
-        app.add_middleware(TrustedHostMiddleware, allowed_hosts=hosts)
+    if hosts is not None:  # DNS rebinding: a foreign name pointed at this address
+        app.add_middleware(KnownHostsOnly, hosts=hosts)
+    app.add_middleware(InternalErrors)  # added last: the outermost of these, so it sees every bug
 
     @app.exception_handler(HoigenError)
     async def _bad_input(request, e: HoigenError):
@@ -377,7 +410,16 @@ def create_app(
 
     @app.exception_handler(HTTPException)
     async def _http(request, e: HTTPException):
+        if e.status_code == 405:
+            allow = (e.headers or {}).get("Allow", "")
+            where = f"{request.method} {request.url.path}"[:200]
+            return _error(405, f"method not allowed: {where} (allowed: {allow or 'none'})", Allow=allow)
         return _error(e.status_code, str(e.detail))
+
+    @app.exception_handler(ClientDisconnect)
+    async def _gone(request, e: ClientDisconnect):  # nobody reads the answer; the log gets one line
+        LOG.warning("client went away mid-body: %s %s", request.method, request.url.path)
+        return _error(400, "the client disconnected before sending the whole body")
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request, e: RequestValidationError):
@@ -457,10 +499,7 @@ def create_app(
         server: Server = request.app.state.server
         body = bytearray()
         await _receive(request, server.limits.body_bytes, body.extend)
-        try:
-            fields = json.loads(body)
-        except ValueError as e:
-            raise HoigenError(f"the body is not JSON ({e})") from None
+        fields = load_json(bytes(body), None, "the body", max_bytes=server.limits.body_bytes)
         req = server.build(fields)
         answer = await server.generation.run(server.generate, req, fields.get("object"), t0)
         return Response(answer, media_type="application/json")

@@ -1,4 +1,6 @@
-"""Refusing cross-site requests that change something: another web site open in the same browser can
+"""Refusing requests from elsewhere: ``SameOriginOnly`` and ``KnownHostsOnly``.
+
+Cross-site requests that change something: another web site open in the same browser can
 send a POST to a server on 127.0.0.1 (a form or ``fetch`` in no-cors mode needs no permission), and
 so start generations or fill the upload store without the user knowing. Browsers name the page that
 sent a request in its ``Origin`` header (always on a POST); a request whose Origin is there and is
@@ -47,5 +49,33 @@ class SameOriginOnly:
                     f"this server's ({scheme}://{host[:100]}); open the server's own page, or send no Origin"
                 )
                 await JSONResponse({"error": message}, status_code=403)(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
+
+
+def host_name(host: str) -> str:
+    """The name of a Host header, without its port: ``[::1]:8000`` -> ``[::1]``, ``a:80`` -> ``a``."""
+    if host.startswith("["):
+        return host[: host.find("]") + 1] if "]" in host else host
+    return host.split(":")[0]
+
+
+class KnownHostsOnly:
+    """ASGI middleware: a request whose Host header names none of ``hosts`` gets a one-line 400, in
+    the JSON error shape of every other refusal.
+
+    A web page elsewhere can point a name of its own at 127.0.0.1 (DNS rebinding) and then read
+    this API as its own origin; its requests carry that name, not one of ours.
+    """
+
+    def __init__(self, app, hosts: list[str]):
+        self.app, self.hosts = app, {h.lower() for h in hosts}
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http":
+            host = Headers(scope=scope).get("host", "")
+            if host_name(host).lower() not in self.hosts:
+                message = f"unknown Host {host[:100]!r}: this server answers {', '.join(sorted(self.hosts))}"
+                await JSONResponse({"error": message}, status_code=400)(scope, receive, send)
                 return
         await self.app(scope, receive, send)

@@ -112,7 +112,7 @@ def mutate_bytes(data: bytes, rng: random.Random) -> bytes:
             del b[at:]
         elif op == 6:  # a nesting bomb
             depth = rng.choice((70, 1000, 100_000))
-            b[at:at] = rng.choice((b"[", b"{", b"{\"a\":[")) * depth
+            b[at:at] = rng.choice((b"[", b"{", b'{"a":[')) * depth
         else:  # random bytes
             b[at:at] = bytes(rng.randrange(256) for _ in range(rng.choice((1, 4, 16))))
     return bytes(b)
@@ -315,6 +315,7 @@ def scene_family() -> Family:
 
 def jobs_family() -> Family:
     import hoigen.pipeline.weights as weights_module
+
     from hoigen.pipeline.jobs import run_jobs
 
     real_load = weights_module.load_weights

@@ -66,7 +66,7 @@ def test_help_still_shows_the_usage(capsys):
     "extra,words",
     [
         (["--samples", "-3"], ["samples must be a whole number >= 1"]),
-        (["--steps", "0"], ["steps must be a whole number >= 1"]),
+        (["--steps", "0"], ["steps must be a whole number in [1, 1000]"]),
         (["--object-pose", "0,0,0,100"], ["absurdly large"]),
         (["--start", "0,0,0"], ["start point", "inside or against the object"]),
         (["--start", "85,0,0"], ["85.0 m from the object", "longest walk"]),

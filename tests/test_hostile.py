@@ -122,7 +122,7 @@ def test_an_action_that_is_no_string(capsys, tmp_path, action):
 
 @pytest.mark.parametrize("guidance", ["x", [1]])
 def test_a_milestone_guidance_that_is_no_number(capsys, tmp_path, guidance):
-    jobs_error(capsys, tmp_path, job(milestone_guidance=guidance), "milestone guidance must be in [0, 10]")
+    jobs_error(capsys, tmp_path, job(milestone_guidance=guidance), "milestone guidance must be a number")
 
 
 def test_a_start_pose_that_is_no_path(capsys, tmp_path):
@@ -169,7 +169,7 @@ def test_a_seed_past_what_torch_takes(capsys, tmp_path):
     seed = 2**64
     cli_error(capsys, "generate", "--object", CHAIR, "--seed", seed, "--out", tmp_path / "o", words=("seed",))
     assert not (tmp_path / "o").exists()
-    jobs_error(capsys, tmp_path, job(seed=seed), "seed must be a whole number from 0 to 2**64 - 1")
+    jobs_error(capsys, tmp_path, job(seed=seed), "seed must be a whole number in [0, 18446744073709551615]")
 
 
 def test_the_largest_seed_torch_takes_is_taken():

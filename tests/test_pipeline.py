@@ -14,9 +14,10 @@ from hoigen.diffusion import SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.geometry import furniture
 from hoigen.io.mesh import placement_matrix, write_mesh
-from hoigen.pipeline.generate import Request, generate
+from hoigen.models.weights import load_weights
+from hoigen.pipeline.generate import generate
 from hoigen.pipeline.outputs import write_result
-from hoigen.pipeline.weights import load_weights
+from hoigen.pipeline.request import new_request, one_object
 
 
 def chair_request(**kw):
@@ -37,11 +38,12 @@ def chair_request(**kw):
         if k in kw:
             sampling[k] = kw.pop(k)
     base.update(kw)
-    req = Request(**base, sampling=SamplingOptions(**sampling))
+    placement = base.pop("placement")
     if "goal" not in kw:  # the chair's own annotated goal, placed like the chair
-        p = req.placement @ np.array([*g["pelvis_position"], 1.0])
-        req.goal = (p[0], p[1], p[2], yaw + 30.0)
-    return req
+        p = placement @ np.array([*g["pelvis_position"], 1.0])
+        base["goal"] = (p[0], p[1], p[2], yaw + 30.0)
+    scene = one_object(base.pop("mesh"), placement, base.pop("action"), None)
+    return new_request(scene, **base, sampling=SamplingOptions(**sampling))
 
 
 def test_chain_shapes_frames_and_phases(tiny_weights):
@@ -263,7 +265,7 @@ def test_missing_weights_and_nothing_written(tmp_path):
 def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance):
     """With walk_speeds the approach lasts what walking its distance takes at 0.8-1.6 m/s (plus the
     transition segments); the tiny model's length head alone knows nothing of the distance."""
-    from hoigen.pipeline.chain import SEGMENT_SECONDS, TRANSITION_SEGMENTS
+    from hoigen.pipeline.engine.chain import SEGMENT_SECONDS, TRANSITION_SEGMENTS
 
     w = load_weights(tiny_weights)
     req = chair_request(end=None, samples=4, walk_speeds=(0.8, 1.6), start=(0.0, distance, 180.0))
@@ -285,7 +287,7 @@ def test_length_band_and_restricted_draws():
     import torch
 
     from hoigen.models.milestone import sample_lengths
-    from hoigen.pipeline import chain
+    from hoigen.pipeline.engine import chain
 
     k = 3
     leg = chain.Leg(
@@ -327,7 +329,7 @@ def test_the_hold_is_generated_and_joins_without_a_jump(tiny_weights):
 
 
 def test_labels_vote_out_a_stray_frame_but_keep_a_real_segment():
-    from hoigen.pipeline import chain
+    from hoigen.pipeline.engine import chain
     from hoigen.pipeline.generate import _labels
 
     walk, sit = 1, 3

@@ -18,7 +18,8 @@ from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.io.mesh import placement_matrix, write_mesh
 from hoigen.io.scene import read_scene
-from hoigen.pipeline.scene import build_scene, check_point, check_tasks, goal_admissible
+from hoigen.pipeline.engine.scene import build_scene, check_point, goal_admissible
+from hoigen.pipeline.request import new_request
 
 ROOM = Path(str(files("hoigen") / "assets" / "room" / "room.json"))
 
@@ -120,7 +121,7 @@ def test_a_boxed_in_chair_has_no_reachable_seat_and_an_open_one_has(tmp_path):
     opened = build_scene(
         read_scene(write_scene(tmp_path / "b", [{"name": "chair", "kind": "chair", "placement": [0, 0, 0]}]))
     )
-    from hoigen.pipeline.goal import geometric_goals
+    from hoigen.pipeline.engine.goal import geometric_goals
 
     for scene, expected in ((boxed, False), (opened, True)):
         goals = geometric_goals(scene.meshes[0], scene.field.fields[0], "sit")
@@ -135,7 +136,7 @@ def test_a_seat_blocked_by_a_table_in_front_is_not_offered(tmp_path):
         {"name": "table", "kind": "table", "placement": [0, 0.75, 0]},
     ])  # fmt: skip
     scene = build_scene(read_scene(path))
-    from hoigen.pipeline.goal import geometric_goals
+    from hoigen.pipeline.engine.goal import geometric_goals
 
     goals = geometric_goals(scene.meshes[0], scene.field.fields[0], "sit")
     front = [g for g in goals if g.forward[2] > 0.9]
@@ -143,8 +144,8 @@ def test_a_seat_blocked_by_a_table_in_front_is_not_offered(tmp_path):
 
 
 def test_plans_go_around_the_objects(tmp_path):
-    from hoigen.pipeline.scene import BODY_RADIUS
-    from hoigen.pipeline.scene_paths import plan
+    from hoigen.pipeline.engine.scene import BODY_RADIUS
+    from hoigen.pipeline.engine.scene_paths import plan
 
     path = write_scene(tmp_path, [{"name": "sofa", "kind": "sofa", "placement": [0, 0, 0]}])
     scene = build_scene(read_scene(path), points=[(0, -2), (0, 2)])
@@ -186,11 +187,12 @@ def test_geometry_checks_of_a_scene(tmp_path):
         {"name": "bed", "kind": "bed", "placement": [3, 0, 0]},
     ]
     walls = [[-2, -3, 5, -3], [5, -3, 5, 3], [5, 3, -2, 3], [-2, 3, -2, -3]]
-    scene = build_scene(read_scene(write_scene(tmp_path / "ok", two, walls=walls)))
+    sf = read_scene(write_scene(tmp_path / "ok", two, walls=walls))
+    scene = build_scene(sf)
     with pytest.raises(HoigenError, match="names no object of the scene .*chair, bed"):
-        check_tasks(scene, [("sit", "desk")])
-    with pytest.raises(HoigenError, match="names a wall"):
-        check_tasks(scene, [("sit", "wall_0")])
+        new_request(sf, [("sit", "desk")])
+    with pytest.raises(HoigenError, match="names no object of the scene"):
+        new_request(sf, [("sit", "wall_0")])
     with pytest.raises(HoigenError, match="start point .* inside or against 'bed'"):
         check_point(scene, "start", (3.0, 0.0, 0.0))
     with pytest.raises(HoigenError, match="end point .* outside the walls"):
@@ -292,7 +294,7 @@ def test_a_jobs_line_takes_a_scene_and_its_tasks(tmp_path, tiny_weights):
     with pytest.raises(HoigenError, match=r"jobs.jsonl:2.*names no object"):
         run_jobs(jobs, tmp_path / "out", tiny_weights, "cpu", progress=False)
     jobs.write_text(json.dumps(line) + "\n")
-    assert read_jobs(jobs)[0].object is None
+    assert read_jobs(jobs)[0].fields["scene"] == scene.name
     run_jobs(jobs, tmp_path / "out", tiny_weights, "cpu", progress=False)
     summary = json.loads((tmp_path / "out" / "room" / "summary.json").read_text())
     assert [t["object"] for t in summary["tasks"]] == ["chair", "sofa"]

@@ -18,7 +18,7 @@ import pytest
 import trimesh
 
 from hoigen.export.files import read_npz
-from hoigen.pipeline.weights import default_weights_dir
+from hoigen.models.weights import default_weights_dir
 
 pytest.importorskip("fastapi", reason="the serve extra is not installed: pip install 'hoigen[serve]'")
 from fastapi.testclient import TestClient  # noqa: E402
@@ -51,7 +51,7 @@ def _field_cache(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def weights():
-    from hoigen.pipeline.weights import load_weights
+    from hoigen.models.weights import load_weights
 
     return load_weights()
 
@@ -159,7 +159,7 @@ BAD_FIELDS = [
 HOSTILE_BODIES = [
     (b"[" * 30_000 + b"]" * 30_000, "30,000 levels deep"),  # under the size limit, past the stack
     (b'{"object": "chair", "seed": ' + b"7" * 5000 + b"}", "5,000 digits"),
-    (b'{"object": "chair", "start": [1' + b"0" * 400 + b', 2, 180]}', "401 digits"),
+    (b'{"object": "chair", "start": [1' + b"0" * 400 + b", 2, 180]}", "401 digits"),
     (b'{"object": "chair", "start": [1e400, 2, 180]}', "1e400"),
     (b'{"object": "chair", "start": [NaN, 2, 180]}', "NaN"),
     (b'{"object": "\xff\xfe"}', "UTF-8"),

@@ -92,10 +92,10 @@ def _smplx_body(folder: str | None):
 
 def _run_generation(args, mesh=None) -> None:
     """Build and check the request, then load the weights, generate and write ``--out``."""
+    from hoigen.models.weights import load_weights, resolve_device
     from hoigen.pipeline.generate import generate, prepare
-    from hoigen.pipeline.outputs import check_out, summary_dict, write_result
+    from hoigen.pipeline.outputs import check_out, summary_dict, warn_failures, write_result
     from hoigen.pipeline.request import build_request
-    from hoigen.pipeline.weights import load_weights, resolve_device
 
     req = build_request(_request_fields(args), mesh=mesh)
     check_out(args.out)
@@ -104,6 +104,7 @@ def _run_generation(args, mesh=None) -> None:
     weights = load_weights(args.weights, device=resolve_device(args.device))
     res = generate(req, weights, prepared)
     out = write_result(req, res, Path(args.out), smplx_body=body)
+    warn_failures(res, str(out))
     s = summary_dict(req, res)
     print(json.dumps({"out": str(out), "frames": s["frames"], "seconds": s["seconds"]}, indent=1))
 
@@ -142,7 +143,7 @@ def _cmd_serve(args) -> None:
         from hoigen.serve.app import default_threads, serve
     except ImportError as e:  # the server's packages are an extra
         raise HoigenError(f"hoigen serve needs {e.name}: pip install 'hoigen[serve]'") from None
-    from hoigen.pipeline.weights import resolve_device
+    from hoigen.models.weights import resolve_device
 
     if args.threads is not None and args.threads < 1:
         raise HoigenError(f"--threads must be at least 1, got {args.threads}")
@@ -172,8 +173,13 @@ def _cmd_evaluate(args) -> None:
     if args.scenes is not None:
         _evaluate_scenes(args)
         return
+    if args.furniture is not None:
+        _evaluate_furniture(args)
+        return
     if not args.data:
-        raise HoigenError("evaluate needs --data CLIPS (or --scenes N for the scenes benchmark)")
+        raise HoigenError(
+            "evaluate needs --data CLIPS (or --scenes N, or --furniture DIR: the unseen-furniture benchmark)"
+        )
 
     options = EvalOptions(
         samples=10 if args.samples is None else args.samples,
@@ -196,7 +202,7 @@ def _cmd_evaluate(args) -> None:
 
 def _evaluate_scenes(args) -> None:
     from hoigen.eval.scenes import evaluate_scenes, markdown_scenes
-    from hoigen.pipeline.weights import load_weights, resolve_device
+    from hoigen.models.weights import load_weights, resolve_device
 
     if args.scenes < 1:
         raise HoigenError(f"--scenes must be at least 1, got {args.scenes}")
@@ -209,8 +215,26 @@ def _evaluate_scenes(args) -> None:
     print(markdown_scenes(report, f"# {args.scenes} rooms, seed {args.seed}"))
 
 
+def _evaluate_furniture(args) -> None:
+    from hoigen.eval.furniture import evaluate_furniture, markdown
+    from hoigen.models.weights import load_weights, resolve_device
+    from hoigen.pipeline.request import sampling_options
+
+    samples = 2 if args.samples is None else args.samples
+    if samples < 1:
+        raise HoigenError(f"--samples must be at least 1, got {samples}")
+    weights = load_weights(args.weights, device=resolve_device("auto"))
+    report = evaluate_furniture(
+        Path(args.furniture), Path(args.data[0]) if args.data else Path("../shared/data/samp"), weights,
+        Path(args.out), samples, sampling_options(vars(args)),
+        [n for n in args.furniture_objects.split(",") if n] if args.furniture_objects else None,
+        progress=not args.quiet,
+    )  # fmt: skip
+    print(markdown(report, f"# unseen furniture, seed {args.seed}"))
+
+
 def _cmd_bench(args) -> None:
-    from hoigen.pipeline.bench import format_scene_table, format_table, run_bench, run_scene_bench, write_json
+    from hoigen.eval.bench import format_scene_table, format_table, run_bench, run_scene_bench, write_json
     from hoigen.pipeline.request import sampling_options
 
     if args.scene:
@@ -275,6 +299,8 @@ DEMO_START_END = ("0.4,3.0,190", "2.5,2.5,60")  # the bundled chair's: a walk of
 
 
 def _add_generation_args(g, demo: bool) -> None:
+    from hoigen.pipeline.request import HOLD_HELP
+
     g.add_argument("--action", default="sit", choices=["sit", "lie"])
     start, end = DEMO_START_END if demo else ("0,3,180", "none")
     g.add_argument("--start", default=None, help=f"x,z,yaw (m, m, degrees; default {start}, or the scene's)")
@@ -282,6 +308,7 @@ def _add_generation_args(g, demo: bool) -> None:
         "--end", default=None, help=f"x,z,yaw to walk to afterwards (default {end}, or the scene's)"
     )
     g.add_argument("--samples", type=int, default=3)
+    g.add_argument("--hold-seconds", type=float, default=None, help=f"{HOLD_HELP} (0-60)")
     g.add_argument("--seed", type=int, default=0)
     _add_steps(g)
     _add_precision(g)
@@ -294,6 +321,14 @@ def _add_generation_args(g, demo: bool) -> None:
         dest="foot_cleanup",
         action="store_false",
         help="leave the toes where the motion stage plants them (by default they are held by IK)",
+    )
+    g.add_argument(
+        "--redraws",
+        type=int,
+        default=0,
+        metavar="N",
+        help="draw up to N more batches for the samples that fail a plausibility check (a pop, no sit "
+        "or lie, walking through the target) and keep the first that pass (default 0: flag them only)",
     )
     g.add_argument(
         "--smplx-model",
@@ -425,6 +460,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g.add_argument("--object-pose", default="0,0,0", help="x,z,yaw[,scale] placement of the mesh")
     g.add_argument(
+        "--up-axis", default=None, choices=["y", "z"], help="the mesh's up axis (default y; z: a Z-up mesh)"
+    )
+    g.add_argument(
         "--scene",
         default=None,
         help="scene file (JSON or GLB: several objects, walls, tasks; see the README) instead of --object",
@@ -484,8 +522,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="instead: the scenes benchmark on N random cluttered rooms from --objects (seeded by --seed)",
     )
     e.add_argument("--objects", default="../shared/data/objects", help="with --scenes: the furniture folder")
+    e.add_argument(
+        "--furniture",
+        default=None,
+        metavar="DIR",
+        help="instead: the unseen-furniture benchmark on the split's validation objects of the furniture "
+        "folder DIR, against the real clips of --data (default ../shared/data/samp)",
+    )
+    e.add_argument(
+        "--furniture-objects", default=None, metavar="NAMES", help="with --furniture: these objects instead"
+    )
     e.add_argument("--weights", default=None)
-    e.add_argument("--samples", type=int, default=None, help="per clip (default 10) or per room (default 1)")
+    e.add_argument(
+        "--samples", type=int, default=None, help="per clip (default 10), room (1) or furniture run (2)"
+    )
     e.add_argument(
         "--method",
         default=None,
@@ -536,7 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("npz", nargs="+")
     r.add_argument("--object", default=None)
     r.add_argument("--out", required=True)
-    r.add_argument("--fps", type=int, default=15)
+    r.add_argument("--fps", type=int, default=15, help="frames per second, 1-30 (default 15)")
     r.set_defaults(func=_cmd_render)
     return p
 

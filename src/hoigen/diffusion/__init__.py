@@ -29,6 +29,8 @@ PRECISIONS = ("auto", "fp32", "bf16")
 Precision = Literal["auto", "fp32", "bf16"]
 # the largest seed torch.Generator.manual_seed takes (an unsigned 64-bit integer)
 MAX_SEED = 2**64 - 1
+# the most DDIM steps: one per training timestep of the shipped denoisers (num_train_timesteps)
+MAX_STEPS = 1000
 
 
 def _is_number(value) -> bool:
@@ -47,14 +49,18 @@ class SamplingOptions:
     milestone_guidance: float | None = DEFAULT_MILESTONE_GUIDANCE
     eta: float = 1.0  # DDIM eta; the reference samples the stochastic variant
     # the length head's choice of N restricted to what a walk of the leg's distance takes at these
-    # speeds (m/s), plus the time to sit down or get up (hoigen.pipeline.chain.length_band), and legs
+    # speeds (m/s), plus the time to sit down or get up (hoigen.pipeline.engine.chain.length_band), and legs
     # beyond the data's 3.5 m walked in their far part; None: the head alone, which ignores the
     # distance (docs/eval/motion_quality.md)
     walk_speeds: tuple[float, float] | None = (0.8, 1.6)
 
     def __post_init__(self):
-        if not isinstance(self.steps, int) or self.steps < 1:
-            raise HoigenError(f"steps must be a whole number of at least 1, got {self.steps!r}")
+        if (
+            isinstance(self.steps, bool)
+            or not isinstance(self.steps, int)
+            or not 1 <= self.steps <= MAX_STEPS
+        ):
+            raise HoigenError(f"steps must be a whole number from 1 to {MAX_STEPS}, got {self.steps!r:.40}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
             raise HoigenError(f"seed must be a whole number from 0 to 2**64 - 1, got {self.seed!r:.40}")
         if self.precision not in PRECISIONS:

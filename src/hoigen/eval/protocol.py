@@ -42,7 +42,7 @@ from hoigen.eval.phases import mid_interaction_frame, success
 from hoigen.eval.reference import SHIPPED_REFERENCE, FdReference, read_reference
 from hoigen.geometry.object_field import ObjectField, rigid_part
 from hoigen.io.mesh import load_mesh
-from hoigen.pipeline.ablations import CHAINS
+from hoigen.pipeline.engine.ablations import CHAINS
 
 # ours, the clips themselves, then every other chain (baselines, ablations)
 METHODS = ("hoigen", "gt", *(m for m in CHAINS if m != "hoigen"))
@@ -157,12 +157,11 @@ def run_method(
     """The K sequences of one method on one clip (``goal_from_clip``: at the clip's own goal)."""
     if method == "gt":
         return [case.gt]
-    from hoigen.pipeline.generate import Request, generate
+    from hoigen.pipeline.generate import generate
+    from hoigen.pipeline.request import new_request, one_object
 
-    req = Request(
-        mesh=case.mesh_local,
-        placement=case.placement,
-        action=case.action,
+    req = new_request(
+        one_object(case.mesh_local, case.placement, case.action, case.name),
         start=case.start,
         end=case.end,
         start_pose=case.start_pose,
@@ -170,7 +169,6 @@ def run_method(
         sampling=sampling,
         goal=clip_goal(case) if goal_from_clip else None,
         method=method,
-        mesh_path=case.name,
     )
     return generate(req, weights).sequences
 
@@ -335,7 +333,7 @@ def run_methods(
 
     weights = None
     if any(m != "gt" for m in methods):
-        from hoigen.pipeline.weights import load_weights
+        from hoigen.models.weights import load_weights
 
         weights = load_weights(weights_dir)
     report_dir.mkdir(parents=True, exist_ok=True)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.errors import HoigenError
-from hoigen.io.untrusted import check_path, load_json, shown
+from hoigen.io.untrusted import check_path, load_json, numbers, shown
 
 SCENE_SUFFIXES = (".json", ".glb", ".gltf")
 NAME = re.compile(r"[A-Za-z0-9_.-]{1,64}")
@@ -33,7 +33,7 @@ MAX_WALLS = 1024  # a floor plan's segments: a house has a few hundred at most
 
 @dataclass
 class SceneObject:
-    name: str
+    name: str | None  # None: the one object of a single-mesh request
     mesh: object  # trimesh.Trimesh in the object's own frame
     placement: np.ndarray  # (4, 4) object -> world
     mesh_path: str  # where it came from, for error messages
@@ -42,7 +42,7 @@ class SceneObject:
 
 @dataclass
 class SceneFile:
-    """What a scene file holds; checks that need geometry are ``hoigen.pipeline.scene``'s."""
+    """What a scene file holds; checks that need geometry are ``hoigen.pipeline.engine.scene``'s."""
 
     path: str
     objects: list[SceneObject]
@@ -50,6 +50,9 @@ class SceneFile:
     tasks: list[tuple[str, str]] = field(default_factory=list)  # (action, object name)
     start: tuple[float, float, float] | None = None
     end: tuple[float, float, float] | None = None
+    # one mesh sensed alone (``hoigen generate --object``, the evaluation's clips): the single-object
+    # chains, its field built fresh, every seat admissible; False: a room planned around its objects
+    alone: bool = False
 
 
 def parse_task(text, where) -> tuple[str, str]:
@@ -68,15 +71,9 @@ def parse_task(text, where) -> tuple[str, str]:
 
 
 def _numbers(value, n: int, what: str, where) -> tuple[float, ...]:
-    if not isinstance(value, list | tuple) or len(value) != n:
+    if not isinstance(value, list | tuple):
         raise HoigenError(f"{what} must be a list of {n} numbers, got {shown(value)}", where)
-    try:
-        out = tuple(float(v) for v in value)
-    except (TypeError, ValueError, OverflowError):
-        raise HoigenError(f"{what} must be numbers, got {shown(value)}", where) from None
-    if not all(np.isfinite(out)):
-        raise HoigenError(f"{what} must be finite, got {shown(value)}", where)
-    return out
+    return numbers(value, (n,), what, where)
 
 
 def _check_name(name, where) -> str:

@@ -6,8 +6,8 @@ parser sees it (the parser recurses, and ``int()`` refuses long digit strings wi
 and NaN, Infinity and numbers past float range are refused, so every value that comes out is a
 plain finite JSON value. ``check_path`` refuses the strings that make a filesystem call raise
 instead of answering (a NUL byte, a name past the system's limits, text that is not encodable)
-and those that would break a one-line message (newlines, control characters). ``finite_number``
-and ``whole_number`` are the type, finiteness and range checks of single fields.
+and those that would break a one-line message (newlines, control characters). ``numbers``,
+``finite_number`` and ``whole_number`` are the type, finiteness and range checks of fields.
 
 Every problem is a one-line ``HoigenError`` naming ``where`` (the file, line or field).
 """
@@ -35,6 +35,9 @@ MAX_INT_DIGITS = 40
 # a path string: POSIX PATH_MAX is 4096 bytes and a name (one component) 255 bytes
 MAX_PATH_BYTES = 4096
 MAX_NAME_BYTES = 255
+# a coordinate (metres) or an angle (degrees) past this is garbage: a room is tens of metres across,
+# and squaring or chaining such numbers loses every digit or overflows downstream
+MAX_NUMBER = 1e4
 # a string with one of these breaks a one-line message or a filesystem call
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
@@ -159,8 +162,10 @@ def finite_number(value, what: str, where=None, lo: float = -math.inf, hi: float
         out = float(value)
     except OverflowError:
         raise HoigenError(f"{what} is past the float range", where) from None
-    if not math.isfinite(out) or not lo <= out <= hi:
-        raise HoigenError(f"{what} must be a finite number in [{lo:g}, {hi:g}], got {shown(value)}", where)
+    if not math.isfinite(out):
+        raise HoigenError(f"{what} must be finite, got {shown(value)}", where)
+    if not lo <= out <= hi:
+        raise HoigenError(f"{what} must be in [{lo:g}, {hi:g}], got {shown(value)}", where)
     return out
 
 
@@ -172,3 +177,27 @@ def whole_number(value, what: str, where=None, lo: int = 0, hi: int | None = Non
         bound = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
         raise HoigenError(f"{what} must be a whole number {bound}, got {shown(value)}", where)
     return int(value)
+
+
+def numbers(
+    value, sizes: tuple[int, ...], what: str, where=None, bound: float = MAX_NUMBER
+) -> tuple[float, ...]:
+    """``"1,-2,90"`` (command-line text) or ``[1, -2, 90]`` (JSON) -> finite floats within
+    ``+-bound``, as many as one of ``sizes``."""
+    items = value.split(",") if isinstance(value, str) else value
+    if not isinstance(items, list | tuple | np.ndarray) or len(items) not in sizes:
+        sizes_text = " or ".join(map(str, sizes))
+        raise HoigenError(f"{what} must be {sizes_text} comma-separated numbers, got {shown(value)}", where)
+    out = []
+    for v in items:
+        try:
+            if isinstance(v, bool) or not isinstance(v, str | int | float | np.integer | np.floating):
+                raise TypeError
+            out.append(float(v))
+        except (TypeError, ValueError, OverflowError):
+            raise HoigenError(f"{what} must be numbers, got {shown(value)}", where) from None
+    if not all(map(math.isfinite, out)):
+        raise HoigenError(f"{what} must be finite, got {shown(value)}", where)
+    if not all(abs(v) <= bound for v in out):
+        raise HoigenError(f"{what} must be within +-{bound:g}, got {shown(value)}", where)
+    return tuple(out)

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from hoigen.errors import HoigenError
 from hoigen.io.untrusted import check_path, check_text, load_json
-from hoigen.pipeline.request import FIELDS, request_options
+from hoigen.pipeline.request import FIELDS, parse_tasks, request_options
 
 KEYS = {"id", *FIELDS}
 # an id names the job's output folder, written beside under a longer temporary name: well under the
@@ -39,17 +39,16 @@ MAX_ID_BYTES = 200
 @dataclass(frozen=True)
 class Job:
     id: str
-    object: Path | None  # None for a scene job
-    options: dict  # the Request's arguments but the mesh (hoigen.pipeline.request.request_options)
+    fields: dict  # the request's fields (hoigen.pipeline.request), paths relative to the JSONL file
     where: str  # FILE:LINE, for error messages
-    fields: dict | None = None  # a scene job's fields, for build_request (paths resolved when it runs)
 
 
 def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     """One JSONL line (``number`` counts from 1) -> Job; ``where`` names the file and line in errors.
 
-    Every field is parsed and checked here (``request_options``), so a bad line fails before any
-    model loads; the mesh is read when the job runs.
+    The fields are parsed here (``request_options``, ``parse_tasks``), so a bad line fails before
+    any model loads; the mesh or scene file is read, and the request made and checked, when the jobs
+    run (``run_jobs``, still before the weights load).
     """
     d = load_json(line, where, "the line")
     if not isinstance(d, dict):
@@ -60,25 +59,19 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     scene = d.get("scene") is not None
     if not scene and ("object" not in d or not isinstance(d["object"], str)):
         raise HoigenError("a job needs an object mesh path (or a scene file)", where)
-    job_id = check_text(str(d.pop("id", f"job_{number:05d}")), "id", where, MAX_ID_BYTES)
+    job_id = d.pop("id", f"job_{number:05d}")
+    if isinstance(job_id, int) and not isinstance(job_id, bool):
+        job_id = str(job_id)  # "id": 7 names the folder 7
+    job_id = check_text(job_id, "id", where, MAX_ID_BYTES)
     if "/" in job_id or "\\" in job_id or job_id.startswith("."):
         raise HoigenError(f"id {job_id!r} is not a plain folder name", where)
     fields = {"samples": 1, "seed": number, **d}
-    if scene:
-        from hoigen.io.scene import parse_task
-
-        if d.get("object") is not None:
-            raise HoigenError("give an object or a scene, not both", where)
-        tasks = d.get("tasks") or []
-        if not isinstance(tasks, list):
-            raise HoigenError(f"tasks must be a list such as ['sit:desk', 'lie:bed'], got {tasks!r}", where)
-        for t in tasks:
-            parse_task(t, where)
-        plain = {k: v for k, v in fields.items() if k not in ("scene", "tasks")}
-        return Job(job_id, None, request_options(plain, where, folder), where, fields)
-    obj = check_path(fields.pop("object"), "object", where)
-    options = request_options(fields, where, folder)
-    return Job(job_id, obj if obj.is_absolute() else (folder / obj).resolve(), options, where)
+    if scene and d.get("object") is not None:
+        raise HoigenError("give an object or a scene, not both", where)
+    check_path(d["scene"] if scene else d["object"], "scene" if scene else "object", where)
+    parse_tasks(d.get("tasks"), where)
+    request_options({k: v for k, v in fields.items() if k not in ("object", "scene", "tasks")}, where, folder)
+    return Job(job_id, fields, where)
 
 
 def read_jobs(path: str | Path) -> list[Job]:
@@ -126,30 +119,20 @@ def run_jobs(
     """
     from tqdm import tqdm
 
-    from hoigen.io.mesh import load_mesh
-    from hoigen.pipeline.generate import Request, check_request, generate
-    from hoigen.pipeline.outputs import write_result
+    from hoigen.models.weights import load_weights, resolve_device
+    from hoigen.pipeline.generate import generate
+    from hoigen.pipeline.outputs import warn_failures, write_result
     from hoigen.pipeline.request import build_request
-    from hoigen.pipeline.weights import load_weights, resolve_device
 
     jobs = read_jobs(jobs_path)
     rank, world = shard_info()
-    out = Path(out)
+    out = check_path(out, "the output folder")
     mine = jobs[rank::world]
     todo = [j for j in mine if not (out / j.id / "summary.json").exists()]
     meshes: dict[Path, object] = {}
-    requests = []
-    for j in todo:  # every request checked before the weights load (those needing a field: in generate)
-        if j.fields is not None:  # a scene: its file read (and checked) here
-            requests.append(build_request(j.fields, j.where, Path(jobs_path).parent))
-        else:
-            if j.object not in meshes:
-                meshes[j.object] = load_mesh(j.object)
-            requests.append(Request(mesh=meshes[j.object], mesh_path=str(j.object), **j.options))
-        try:
-            check_request(requests[-1])
-        except HoigenError as e:
-            raise HoigenError(str(e), j.where) from None
+    # every request made and checked before the weights load and the output folder appears (those
+    # checks that need a field: in generate)
+    requests = [build_request(j.fields, j.where, Path(jobs_path).parent, meshes=meshes) for j in todo]
     body = None
     if smplx_model is not None:
         from hoigen.export.smplx_mesh import load_smplx_body
@@ -165,6 +148,7 @@ def run_jobs(
         res = generate(req, weights)
         # appears whole, replacing an incomplete folder of a killed run but never the user's own files
         write_result(req, res, out / job.id, viewer=False, smplx_body=body)
+        warn_failures(res, f"{jobs_path} job {job.id}")
     return {
         "rank": rank,
         "world_size": world,

@@ -16,8 +16,11 @@ start_pose         BVH whose first frame is the start   standing
 goal               explicit pelvis goal x, y, z, yaw    found on the object
 goal_source        auto, goalnet or geometric           auto
 samples            1 ... 1000                           3
-hold_seconds       0 ... 60                             3
+hold_seconds       0 ... 60 (``HOLD_HELP``)             3
+up_axis            y or z: the mesh's up axis           y
 foot_cleanup       true / false                         true
+redraws            0 ... 10: batches drawn again for    0
+                   samples failing a plausibility check
 steps, seed,       the ``SamplingOptions``              ``SamplingOptions()``
 precision,
 milestone_guidance,
@@ -30,54 +33,113 @@ Numbers come as ``"x,z,yaw"`` text (command line) or lists (JSON); relative path
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from dataclasses import fields as dataclass_fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hoigen.diffusion import SamplingOptions
+from hoigen.data.windows import FPS, MAX_MILESTONES, MILESTONE_SPACING
+from hoigen.diffusion import MAX_SEED, MAX_STEPS, SamplingOptions
 from hoigen.errors import HoigenError
-from hoigen.io.untrusted import check_path
-from hoigen.pipeline.generate import Request, check_choices
+from hoigen.io.scene import SceneFile, SceneObject
+from hoigen.io.untrusted import check_path, finite_number, numbers, shown, whole_number
+
+if TYPE_CHECKING:
+    from hoigen.pipeline.engine.goal import GoalSource
 
 SAMPLING_FIELDS = tuple(
     f.name for f in dataclass_fields(SamplingOptions) if f.name != "eta"
 )  # steps, seed, ...
 FIELDS = (
     "object", "scene", "tasks", "placement", "action", "start", "end", "start_pose", "goal", "goal_source",
-    "samples", "hold_seconds", "foot_cleanup", *SAMPLING_FIELDS,
+    "samples", "hold_seconds", "foot_cleanup", "up_axis", "redraws", *SAMPLING_FIELDS,
 )  # fmt: skip
+ACTIONS = ("sit", "lie")
+MAX_SAMPLES = 1000
+MAX_HOLD_SECONDS = 60.0
+MAX_REDRAWS = 10
+# what hold_seconds is: the still part between the walk's sitting down and getting up. The walk's
+# own last milestones sit down (the demo chair with a hold of 0: labelled Sit from frame ~280 to 424,
+# 4.7-4.9 s), so 0 means up again at once once seated, not no sitting
+HOLD_HELP = (
+    "seconds held seated or lying between sitting down and getting up (default 3; 0: up again at once, "
+    "the walk's own sitting down still takes its last 4-5 s)"
+)
+# the longest leg the milestone stage can make is 18 segments of 60 frames (36 s); 30 m is what a
+# person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
+MAX_WALK_METRES = 30.0
+LONGEST_LEG_SECONDS = (MAX_MILESTONES - 1) * MILESTONE_SPACING / FPS  # 36 s
 
 
-def numbers(value, sizes: tuple[int, ...], what: str, where: str | None = None) -> tuple[float, ...]:
-    """``"1,-2,90"`` or ``[1, -2, 90]`` -> finite floats, as many as one of ``sizes``."""
-    items = value.split(",") if isinstance(value, str) else value
-    if not isinstance(items, list | tuple) or len(items) not in sizes:
-        sizes_text = " or ".join(map(str, sizes))
-        raise HoigenError(f"{what} must be {sizes_text} comma-separated numbers, got {value!r}", where)
-    try:
-        out = tuple(float(v) for v in items)
-    except (TypeError, ValueError, OverflowError):
-        raise HoigenError(f"{what} must be numbers, got {value!r}", where) from None
-    if not all(np.isfinite(out)):
-        raise HoigenError(f"{what} must be finite, got {value!r}", where)
-    return out
+@dataclass
+class Request:
+    """One generation job: tasks on the objects of a scene (one object is a scene of one, ``alone``).
+    Positions in metres on the floor, yaw in degrees (see ``hoigen.pipeline.generate``). Made only by
+    ``new_request`` (checked there)."""
+
+    scene: SceneFile  # the objects and walls (hoigen.io.scene); ``one_object`` for a single mesh
+    tasks: tuple[tuple[str, str | None], ...]  # (action, object name) in order
+    start: tuple[float, float, float] = (0.0, 3.0, 180.0)
+    end: tuple[float, float, float] | None = None
+    start_pose: np.ndarray | None = None  # (264,) pose features in the start root frame; default standing
+    samples: int = 3
+    goal_source: GoalSource = "auto"
+    goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
+    hold_seconds: float = 3.0
+    method: str = "hoigen"  # a chain of hoigen.pipeline.engine.ablations.chains_for(scene) (the baselines)
+    milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
+    foot_cleanup: bool = True  # hold planted feet, where the method does (hoigen.pipeline.body.foot_cleanup)
+    sampling: SamplingOptions = field(default_factory=SamplingOptions)
+    redraws: int = 0  # more batches drawn for the samples that fail a plausibility check (plausibility)
 
 
-def _whole(value, what: str, where, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise HoigenError(f"{what} must be a whole number >= {lo}, got {value!r}", where)
-    return value
+@dataclass(frozen=True)
+class Limits:
+    """What a request may ask; ``hoigen serve`` passes its own (None: no limit beyond the rules)."""
+
+    samples: int | None = None
+    steps: int | None = None
+    tasks: int | None = None
+    frames: int | None = None  # the most a one-object sample can reach (walks and the hold)
+    total_frames: int | None = None  # the most all samples of a request can reach together
+    redraws: int | None = None
+
+
+def one_object(mesh, placement: np.ndarray, action: str, mesh_path: str | None) -> SceneFile:
+    """The scene of a single mesh (trimesh in its own frame) placed by ``placement`` (4, 4): one
+    unnamed object, sensed alone, with one task."""
+    obj = SceneObject(None, mesh, np.asarray(placement), mesh_path)
+    return SceneFile(mesh_path, [obj], tasks=[(action, None)], alone=True)
+
+
+def new_request(scene: SceneFile, tasks=None, limits: Limits | None = None, where=None, **options) -> Request:
+    """The one way to make a ``Request``: on ``scene`` (``tasks``: the scene file's by default), with
+    the other fields of ``Request`` as ``options``; checked (``check``) with ``limits``."""
+    req = Request(scene, tuple(scene.tasks if tasks is None else tasks), **options)
+    check(req, limits or Limits(), where)
+    return req
+
+
+def _whole(value, what: str, where, lo: int, hi: int | None = None) -> int:
+    return whole_number(value, what, where, lo, hi)
 
 
 def _flag(value, what: str, where) -> bool:
     if not isinstance(value, bool):
-        raise HoigenError(f"{what} must be true or false, got {value!r}", where)
+        raise HoigenError(f"{what} must be true or false, got {shown(value)}", where)
     return value
 
 
-def _path(value, base: Path | None, what: str, where) -> Path:
-    p = check_path(value, what, where)  # before any filesystem call
+def _choice(value, choices, what: str, where) -> str:
+    if not isinstance(value, str) or value not in choices:  # a list or dict is no choice
+        raise HoigenError(f"unknown {what} {shown(value)}: choose {' or '.join(choices)}", where)
+    return value
+
+
+def _path(value, base: Path | None, what: str, where=None) -> Path:
+    p = check_path(value, what, where)  # NUL, newlines, length: before any filesystem call
     return p if p.is_absolute() or base is None else (base / p).resolve()
 
 
@@ -93,13 +155,26 @@ def start_pose_features(path: Path) -> np.ndarray:
 
 def sampling_options(fields: dict, where: str | None = None) -> SamplingOptions:
     """The ``SamplingOptions`` of ``fields`` (absent or None: the default)."""
+    from hoigen.diffusion import PRECISIONS
+
     given = {k: fields[k] for k in SAMPLING_FIELDS if fields.get(k) is not None}
-    for k in ("steps", "seed"):
-        if k in given:
-            given[k] = _whole(given[k], k, where, 1 if k == "steps" else 0)
+    if "steps" in given:
+        given["steps"] = _whole(given["steps"], "steps", where, 1, MAX_STEPS)
+    if "seed" in given:  # what torch's generators take, checked before the weights load
+        given["seed"] = _whole(given["seed"], "seed", where, 0, MAX_SEED)
+    if "precision" in given and not (
+        isinstance(given["precision"], str) and given["precision"] in PRECISIONS
+    ):
+        raise HoigenError(
+            f"precision must be one of {', '.join(PRECISIONS)}, got {shown(given['precision'])}", where
+        )
+    if "milestone_guidance" in given:
+        guidance = given["milestone_guidance"]
+        given["milestone_guidance"] = finite_number(guidance, "milestone guidance", where, 0.0, 10.0)
     if "walk_speeds" in given:
         speeds = given["walk_speeds"]
-        given["walk_speeds"] = None if speeds == "none" else numbers(speeds, (2,), "walk speeds", where)
+        none = isinstance(speeds, str) and speeds == "none"
+        given["walk_speeds"] = None if none else numbers(speeds, (2,), "walk speeds", where)
     try:
         return SamplingOptions(**given)
     except HoigenError as e:
@@ -107,35 +182,52 @@ def sampling_options(fields: dict, where: str | None = None) -> SamplingOptions:
 
 
 def request_options(fields: dict, where: str | None = None, base: Path | None = None) -> dict:
-    """The ``Request`` arguments of ``fields`` but the mesh, parsed and checked (no file but a start
-    pose BVH is read)."""
-    from hoigen.io.mesh import placement_matrix
+    """The ``Request`` arguments of ``fields`` but the scene and tasks, parsed (no file but a start
+    pose BVH is read), with the one object's ``placement`` (4, 4), ``up_axis`` and ``action``; the
+    rules that need no file are ``check``'s."""
+    from hoigen.io.mesh import UP_AXES, placement_matrix
 
     unknown = sorted(set(fields) - set(FIELDS))
     if unknown:
         raise HoigenError(f"unknown fields {', '.join(unknown)} (known: {', '.join(FIELDS)})", where)
     get = {k: v for k, v in fields.items() if v is not None}.get
-    try:
-        check_choices(get("action", "sit"), get("goal_source", "auto"))
-    except HoigenError as e:
-        raise HoigenError(str(e), where) from None
     placement = numbers(get("placement", "0,0,0"), (3, 4), "placement", where)
     if len(placement) == 4 and not 0.0 < placement[3] <= 100.0:
         raise HoigenError(f"the placement's scale must be in (0, 100], got {placement[3]}", where)
-    end, pose = get("end"), get("start_pose")
+    from hoigen.pipeline.engine.goal import GOAL_SOURCES
+
+    end, pose_path, up = (
+        get("end"),
+        get("start_pose"),
+        _choice(get("up_axis", "y"), tuple(UP_AXES), "up_axis", where),
+    )
+    no_end = end is None or (isinstance(end, str) and end == "none")
     return dict(
         placement=placement_matrix(*placement),
-        action=get("action", "sit"),
+        up_axis=up,
+        action=_choice(get("action", "sit"), ACTIONS, "action", where),
         start=numbers(get("start", "0,3,180"), (3,), "start", where),
-        end=None if end in (None, "none") else numbers(end, (3,), "end", where),
-        start_pose=None if pose is None else start_pose_features(_path(pose, base, "start_pose", where)),
+        end=None if no_end else numbers(end, (3,), "end", where),
+        start_pose=None
+        if pose_path is None
+        else start_pose_features(_path(pose_path, base, "start_pose", where)),
         samples=_whole(get("samples", 3), "samples", where, 1),
-        goal_source=get("goal_source", "auto"),
+        goal_source=_choice(get("goal_source", "auto"), GOAL_SOURCES, "goal source", where),
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
-        hold_seconds=numbers([get("hold_seconds", 3.0)], (1,), "hold_seconds", where)[0],
+        hold_seconds=finite_number(get("hold_seconds", 3.0), "hold_seconds", where),
         foot_cleanup=_flag(get("foot_cleanup", True), "foot_cleanup", where),
+        redraws=_whole(get("redraws", 0), "redraws", where, 0),
         sampling=sampling_options(fields, where),
     )
+
+
+def parse_tasks(tasks, where) -> tuple[tuple[str, str], ...]:
+    """A scene request's ``tasks`` field (None or a list of ``ACTION:OBJECT``) -> (action, name) pairs."""
+    from hoigen.io.scene import parse_task
+
+    if tasks is not None and not isinstance(tasks, list | tuple):
+        raise HoigenError(f"tasks must be a list such as ['sit:desk', 'lie:bed'], got {tasks!r}", where)
+    return tuple(parse_task(t, where) for t in tasks or ())
 
 
 def build_request(
@@ -145,59 +237,148 @@ def build_request(
     mesh=None,
     meshes: dict | None = None,
     scene=None,
+    limits: Limits | None = None,
 ) -> Request:
     """A checked ``Request`` from plain fields (see the module docstring).
 
     ``mesh``: (trimesh, name) given instead of the ``object`` field (the demo's bundled chair);
     ``meshes``: a cache path -> mesh shared by the jobs of one file; ``scene``: a ``SceneFile``
-    given instead of the ``scene`` field's file (``hoigen serve`` builds its scenes in memory).
+    given instead of the ``scene`` field's file (``hoigen serve`` builds its scenes in memory);
+    ``limits``: ``check``'s (``hoigen serve``'s own).
     """
-    from hoigen.io.mesh import load_mesh
+    from hoigen.io.mesh import UP_AXES, load_mesh
+    from hoigen.io.scene import read_scene
 
     options = request_options({k: v for k, v in fields.items() if k not in ("scene", "tasks")}, where, base)
-    if scene is not None or fields.get("scene") is not None:
-        return _scene_request(fields, options, where, base, scene)
-    if fields.get("tasks"):
-        raise HoigenError("tasks need a scene (--scene SCENE)", where)
-    if mesh is None:
-        if not isinstance(fields.get("object"), str | Path):
-            raise HoigenError("an object mesh path is needed", where)
-        path = _path(fields["object"], base, "object", where)
-        cache = {} if meshes is None else meshes
-        if path not in cache:
-            cache[path] = load_mesh(path)
-        mesh = (cache[path], str(path))
-    return Request(mesh=mesh[0], mesh_path=mesh[1], **options)
-
-
-def _scene_request(fields: dict, options: dict, where, base: Path | None, sf=None) -> Request:
-    """A ``Request`` on a scene file (or the ``SceneFile`` ``sf``): its tasks and start / end unless
-    the fields give them."""
-    from hoigen.io.scene import parse_task, read_scene
-
+    placement, action, up = options.pop("placement"), options.pop("action"), options.pop("up_axis")
+    tasks = parse_tasks(fields.get("tasks"), where)
+    if scene is None and fields.get("scene") is None:
+        if tasks:
+            raise HoigenError("tasks need a scene (--scene SCENE)", where)
+        if mesh is None:
+            if not isinstance(fields.get("object"), str | Path):
+                raise HoigenError("an object mesh path is needed", where)
+            path = _path(fields["object"], base, "object", where)
+            cache = {} if meshes is None else meshes
+            if path not in cache:
+                cache[path] = load_mesh(path)
+            mesh = (cache[path], str(path))
+        if up != "y":  # turned into the mesh itself: the object's local frame stays +Y up
+            mesh = (mesh[0].copy().apply_transform(UP_AXES[up]), mesh[1])
+        return new_request(one_object(mesh[0], placement, action, mesh[1]), None, limits, where, **options)
     if fields.get("object") is not None:
         raise HoigenError("give an object or a scene, not both", where)
-    if sf is None:
+    if up != "y":
+        raise HoigenError("up_axis applies to an object; a scene file's meshes are +Y up", where)
+    if scene is None:
         if not isinstance(fields["scene"], str | Path):
             raise HoigenError(f"the scene must be a file path, got {fields['scene']!r}", where)
-        sf = read_scene(_path(fields["scene"], base, "scene", where))
-    tasks = fields.get("tasks")
-    if tasks is not None and not isinstance(tasks, list | tuple):
-        raise HoigenError(f"tasks must be a list such as ['sit:desk', 'lie:bed'], got {tasks!r}", where)
-    options["tasks"] = tuple(parse_task(t, where) for t in tasks) if tasks else tuple(sf.tasks)
+        scene = read_scene(_path(fields["scene"], base, "scene", where))
+    for end in ("start", "end"):  # the scene file's unless the fields give them
+        if fields.get(end) is None and getattr(scene, end) is not None:
+            options[end] = getattr(scene, end)
+    return new_request(scene, tasks or None, limits, where, **options)
+
+
+def check(req: Request, limits: Limits | None = None, where=None) -> None:
+    """Every rule of a request that needs neither weights nor an object's field, in one place; those
+    that need geometry are ``hoigen.pipeline.generate.prepare``'s. ``where`` names the request (a
+    jobs file's line) in the message."""
+    try:
+        _check_limits(req, limits or Limits())
+        _check_rules(req, where)
+    except HoigenError as e:
+        raise HoigenError(str(e), where) if where is not None and e.path != Path(where) else e from None
+
+
+def _check_limits(req: Request, lim: Limits) -> None:
+    """The limits of a server beyond the rules (none by default)."""
+    tasks = len(req.tasks)
+    if lim.tasks is not None and tasks > lim.tasks:
+        raise HoigenError(f"tasks: this server takes at most {lim.tasks}, got {tasks}")
+    if lim.samples is not None and req.samples > lim.samples:
+        raise HoigenError(f"samples: this server makes at most {lim.samples}, got {req.samples}")
+    if lim.steps is not None and req.sampling.steps > lim.steps:
+        raise HoigenError(f"steps: this server takes at most {lim.steps}, got {req.sampling.steps}")
+    if lim.redraws is not None and req.redraws > lim.redraws:
+        raise HoigenError(f"redraws: this server takes at most {lim.redraws}, got {req.redraws}")
+    # the most frames a sample can reach: every walk (one per task, and the leave) as long as the
+    # milestone stage makes one, and every hold
+    walks = tasks + (req.end is not None)
+    reach = round((walks * LONGEST_LEG_SECONDS + tasks * req.hold_seconds) * FPS) + 1
+    if lim.frames is not None and req.scene.alone and reach > lim.frames:
+        longest = (lim.frames - 1) / FPS - walks * LONGEST_LEG_SECONDS
+        raise HoigenError(
+            f"hold_seconds: {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s and a "
+            f"{req.hold_seconds:g} s hold can reach {reach} frames, past this server's {lim.frames}: "
+            f"hold at most {longest:.0f} s"
+        )
+    drawn = req.samples * (1 + req.redraws)  # the most samples generated, redraws included
+    if lim.total_frames is not None and drawn * reach > lim.total_frames:
+        raise HoigenError(
+            f"samples: {drawn} sample(s) of {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s "
+            f"and {tasks} hold(s) of {req.hold_seconds:g} s can reach {drawn * reach:,} frames in "
+            f"all, past this server's {lim.total_frames:,}: fewer samples, tasks or seconds of hold"
+        )
+
+
+def check_choices(action: str, goal_source: str) -> None:
+    from hoigen.pipeline.engine.goal import GOAL_SOURCES
+
+    _choice(action, ACTIONS, "action", None)
+    _choice(goal_source, GOAL_SOURCES, "goal source", None)
+
+
+def _check_rules(req: Request, where) -> None:
+    from hoigen.pipeline.engine.ablations import chains_for
+    from hoigen.pipeline.engine.scene import check_object_size
+
+    sf = req.scene
+    for action, _ in req.tasks:
+        check_choices(action, req.goal_source)
+    if not 1 <= req.samples <= MAX_SAMPLES:
+        raise HoigenError(f"samples must be between 1 and {MAX_SAMPLES}, got {req.samples}")
+    methods = chains_for(sf)
+    if req.method not in methods:
+        raise HoigenError(f"unknown method {req.method!r}; choose from {', '.join(methods)}")
+    if not 0.0 <= req.hold_seconds <= MAX_HOLD_SECONDS:
+        raise HoigenError(f"the hold must be 0-60 s, got {req.hold_seconds}")
+    if not 0 <= req.redraws <= MAX_REDRAWS:
+        raise HoigenError(f"redraws must be between 0 and {MAX_REDRAWS}, got {req.redraws}")
+    if sf.alone:
+        (obj,) = sf.objects
+        bounds = check_object_size(placed(obj), obj.mesh_path)  # (2, 3)
+        centre = 0.5 * (bounds[0] + bounds[1])[[0, 2]]
+    else:
+        _check_tasks(sf, req.tasks, where)
+        centre = np.mean([o.placement[[0, 2], 3] for o in sf.objects], axis=0)
+    for name, xzy in (("start", req.start), ("end", req.end)):
+        if xzy is not None and np.linalg.norm(np.asarray(xzy[:2], float) - centre) > MAX_WALK_METRES:
+            raise HoigenError(
+                f"the {name} point ({xzy[0]:.2f}, {xzy[1]:.2f}) is "
+                f"{np.linalg.norm(np.asarray(xzy[:2], float) - centre):.1f} m from the object; the longest "
+                f"walk the model makes is {MAX_WALK_METRES:.0f} m ({LONGEST_LEG_SECONDS:.0f} s)"
+            )
+
+
+def _check_tasks(sf: SceneFile, tasks, where) -> None:
+    """Every task names an object of the scene that is not a wall."""
     targets = [o.name for o in sf.objects if not o.wall]
-    for action, name in options["tasks"]:  # checked here, before any model loads (build_scene: again)
+    for action, name in tasks:
         if name not in targets:
             known = ", ".join(targets)
             scene = "the scene" + (f" {sf.path}" if where else "")  # without where, sf.path leads
             raise HoigenError(
                 f"task {action}:{name} names no object of {scene} (objects: {known})", where or sf.path
             )
-    if not options["tasks"]:
+    if not tasks:
         raise HoigenError(
             "the scene has no tasks: give --task ACTION:OBJECT (e.g. sit:chair)", where or sf.path
         )
-    for end in ("start", "end"):
-        if fields.get(end) is None and getattr(sf, end) is not None:
-            options[end] = getattr(sf, end)
-    return Request(scene=sf, mesh_path=sf.path, **options)
+
+
+def placed(obj: SceneObject):
+    """The object's mesh in the world (a copy)."""
+    mesh = obj.mesh.copy()
+    mesh.apply_transform(obj.placement)
+    return mesh

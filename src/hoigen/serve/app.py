@@ -80,6 +80,7 @@ class Limits:
     scene_faces: int = 1_000_000  # of a scene's objects together
     scene_walls: int = 32
     tasks: int = 8
+    redraws: int = 2  # batches drawn again for samples failing a plausibility check
     queue: int = 4  # generations waiting behind the running one
     keep_uploads: int = 16
     keep_results: int = 32
@@ -138,11 +139,10 @@ class Server:
         )
 
     def build(self, fields):
-        """A checked Request from a JSON body, through the CLI's path (``build_request``, then
-        ``check_request``), with this server's limits; HoigenError otherwise. The request's mesh
+        """A checked Request from a JSON body, through the CLI's path (``build_request``, whose
+        ``check`` takes this server's limits); HoigenError otherwise. The request's mesh
         is the server's object ``fields["object"]``."""
-        from hoigen.data.windows import FPS
-        from hoigen.pipeline.generate import LONGEST_LEG_SECONDS, check_request
+        from hoigen.pipeline.request import Limits as RequestLimits
         from hoigen.pipeline.request import build_request
 
         if not isinstance(fields, dict):
@@ -151,40 +151,14 @@ class Server:
             if fields.get(name) is not None:
                 raise HoigenError(f"{name}: the server takes no {what} (hoigen generate does)")
         lim = self.limits
+        limits = RequestLimits(lim.samples, lim.steps, lim.tasks, lim.frames, lim.total_frames, lim.redraws)
         if fields.get("scene") is not None:
             for name, why in NOT_WITH_SCENE.items():
                 if fields.get(name) is not None:
                     raise HoigenError(f"{name}: not with a scene ({why})")
             sf = scene_file(fields["scene"], self.mesh, lim.scene_objects, lim.scene_walls, lim.scene_faces)
-            req = build_request(fields, scene=sf)
-            if len(req.tasks) > lim.tasks:
-                raise HoigenError(f"tasks: this server takes at most {lim.tasks}, got {len(req.tasks)}")
-        else:
-            req = build_request(fields, mesh=self.mesh(fields.get("object")))
-        if req.samples > lim.samples:
-            raise HoigenError(f"samples: this server makes at most {lim.samples}, got {req.samples}")
-        if req.sampling.steps > lim.steps:
-            raise HoigenError(f"steps: this server takes at most {lim.steps}, got {req.sampling.steps}")
-        # the most frames a sample can reach: every walk (one per task, and the leave) as long as
-        # the milestone stage makes one, and every hold
-        tasks = len(req.tasks) if req.scene is not None else 1
-        walks = tasks + (req.end is not None)
-        reach = round((walks * LONGEST_LEG_SECONDS + tasks * req.hold_seconds) * FPS) + 1
-        if req.scene is None and reach > lim.frames:
-            longest = (lim.frames - 1) / FPS - walks * LONGEST_LEG_SECONDS
-            raise HoigenError(
-                f"hold_seconds: {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s and a "
-                f"{req.hold_seconds:g} s hold can reach {reach} frames, past this server's {lim.frames}: "
-                f"hold at most {longest:.0f} s"
-            )
-        if req.samples * reach > lim.total_frames:
-            raise HoigenError(
-                f"samples: {req.samples} sample(s) of {walks} walk(s) of up to {LONGEST_LEG_SECONDS:.0f} s "
-                f"and {tasks} hold(s) of {req.hold_seconds:g} s can reach {req.samples * reach:,} frames in "
-                f"all, past this server's {lim.total_frames:,}: fewer samples, tasks or seconds of hold"
-            )
-        check_request(req)
-        return req
+            return build_request(fields, scene=sf, limits=limits)
+        return build_request(fields, mesh=self.mesh(fields.get("object")), limits=limits)
 
     def generate(self, req, oid: str, t0: float) -> bytes:
         """Generate (in the generation thread) on the object ``oid``, keep the result, answer the
@@ -192,11 +166,9 @@ class Server:
         from hoigen.pipeline.generate import generate, prepare
         from hoigen.viz.viewer import viewer_data
 
-        tasks = list(req.tasks) if req.scene is not None else [(req.action, None)]
-
         queued = time.perf_counter() - t0
-        if req.scene is None:
-            key = (oid, req.placement.tobytes())
+        if req.scene.alone:
+            key = (oid, req.scene.objects[0].placement.tobytes())
             prepared = prepare(req, self.fields.get(key))
             self.fields[key] = prepared.field
             self.fields.move_to_end(key)
@@ -211,12 +183,13 @@ class Server:
         data.update(
             id=rid,
             frames=[s.num_frames for s in res.sequences],
-            goals=[_goal(g) for g in res.goals],
+            goals=[_goal(g) for g in res.task_goals[0]],
             tasks=[
                 {"action": a, "object": n, "goals": [_goal(g) for g in goals]}
-                for (a, n), goals in zip(tasks, res.task_goals or [res.goals], strict=True)
+                for (a, n), goals in zip(req.tasks, res.task_goals, strict=True)
             ],
             seconds=res.seconds,
+            checks=res.checks,
             queued_s=round(queued, 4),
             files=f"/results/{rid}",
         )
@@ -283,7 +256,7 @@ class InternalErrors:
 
 def _field_doc() -> dict:
     """The JSON schema of POST /generate's body, from the request module's field list."""
-    from hoigen.pipeline.request import FIELDS
+    from hoigen.pipeline.request import FIELDS, HOLD_HELP
 
     numbers = {"type": "array", "items": {"type": "number"}}
     kinds = {
@@ -294,7 +267,8 @@ def _field_doc() -> dict:
         "end": ({"anyOf": [numbers, {"type": "string", "enum": ["none"]}]}, "x, z, yaw to walk to after"),
         "goal": (numbers, "explicit pelvis goal x, y, z, yaw instead of finding one"),
         "samples": ({"type": "integer"}, "how many motions (default 3)"),
-        "hold_seconds": ({"type": "number"}, "seconds seated or lying (default 3)"),
+        "hold_seconds": ({"type": "number"}, HOLD_HELP),
+        "up_axis": ({"type": "string", "enum": ["y", "z"]}, "the mesh's up axis (default y; z: a Z-up mesh)"),
         "foot_cleanup": ({"type": "boolean"}, "hold planted feet (default true)"),
         "steps": ({"type": "integer"}, "DDIM steps per stage"),
         "seed": ({"type": "integer"}, "random seed (default 0)"),
@@ -543,7 +517,7 @@ def serve(host: str, port: int, weights_dir=None, device: str = "cpu", threads: 
     loads or listens), then run the app on uvicorn until interrupted."""
     import uvicorn
 
-    from hoigen.pipeline.weights import load_weights
+    from hoigen.models.weights import load_weights
 
     sock = listen(host, port)
     weights = load_weights(weights_dir, device)

@@ -283,15 +283,15 @@ def bvh_family() -> Family:
 
 def mesh_family() -> Family:
     from hoigen.io.mesh import load_mesh
-    from hoigen.pipeline.generate import Request, check_request
+    from hoigen.pipeline.request import new_request, one_object
 
     def attempt(data, work, suffix):
         path = work / f"in{suffix}"
         path.write_bytes(data)
 
-        def run():
+        def run():  # loaded, then checked as a request's one object (its size, the start's distance)
             mesh = load_mesh(path)
-            check_request(Request(mesh=mesh, placement=np.eye(4), start=None, mesh_path=path.name))
+            new_request(one_object(mesh, np.eye(4), "sit", path.name), start=(0.0, 2.0, 180.0))
 
         return _clean(run)
 
@@ -300,13 +300,12 @@ def mesh_family() -> Family:
 
 
 def scene_family() -> Family:
-    from hoigen.pipeline.generate import check_request
     from hoigen.pipeline.request import build_request
 
     def attempt(data, work, suffix):
         path = work / f"in{suffix}"
         path.write_bytes(data)
-        return _clean(lambda: check_request(build_request({"scene": str(path)})))
+        return _clean(lambda: build_request({"scene": str(path)}))  # read, built and checked
 
     seeds = [(".json", room_doc()), (".glb", room_glb())]
     kept = {"in.json", "in.glb", "meshes", "chair.obj"}
@@ -314,8 +313,7 @@ def scene_family() -> Family:
 
 
 def jobs_family() -> Family:
-    import hoigen.pipeline.weights as weights_module
-
+    import hoigen.models.weights as weights_module
     from hoigen.pipeline.jobs import run_jobs
 
     real_load = weights_module.load_weights
@@ -362,7 +360,7 @@ class _App:
         self.server = Server(None, Limits(), threads=1)
 
         def checked_only(req, oid, t0):  # the checks a generation runs first, then no motion
-            if req.scene is None:
+            if req.scene.alone:
                 prepare(req)
             return b"{}"
 

@@ -152,18 +152,21 @@ def _cmd_serve(args) -> None:
 
 
 def _cmd_view(args) -> None:
+    from hoigen.io.untrusted import check_path
     from hoigen.viz.viewer import view_dir
 
-    print(view_dir(Path(args.dir)))
+    print(view_dir(check_path(args.dir, "the folder")))
 
 
 def _cmd_render(args) -> None:
     from hoigen.export.files import read_npz
     from hoigen.io.mesh import load_mesh
+    from hoigen.io.untrusted import check_path
     from hoigen.viz.render import render_gif
 
     mesh = load_mesh(args.object) if args.object else None
-    print(render_gif(Path(args.out), [read_npz(p) for p in args.npz], mesh, fps=args.fps))
+    out = check_path(args.out, "--out")
+    print(render_gif(out, [read_npz(check_path(p, "the npz file")) for p in args.npz], mesh, fps=args.fps))
 
 
 def _cmd_evaluate(args) -> None:
@@ -597,6 +600,10 @@ def main(argv: list[str] | None = None) -> int:
         args.func(args)
     except HoigenError as e:
         print(f"hoigen: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # the system refused a file of the user's (no space, no permission, ...): one line
+        name = e.filename if isinstance(e.filename, str) else None
+        print(f"hoigen: error: {HoigenError(e.strerror or str(e), name)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("hoigen: interrupted", file=sys.stderr)

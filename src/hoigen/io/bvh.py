@@ -28,7 +28,7 @@ from hoigen.errors import HoigenError
 from hoigen.geometry.kinematics import validate_parents
 from hoigen.geometry.rotations import axis_angle_to_mat, mat_to_euler
 from hoigen.io.atomic import atomic_write
-from hoigen.io.untrusted import check_path
+from hoigen.io.untrusted import check_path, read_limited
 
 EulerOrder = Literal["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"]
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -41,6 +41,8 @@ _MOTION_RE = re.compile(r"^[ \t]*MOTION\b", re.MULTILINE)
 MAX_CHANNEL_VALUE = 1e6
 # a frame time outside these is no motion capture (1 MHz to a frame an hour); 1 / 1e-320 overflows
 FRAME_TIME_RANGE = (1e-6, 3600.0)
+# the longest SAMP clip is under 1 MB; an hour of 120 Hz capture of a 60-joint skeleton is ~500 MB
+MAX_BVH_BYTES = 512 * 2**20
 
 
 @dataclass(eq=False)
@@ -495,10 +497,7 @@ def read_bvh(path: str | os.PathLike) -> Bvh:
         unknown channel names, missing numbers), wrong value count, non-numeric or non-finite values.
     """
     path = check_path(path, "the BVH file")
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise HoigenError(f"cannot read BVH file ({e.strerror or e})", path) from None
+    raw = read_limited(path, "the BVH file", MAX_BVH_BYTES)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:

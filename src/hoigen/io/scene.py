@@ -23,7 +23,15 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.errors import HoigenError
-from hoigen.io.untrusted import check_path, load_json, numbers, shown
+from hoigen.io.untrusted import (
+    MAX_JSON_BYTES,
+    MAX_NUMBER,
+    check_path,
+    load_json,
+    numbers,
+    read_limited,
+    shown,
+)
 
 SCENE_SUFFIXES = (".json", ".glb", ".gltf")
 NAME = re.compile(r"[A-Za-z0-9_.-]{1,64}")
@@ -85,11 +93,7 @@ def _check_name(name, where) -> str:
 def _read_json(path: Path) -> SceneFile:
     from hoigen.io.mesh import load_mesh
 
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise HoigenError(f"cannot read the scene ({e.strerror or e})", path) from None
-    doc = load_json(data, path, "the scene")
+    doc = load_json(read_limited(path, "the scene", MAX_JSON_BYTES), path, "the scene")
     meshes: dict[Path, object] = {}  # one load per file: several chairs may share a mesh
 
     def load(value, where) -> tuple[object, str]:
@@ -168,9 +172,10 @@ def _read_gltf(path: Path) -> SceneFile:
         except Exception as exc:
             raise HoigenError(f"cannot read the node's mesh ({type(exc).__name__})", where) from exc
         name = _check_name(node, where)
-        objects.append(
-            SceneObject(name, mesh, np.asarray(transform, float), where, wall=name.lower().startswith("wall"))
-        )
+        transform = np.asarray(transform, float)
+        if transform.shape != (4, 4) or not np.all(np.abs(transform) <= MAX_NUMBER):  # NaN fails too
+            raise HoigenError(f"the node's transform is not finite or beyond +-{MAX_NUMBER:g}", where)
+        objects.append(SceneObject(name, mesh, transform, where, wall=name.lower().startswith("wall")))
     if not objects:
         raise HoigenError("the file holds no mesh nodes", path)
     return _checked(SceneFile(str(path), objects))

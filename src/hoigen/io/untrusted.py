@@ -4,7 +4,9 @@ Every JSON document a user or a client hands over (a scene file, a jobs line, a 
 read by ``load_json``: its size, nesting depth and integer length are bounded before Python's
 parser sees it (the parser recurses, and ``int()`` refuses long digit strings with a ValueError),
 and NaN, Infinity and numbers past float range are refused, so every value that comes out is a
-plain finite JSON value. ``check_path`` refuses the strings that make a filesystem call raise
+plain finite JSON value. ``read_limited`` reads a file named by a user only when it is a regular
+file of bounded size (``/dev/zero`` would never end, a FIFO could block). ``check_path`` refuses the
+strings that make a filesystem call raise
 instead of answering (a NUL byte, a name past the system's limits, text that is not encodable)
 and those that would break a one-line message (newlines, control characters). ``numbers``,
 ``finite_number`` and ``whole_number`` are the type, finiteness and range checks of fields.
@@ -18,6 +20,7 @@ import json
 import math
 import os
 import re
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -138,6 +141,30 @@ def check_path(value, what: str, where=None) -> Path:
             f"{what} {shown(value)} has a name of {longest} bytes; at most {MAX_NAME_BYTES}", where
         )
     return Path(value)
+
+
+def read_limited(path: Path, what: str, max_bytes: int) -> bytes:
+    """The bytes of the regular file ``path`` of at most ``max_bytes``, or a one-line HoigenError
+    naming it: missing or unreadable, not a regular file (a device, a FIFO, a folder), or larger."""
+    try:
+        # O_NONBLOCK: opening a FIFO with no writer returns at once instead of waiting for one
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as e:
+        raise HoigenError(f"cannot read {what} ({e.strerror or e})", path) from None
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(fd)
+        raise HoigenError(f"{what} is not a regular file", path)
+    with os.fdopen(fd, "rb") as f:
+        if info.st_size > max_bytes:
+            raise HoigenError(f"{what} is {info.st_size:,} bytes; at most {max_bytes:,} are read", path)
+        try:
+            data = f.read(max_bytes + 1)  # a file that grows while read stops here
+        except OSError as e:
+            raise HoigenError(f"cannot read {what} ({e.strerror or e})", path) from None
+    if len(data) > max_bytes:
+        raise HoigenError(f"{what} is over {max_bytes:,} bytes; at most {max_bytes:,} are read", path)
+    return data
 
 
 def check_text(value, what: str, where=None, most: int = 200) -> str:

@@ -27,13 +27,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hoigen.errors import HoigenError
-from hoigen.io.untrusted import check_path, check_text, load_json
+from hoigen.io.untrusted import check_path, check_text, load_json, read_limited
 from hoigen.pipeline.request import FIELDS, parse_tasks, request_options
 
 KEYS = {"id", *FIELDS}
 # an id names the job's output folder, written beside under a longer temporary name: well under the
 # 255 bytes a file name may have
 MAX_ID_BYTES = 200
+MAX_JOBS_BYTES = 256 * 2**20  # a million jobs of 256 bytes
 
 
 @dataclass(frozen=True)
@@ -78,9 +79,9 @@ def read_jobs(path: str | Path) -> list[Job]:
     """All jobs of a JSONL file (blank lines skipped); ids must be unique."""
     path = check_path(path, "the jobs file")
     try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as e:
-        raise HoigenError(f"cannot read the jobs file: {e}", path) from None
+        lines = read_limited(path, "the jobs file", MAX_JOBS_BYTES).decode("utf-8").splitlines()
+    except UnicodeDecodeError as e:
+        raise HoigenError(f"the jobs file is not UTF-8 text (byte {e.start})", path) from None
     jobs, seen = [], {}
     for i, line in enumerate(lines, 1):
         if not line.strip():

@@ -23,6 +23,7 @@ import numpy as np
 from hoigen.data.clips import ACTIONS
 from hoigen.errors import HoigenError
 from hoigen.io.mesh import write_mesh
+from hoigen.io.untrusted import check_path
 from hoigen.pipeline.generate import Result
 from hoigen.pipeline.request import Request
 
@@ -98,7 +99,7 @@ RUN_FILE = re.compile(
 def check_out(out: str | Path) -> None:
     """Refuse an existing ``out`` that is not a folder or holds anything but the files of a hoigen
     run (run before generating, so that a refused folder costs no generation)."""
-    out = Path(out).resolve()
+    out = check_path(out, "the output folder").resolve()  # a NUL or a 300-byte name: refused, not raised
     if out.exists():
         _check_replaceable(out)
 

@@ -214,7 +214,7 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
         samples=_whole(get("samples", 3), "samples", where, 1),
         goal_source=_choice(get("goal_source", "auto"), GOAL_SOURCES, "goal source", where),
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
-        hold_seconds=finite_number(get("hold_seconds", 3.0), "hold_seconds", where),
+        hold_seconds=_check_hold(finite_number(get("hold_seconds", 3.0), "hold_seconds", where), where),
         foot_cleanup=_flag(get("foot_cleanup", True), "foot_cleanup", where),
         redraws=_whole(get("redraws", 0), "redraws", where, 0),
         sampling=sampling_options(fields, where),
@@ -329,6 +329,12 @@ def check_choices(action: str, goal_source: str) -> None:
     _choice(goal_source, GOAL_SOURCES, "goal source", None)
 
 
+def _check_hold(seconds: float, where) -> float:
+    if not 0.0 <= seconds <= MAX_HOLD_SECONDS:
+        raise HoigenError(f"the hold must be 0-60 s, got {seconds}", where)
+    return seconds
+
+
 def _check_rules(req: Request, where) -> None:
     from hoigen.pipeline.engine.ablations import chains_for
     from hoigen.pipeline.engine.scene import check_object_size
@@ -341,8 +347,7 @@ def _check_rules(req: Request, where) -> None:
     methods = chains_for(sf)
     if req.method not in methods:
         raise HoigenError(f"unknown method {req.method!r}; choose from {', '.join(methods)}")
-    if not 0.0 <= req.hold_seconds <= MAX_HOLD_SECONDS:
-        raise HoigenError(f"the hold must be 0-60 s, got {req.hold_seconds}")
+    _check_hold(req.hold_seconds, None)
     if not 0 <= req.redraws <= MAX_REDRAWS:
         raise HoigenError(f"redraws must be between 0 and {MAX_REDRAWS}, got {req.redraws}")
     if sf.alone:

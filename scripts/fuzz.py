@@ -11,6 +11,8 @@ Families, each seeded from real files (made by the code, or the bundled room):
 - ``mesh``: an OBJ / PLY / STL / GLB file loaded and checked as a request's object;
 - ``scene``: a JSON or GLB scene file read, built into a request and checked;
 - ``jobs``: a jobs file run up to where the weights would load (``run_jobs``, weights stubbed);
+- ``request``: the request builder (``build_request``) on fields parsed by plain ``json.loads``
+  (NaN, Infinity and long integers reach it), on the bundled chair;
 - ``http-body``: ``POST /generate`` bodies through the real app (generation stubbed);
 - ``upload``: ``POST /objects`` bodies and file names through the real app.
 
@@ -45,7 +47,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 ROOM = REPO / "src" / "hoigen" / "assets" / "room"
 SAMP = Path(os.environ.get("HOIGEN_DATA", REPO.parent / "shared" / "data")) / "samp"
-FAMILIES = ("bvh", "mesh", "scene", "jobs", "http-body", "upload")
+FAMILIES = ("bvh", "mesh", "scene", "jobs", "request", "http-body", "upload")
 
 # numbers that broke, or could break, a reader: past float range, denormal, past int parsing, NaN
 HOSTILE_NUMBERS = [
@@ -196,14 +198,24 @@ def samp_bvh_text(frames: int = 3) -> bytes | None:
     return head + b"MOTION\nFrames: %d\n" % len(body) + rows[2] + b"\n" + b"\n".join(body) + b"\n"
 
 
+def samp_mesh_bytes(most: int = 64_000) -> bytes | None:
+    """The smallest SAMP clip's object OBJ (a scanned armchair, 15 kB), when ../shared holds them."""
+    meshes = sorted(SAMP.glob("*/object.obj"), key=lambda p: (p.stat().st_size, p)) if SAMP.is_dir() else []
+    return meshes[0].read_bytes() if meshes and meshes[0].stat().st_size <= most else None
+
+
 def mesh_seeds() -> list[tuple[str, bytes]]:
-    """(suffix, bytes) of small real meshes: the room's chair OBJ, and a stool as PLY, STL and GLB."""
+    """(suffix, bytes) of small real meshes: the room's chair OBJ, a stool as PLY, STL and GLB, and
+    a SAMP object OBJ where the data is."""
     from hoigen.geometry import furniture
 
     stool = furniture.stool()[0].to_trimesh()
     out = [(".obj", (ROOM / "meshes" / "chair.obj").read_bytes())]
     for kind in ("ply", "stl", "glb"):
         out.append((f".{kind}", stool.export(file_type=kind)))
+    samp = samp_mesh_bytes()
+    if samp is not None:
+        out.append((".obj", samp))
     return out
 
 
@@ -241,6 +253,7 @@ class Family:
     setup: Callable[[Path], None] = lambda work: None
     leftover: Callable[[Path], str | None] = lambda work: None
     close: Callable[[], None] = lambda: None
+    json_only: bool = False  # JSON seeds mutated as documents only (not as bytes)
 
 
 def _clean(call) -> str:
@@ -344,6 +357,31 @@ def jobs_family() -> Family:
     kept = {"jobs.jsonl", "meshes", "chair.obj", "room.json", "pose.bvh"}
     return Family("jobs", [("object", line), ("scene", scene)], attempt, setup=setup,
                   leftover=lambda w: _new_entries(w, kept))  # fmt: skip
+
+
+def request_family() -> Family:
+    import json as plain_json
+
+    from hoigen.geometry import furniture
+    from hoigen.pipeline.request import build_request
+
+    chair = (furniture.chair()[0], "bundled chair")
+
+    def attempt(data, work, variant):
+        try:  # the builder takes Python values: here NaN, Infinity and 5,000-digit integers too
+            fields = plain_json.loads(data)
+        except (ValueError, RecursionError):
+            return "clean"  # no JSON at all: refused before any builder (the other families' loader)
+        if not isinstance(fields, dict):
+            return _clean(lambda: build_request({"object": fields}, base=work))
+        return _clean(lambda: build_request(fields, base=work, mesh=None if "object" in fields else chair))
+
+    fields = {"placement": [0.5, 0, 30, 1], "action": "sit", "start": [0, 3, 180], "end": [2, 2, 60],
+              "samples": 2, "seed": 7, "steps": 2, "hold_seconds": 1.5, "milestone_guidance": 0.5,
+              "walk_speeds": [0.8, 1.6], "goal_source": "geometric", "foot_cleanup": False,
+              "precision": "fp32", "redraws": 1, "up_axis": "y", "goal": [0.1, 0.5, 0.2, 180]}  # fmt: skip
+    return Family("request", [("fields", fields), ("object", {"object": "chair.obj", "seed": 1})], attempt,
+                  setup=_room_folder, json_only=True)  # fmt: skip
 
 
 class _App:
@@ -462,10 +500,10 @@ def _time_limit(seconds: float):
         signal.signal(signal.SIGALRM, old)
 
 
-def _input(seed, rng: random.Random) -> bytes:
+def _input(seed, rng: random.Random, json_only: bool = False) -> bytes:
     if isinstance(seed, bytes):
         return mutate_bytes(seed, rng)
-    if rng.random() < 0.7:
+    if json_only or rng.random() < 0.7:
         return mutate_json(seed, rng)
     return mutate_bytes(json.dumps(seed).encode(), rng)
 
@@ -480,7 +518,7 @@ def run_family(family: Family, n: int, seed: int = 0, hang_seconds: float = 10.0
         family.setup(work)
         for i in range(n):
             variant, base = family.seeds[i % len(family.seeds)]
-            data = _input(base, rng)
+            data = _input(base, rng, family.json_only)
             tally.tried += 1
             problem = None
             try:
@@ -515,7 +553,9 @@ def run_family(family: Family, n: int, seed: int = 0, hang_seconds: float = 10.0
 def make_family(name: str, app: _App | None = None) -> Family:
     if name in ("http-body", "upload"):
         return (http_body_family if name == "http-body" else upload_family)(app)
-    return {"bvh": bvh_family, "mesh": mesh_family, "scene": scene_family, "jobs": jobs_family}[name]()
+    makers = {"bvh": bvh_family, "mesh": mesh_family, "scene": scene_family, "jobs": jobs_family,
+              "request": request_family}  # fmt: skip
+    return makers[name]()
 
 
 def table(tallies: list[Tally]) -> str:

@@ -246,3 +246,59 @@ def test_check_path_refuses_before_any_filesystem_call():
         with pytest.raises(HoigenError):
             check_path(bad, "mesh")
     assert check_path("meshes/chair.obj", "mesh") == Path("meshes/chair.obj")
+
+
+# --------------------------------------------------------------- found since (the fuzz and probes)
+
+
+def test_a_start_pose_or_jobs_file_that_never_ends(capsys, tmp_path):
+    """/dev/zero or a FIFO where a file goes: refused before any read (they never end, or block)."""
+    import os
+
+    jobs_error(capsys, tmp_path, job(start_pose="/dev/zero"), "/dev/zero", "not a regular file")
+    os.mkfifo(tmp_path / "fifo.bvh")
+    jobs_error(capsys, tmp_path, job(start_pose="fifo.bvh"), "fifo.bvh", "not a regular file")
+    cli_error(
+        capsys, "generate", "--jobs", "/dev/zero", "--out", tmp_path / "o", words=("not a regular file",)
+    )
+    argv = ("generate", "--object", CHAIR, "--start-pose", tmp_path, "--out", tmp_path / "o")
+    cli_error(capsys, *argv, words=("not a regular file",))
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "flag,value,words",
+    [
+        ("--hold-seconds", "1e308", "the hold must be 0-60 s"),  # overflowed the server's frame limit
+        ("--steps", "100000", "steps must be a whole number in [1, 1000]"),  # the sampler's ValueError
+        ("--goal", "0,0,0,1e300", "goal must be within +-10000"),
+        ("--object-pose", "0,0,1e300", "placement must be within +-10000"),
+    ],
+)
+def test_numbers_past_what_the_chain_takes(capsys, tmp_path, flag, value, words):
+    argv = ("generate", "--object", CHAIR, f"{flag}={value}", "--out", tmp_path / "o")
+    cli_error(capsys, *argv, words=(words,))
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_300_character_output_folder_or_viewer_folder(capsys, tmp_path):
+    out = tmp_path / ("o" * 300)
+    cli_error(capsys, "generate", "--object", CHAIR, "--out", out, words=("output folder", "300 bytes"))
+    cli_error(capsys, "view", out, words=("300 bytes",))
+
+
+def test_a_glb_scene_node_with_a_nan_transform(capsys, tmp_path):
+    import trimesh
+
+    from hoigen.io.mesh import load_mesh
+
+    scene = trimesh.Scene()
+    bad = np.eye(4)
+    bad[0, 3] = np.nan
+    scene.add_geometry(load_mesh(CHAIR), node_name="chair", geom_name="chair", transform=bad)
+    path = tmp_path / "scene.glb"
+    path.write_bytes(scene.export(file_type="glb"))
+    cli_error(
+        capsys, "generate", "--scene", path, "--out", tmp_path / "o", words=("transform is not finite",)
+    )
+    assert not (tmp_path / "o").exists()

@@ -138,6 +138,16 @@ def _choice(value, choices, what: str, where) -> str:
     return value
 
 
+def _naming(where, read, path: Path):
+    """``read(path)``, its HoigenError (which names the file) also naming ``where`` (a jobs line)."""
+    try:
+        return read(path)
+    except HoigenError as e:
+        if where is None:
+            raise
+        raise HoigenError(str(e), where) from None
+
+
 def _path(value, base: Path | None, what: str, where=None) -> Path:
     p = check_path(value, what, where)  # NUL, newlines, length: before any filesystem call
     return p if p.is_absolute() or base is None else (base / p).resolve()
@@ -210,7 +220,7 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
         end=None if no_end else numbers(end, (3,), "end", where),
         start_pose=None
         if pose_path is None
-        else start_pose_features(_path(pose_path, base, "start_pose", where)),
+        else _naming(where, start_pose_features, _path(pose_path, base, "start_pose", where)),
         samples=_whole(get("samples", 3), "samples", where, 1),
         goal_source=_choice(get("goal_source", "auto"), GOAL_SOURCES, "goal source", where),
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
@@ -261,7 +271,7 @@ def build_request(
             path = _path(fields["object"], base, "object", where)
             cache = {} if meshes is None else meshes
             if path not in cache:
-                cache[path] = load_mesh(path)
+                cache[path] = _naming(where, load_mesh, path)
             mesh = (cache[path], str(path))
         if up != "y":  # turned into the mesh itself: the object's local frame stays +Y up
             mesh = (mesh[0].copy().apply_transform(UP_AXES[up]), mesh[1])
@@ -273,7 +283,7 @@ def build_request(
     if scene is None:
         if not isinstance(fields["scene"], str | Path):
             raise HoigenError(f"the scene must be a file path, got {fields['scene']!r}", where)
-        scene = read_scene(_path(fields["scene"], base, "scene", where))
+        scene = _naming(where, read_scene, _path(fields["scene"], base, "scene", where))
     for end in ("start", "end"):  # the scene file's unless the fields give them
         if fields.get(end) is None and getattr(scene, end) is not None:
             options[end] = getattr(scene, end)

@@ -289,7 +289,12 @@ def bvh_family() -> Family:
     def attempt(data, work, variant):
         path = work / "in.bvh"
         path.write_bytes(data)
-        return _clean(lambda: start_pose_features(path))
+
+        def run():  # an accepted start pose must be one the sampler can take
+            if not np.isfinite(start_pose_features(path)).all():
+                raise AssertionError("a start pose accepted with non-finite features")
+
+        return _clean(run)
 
     return Family("bvh", seeds, attempt, leftover=lambda w: _new_entries(w, {"in.bvh"}))
 
@@ -373,8 +378,17 @@ def request_family() -> Family:
         except (ValueError, RecursionError):
             return "clean"  # no JSON at all: refused before any builder (the other families' loader)
         if not isinstance(fields, dict):
-            return _clean(lambda: build_request({"object": fields}, base=work))
-        return _clean(lambda: build_request(fields, base=work, mesh=None if "object" in fields else chair))
+            fields = {"object": fields}
+
+        def run():  # an accepted request holds only finite numbers in range
+            req = build_request(fields, base=work, mesh=None if "object" in fields else chair)
+            plain = [*req.start, *(req.end or ()), *(req.goal or ()), req.hold_seconds]
+            if not (all(map(np.isfinite, plain)) and np.isfinite(req.scene.objects[0].placement).all()):
+                raise AssertionError(f"a request accepted with non-finite numbers: {plain}")
+            if not (0 <= req.sampling.seed < 2**64 and 1 <= req.sampling.steps <= 1000):
+                raise AssertionError(f"a request accepted with {req.sampling}")
+
+        return _clean(run)
 
     fields = {"placement": [0.5, 0, 30, 1], "action": "sit", "start": [0, 3, 180], "end": [2, 2, 60],
               "samples": 2, "seed": 7, "steps": 2, "hold_seconds": 1.5, "milestone_guidance": 0.5,

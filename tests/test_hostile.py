@@ -302,3 +302,27 @@ def test_a_glb_scene_node_with_a_nan_transform(capsys, tmp_path):
         capsys, "generate", "--scene", path, "--out", tmp_path / "o", words=("transform is not finite",)
     )
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "column,value,words",
+    [(0, "9000", "moves at"), (None, None, "reach")],
+    ids=["a 90 km jump between the first frames", "offsets in millimetres"],
+)
+def test_a_start_pose_that_is_no_human_pose(capsys, tmp_path, column, value, words):
+    """Finite and in bounds, yet no body: a jump of the root between the first two frames, or a
+    skeleton a thousand times too big; the chain would start from garbage."""
+    pose = tiny_bvh(tmp_path / "pose.bvh")
+    head, motion = pose.read_text().split("Frame Time:")
+    rows = motion.splitlines()
+    if column is not None:
+        values = rows[2].split()
+        values[column] = value
+        rows[2] = " ".join(values)
+    else:
+        head = re.sub(r"OFFSET (\S+) (\S+) (\S+)", lambda m: "OFFSET " + " ".join(
+            f"{float(v) * 1000:g}" for v in m.groups()), head)  # fmt: skip
+    pose.write_text(head + "Frame Time:" + "\n".join(rows) + "\n")
+    argv = ("generate", "--object", CHAIR, "--start-pose", pose, "--out", tmp_path / "out")
+    cli_error(capsys, *argv, words=("pose.bvh", words))
+    assert not (tmp_path / "out").exists()

@@ -71,6 +71,10 @@ HOLD_HELP = (
 # person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
 MAX_WALK_METRES = 30.0
 LONGEST_LEG_SECONDS = (MAX_MILESTONES - 1) * MILESTONE_SPACING / FPS  # 36 s
+# a start pose's first frame (every 3rd SAMP clip's: joints up to 1.6 m from the root, up to 0.4 m/s):
+# past these it is no human pose and the chain would start from garbage
+START_POSE_REACH = 3.0  # metres from the root, per axis
+START_POSE_SPEED = 20.0  # m/s, a sprinter's hand is under 15
 
 
 @dataclass
@@ -154,13 +158,29 @@ def _path(value, base: Path | None, what: str, where=None) -> Path:
 
 
 def start_pose_features(path: Path) -> np.ndarray:
-    """Pose features (264,) of the first frame of a BVH, in its own root frame."""
+    """Pose features (264,) of the first frame of a BVH, in its own root frame; a HoigenError naming
+    the file for a first frame that is no human pose (``START_POSE_REACH``, ``START_POSE_SPEED``)."""
     from hoigen.data import features as F
     from hoigen.data.skeleton import load_body_motion
 
     m = load_body_motion(path)
     roots = F.root_from_joints(m.positions[:2])
-    return F.pose_features(m.positions[:2], m.rotations[:2], roots, m.fps)[0].astype(float)
+    pose = F.pose_features(m.positions[:2], m.rotations[:2], roots, m.fps)[0].astype(float)
+    joints = pose.reshape(-1, 12)  # per joint: position, forward, up, velocity in the root frame
+    reach, speed = np.abs(joints[:, :3]).max(), np.linalg.norm(joints[:, 9:], axis=1).max()
+    if not reach <= START_POSE_REACH:  # NaN fails too
+        raise HoigenError(
+            f"the first frame's joints reach {reach:.3g} m from its root (a body reaches {START_POSE_REACH:g}"
+            " at most): no human pose (wrong units or scale?)",
+            path,
+        )
+    if not speed <= START_POSE_SPEED:
+        raise HoigenError(
+            f"a joint of the first frame moves at {speed:.3g} m/s (at most {START_POSE_SPEED:g}): no start "
+            "pose (a jump between its first frames, or a wrong Frame Time?)",
+            path,
+        )
+    return pose
 
 
 def sampling_options(fields: dict, where: str | None = None) -> SamplingOptions:

@@ -150,7 +150,7 @@ def mutate_json(doc, rng: random.Random) -> bytes:
         elif roll < 0.45:
             value = copy.deepcopy(rng.choice([v for _, v in nodes]))  # one of its own values, elsewhere
         else:
-            value = rng.choice(HOSTILE_VALUES)
+            value = copy.deepcopy(rng.choice(HOSTILE_VALUES))  # never the shared constant itself
         if not path:
             doc = value
             continue

@@ -95,6 +95,19 @@ def test_samp_seeds_are_used_where_the_data_is(samp_dir):
     assert len(fuzz.bvh_family().seeds) == 2
 
 
+def test_mutations_leave_the_hostile_values_alone():
+    """A value put into a document is a copy: mutating the document later never changes the shared
+    constants (which once made a document hold itself)."""
+    import random
+
+    before = repr(fuzz.HOSTILE_VALUES)
+    rng = random.Random(1)
+    doc = fuzz.room_doc()
+    for _ in range(3000):
+        fuzz.mutate_json(doc, rng)
+    assert repr(fuzz.HOSTILE_VALUES) == before
+
+
 def test_the_harness_counts_crashes_hangs_and_leftovers():
     """A fuzz that cannot see a failure proves nothing: each kind of failure is counted."""
 

@@ -326,3 +326,26 @@ def test_a_start_pose_that_is_no_human_pose(capsys, tmp_path, column, value, wor
     argv = ("generate", "--object", CHAIR, "--start-pose", pose, "--out", tmp_path / "out")
     cli_error(capsys, *argv, words=("pose.bvh", words))
     assert not (tmp_path / "out").exists()
+
+
+def test_a_gltf_whose_buffer_is_a_fifo_or_a_device(capsys, tmp_path):
+    """A buffer in the mesh's folder that is a FIFO would block the read forever; one outside it
+    (/dev/zero) is trimesh's own refusal."""
+    import os
+
+    os.mkfifo(tmp_path / "buffer.bin")
+    doc = {
+        "asset": {"version": "2.0"}, "buffers": [{"uri": "buffer.bin", "byteLength": 36}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                       "max": [1, 1, 0], "min": [0, 0, 0]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}], "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}], "scene": 0,
+    }  # fmt: skip
+    mesh = tmp_path / "m.gltf"
+    for uri, words in (("buffer.bin", "not a regular file"), ("/dev/zero", "escapes")):
+        doc["buffers"][0]["uri"] = uri
+        mesh.write_text(json.dumps(doc))
+        cli_error(capsys, "generate", "--object", mesh, "--out", tmp_path / "o", words=("m.gltf", words))
+    cli_error(capsys, "generate", "--object", "/dev/zero", "--out", tmp_path / "o", words=("not a file",))
+    assert not (tmp_path / "o").exists()

@@ -23,11 +23,27 @@ MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf")
 MAX_COORDINATE = 1e6
 
 
+def _regular_files_only(path: Path):
+    """trimesh's resolver for the files a mesh refers to (a glTF's buffers, an OBJ's materials):
+    inside the mesh's folder (trimesh's own rule) and regular files only (a FIFO there would block
+    the read forever, a device never end)."""
+    from trimesh.resolvers import FilePathResolver
+
+    class RegularFilesOnly(FilePathResolver):
+        def absolute(self, name: str) -> Path:
+            found = super().absolute(name)
+            if found.exists() and not found.is_file():
+                raise ValueError(f"{name!r} is not a regular file")
+            return found
+
+    return RegularFilesOnly(str(path))
+
+
 def _read_any(path: Path):
     import trimesh
 
     try:
-        return trimesh.load(str(path), process=False)
+        return trimesh.load(str(path), process=False, resolver=_regular_files_only(path))
     except HoigenError:
         raise
     except Exception as exc:  # trimesh raises many types on corrupt input; all are user-input errors

@@ -126,10 +126,6 @@ def new_request(scene: SceneFile, tasks=None, limits: Limits | None = None, wher
     return req
 
 
-def _whole(value, what: str, where, lo: int, hi: int | None = None) -> int:
-    return whole_number(value, what, where, lo, hi)
-
-
 def _flag(value, what: str, where) -> bool:
     if not isinstance(value, bool):
         raise HoigenError(f"{what} must be true or false, got {shown(value)}", where)
@@ -189,9 +185,9 @@ def sampling_options(fields: dict, where: str | None = None) -> SamplingOptions:
 
     given = {k: fields[k] for k in SAMPLING_FIELDS if fields.get(k) is not None}
     if "steps" in given:
-        given["steps"] = _whole(given["steps"], "steps", where, 1, MAX_STEPS)
+        given["steps"] = whole_number(given["steps"], "steps", where, 1, MAX_STEPS)
     if "seed" in given:  # what torch's generators take, checked before the weights load
-        given["seed"] = _whole(given["seed"], "seed", where, 0, MAX_SEED)
+        given["seed"] = whole_number(given["seed"], "seed", where, 0, MAX_SEED)
     if "precision" in given and not (
         isinstance(given["precision"], str) and given["precision"] in PRECISIONS
     ):
@@ -241,12 +237,12 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
         start_pose=None
         if pose_path is None
         else _naming(where, start_pose_features, _path(pose_path, base, "start_pose", where)),
-        samples=_whole(get("samples", 3), "samples", where, 1),
+        samples=whole_number(get("samples", 3), "samples", where, 1),
         goal_source=_choice(get("goal_source", "auto"), GOAL_SOURCES, "goal source", where),
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
         hold_seconds=_check_hold(finite_number(get("hold_seconds", 3.0), "hold_seconds", where), where),
         foot_cleanup=_flag(get("foot_cleanup", True), "foot_cleanup", where),
-        redraws=_whole(get("redraws", 0), "redraws", where, 0),
+        redraws=whole_number(get("redraws", 0), "redraws", where, 0),
         sampling=sampling_options(fields, where),
     )
 

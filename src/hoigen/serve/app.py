@@ -45,7 +45,7 @@ from starlette.exceptions import HTTPException
 from starlette.requests import ClientDisconnect
 
 from hoigen.errors import HoigenError
-from hoigen.io.untrusted import load_json
+from hoigen.io.untrusted import load_json, shown
 from hoigen.serve.objects import bundled_meshes, display_name, read_upload, upload_suffix
 from hoigen.serve.origin import KnownHostsOnly, SameOriginOnly
 from hoigen.serve.scenes import room, scene_file
@@ -134,8 +134,8 @@ class Server:
             up = self.store.uploads[oid]
             return up.mesh, up.name
         raise HoigenError(
-            f"object: {oid!r} is neither a bundled object ({', '.join(self.bundled)}) nor an upload's id "
-            f"(the last {self.limits.keep_uploads} uploads are kept)"
+            f"object: {shown(oid)} is neither a bundled object ({', '.join(self.bundled)}) nor an upload's "
+            f"id (the last {self.limits.keep_uploads} uploads are kept)"
         )
 
     def build(self, fields):
@@ -411,7 +411,7 @@ def create_app(
     @app.get("/assets/{name}", include_in_schema=False)
     async def asset(name: str):
         if name not in PAGE_FILES:
-            raise NotFound(f"no asset {name!r}")
+            raise NotFound(f"no asset {shown(name)}")
         return FileResponse(PAGE_FILES[name], media_type="text/javascript")
 
     @app.get("/info", summary="Bundled objects, request fields, limits and the queue")
@@ -430,7 +430,7 @@ def create_app(
     @app.get("/scenes/{name}", summary="A bundled scene (the room) as POST /generate's scene field")
     async def bundled_scene(name: str):
         if name != "room":
-            raise NotFound(f"no scene {name!r}: the bundled one is 'room'")
+            raise NotFound(f"no scene {shown(name)}: the bundled one is 'room'")
         return room()
 
     @app.get("/objects/{oid}", summary="An object's triangles (vertices in mm, flat) for drawing")

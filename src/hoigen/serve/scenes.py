@@ -16,6 +16,7 @@ from pathlib import Path
 
 from hoigen.errors import HoigenError
 from hoigen.io.scene import SceneFile, scene_from_dict
+from hoigen.io.untrusted import shown
 
 ROOM = Path(str(files("hoigen") / "assets" / "room" / "room.json"))
 WHERE = "scene"  # what the messages about a request's scene name: its field, as the CLI's name the file
@@ -38,7 +39,9 @@ def scene_file(doc, mesh_of, max_objects: int, max_walls: int, max_faces: int) -
 
     def load(value, where) -> tuple[object, str]:
         if not isinstance(value, str):
-            raise HoigenError(f"the object must be a bundled object or an upload's id, got {value!r}", where)
+            raise HoigenError(
+                f"the object must be a bundled object or an upload's id, got {shown(value)}", where
+            )
         try:
             return mesh_of(value)
         except HoigenError as e:

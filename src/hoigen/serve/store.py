@@ -20,6 +20,8 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hoigen.io.untrusted import shown
+
 # a result's file names (the run folder's, and the zip of it); a sample's files carry its index
 RESULT_FILE = re.compile(
     r"sample_(?P<k>\d{1,4})\.(bvh|npz|glb|smplx\.npz)|object\.obj|summary\.json|viewer\.html|all\.zip"
@@ -101,7 +103,7 @@ class Store:
     def result(self, rid: str) -> StoredResult:
         found = self.results.get(rid) if ID.fullmatch(rid) else None
         if found is None:
-            raise NotFound(f"no result {rid!r} (results are kept for the last {self.keep_results} runs)")
+            raise NotFound(f"no result {shown(rid)} (results are kept for the last {self.keep_results} runs)")
         return found
 
     def written(self, rid: str) -> list[str]:
@@ -120,7 +122,7 @@ class Store:
         entry = self.result(rid)
         m = RESULT_FILE.fullmatch(name)
         if m is None:
-            raise NotFound(f"no file {name!r}: results hold sample_<k>.bvh/.npz/.glb/.smplx.npz, "
+            raise NotFound(f"no file {shown(name)}: results hold sample_<k>.bvh/.npz/.glb/.smplx.npz, "
                            "object.obj, summary.json, viewer.html and all.zip")  # fmt: skip
         if m["k"] is not None and int(m["k"]) >= len(entry.res.sequences):
             raise NotFound(f"no sample {int(m['k'])}: this result has {len(entry.res.sequences)}")

@@ -686,3 +686,38 @@ def test_a_scene_in_chromium(live_server):
         assert page.locator("#tasks .task").count() == 3 and page.is_checked("#walls-on")
         browser.close()
     assert problems == [], problems
+
+
+@pytest.mark.slow  # a real `hoigen serve` (weights and warm-up): 10-20 s on 2 cores
+def test_a_real_server_logs_a_hang_up_in_one_line_and_keeps_answering():
+    """Through uvicorn, not the in-process client: a client that sends half its body and hangs up
+    leaves one log line and no traceback; bad requests get the JSON shape; it goes on serving."""
+    import httpx
+
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hoigen.cli", "serve", "--port", str(port), "--device", "cpu"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = proc.stderr.readline()
+        assert "ready" in line, line
+        for _ in range(3):
+            with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+                s.sendall(
+                    b'POST /generate HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 400\r\n\r\n{"object": "ch'
+                )
+                time.sleep(0.1)
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=120) as c:
+            one_line_error(c.delete("/generate"), 405, "DELETE /generate")
+            one_line_error(c.get("/info", headers={"host": "rebound.example"}), 400, "unknown Host")
+            one_line_error(c.post("/generate", content=b"[" * 30_000), 400, "levels deep")
+            one_line_error(c.post("/generate", json={**QUICK, "seed": 2**64}), 400, "seed")
+            assert c.post("/generate", json=QUICK).status_code == 200
+    finally:
+        proc.terminate()
+        err = proc.communicate(timeout=60)[1]
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert "Traceback" not in err, err
+    assert len(lines) == 3 and all("client went away mid-body: POST /generate" in x for x in lines), err

@@ -9,7 +9,8 @@ Families, each seeded from real files (made by the code, or the bundled room):
 
 - ``bvh``: a BVH file read, mapped to the body and made a start pose (``start_pose_features``);
 - ``mesh``: an OBJ / PLY / STL / GLB file loaded and checked as a request's object;
-- ``scene``: a JSON or GLB scene file read, built into a request and checked;
+- ``scene``: a JSON or GLB scene file read, built into a request and checked, then prepared (the
+  checks that need the objects' fields: seats, paths, overlaps);
 - ``jobs``: a jobs file run up to where the weights would load (``run_jobs``, weights stubbed);
 - ``request``: the request builder (``build_request``) on fields parsed by plain ``json.loads``
   (NaN, Infinity and long integers reach it), on the bundled chair;
@@ -318,12 +319,14 @@ def mesh_family() -> Family:
 
 
 def scene_family() -> Family:
+    from hoigen.pipeline.generate import prepare
     from hoigen.pipeline.request import build_request
 
     def attempt(data, work, suffix):
         path = work / f"in{suffix}"
         path.write_bytes(data)
-        return _clean(lambda: build_request({"scene": str(path)}))  # read, built and checked
+        # read, built and checked, then the checks that need geometry (the room's fields, its paths)
+        return _clean(lambda: prepare(build_request({"scene": str(path)})))
 
     seeds = [(".json", room_doc()), (".glb", room_glb())]
     kept = {"in.json", "in.glb", "meshes", "chair.obj"}
@@ -412,8 +415,7 @@ class _App:
         self.server = Server(None, Limits(), threads=1)
 
         def checked_only(req, oid, t0):  # the checks a generation runs first, then no motion
-            if req.scene.alone:
-                prepare(req)
+            prepare(req)
             return b"{}"
 
         self.server.generate = checked_only

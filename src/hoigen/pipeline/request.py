@@ -212,6 +212,7 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
     pose BVH is read), with the one object's ``placement`` (4, 4), ``up_axis`` and ``action``; the
     rules that need no file are ``check``'s."""
     from hoigen.io.mesh import UP_AXES, placement_matrix
+    from hoigen.pipeline.engine.goal import GOAL_SOURCES
 
     unknown = sorted(set(fields) - set(FIELDS))
     if unknown:
@@ -220,23 +221,14 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
     placement = numbers(get("placement", "0,0,0"), (3, 4), "placement", where)
     if len(placement) == 4 and not 0.0 < placement[3] <= 100.0:
         raise HoigenError(f"the placement's scale must be in (0, 100], got {placement[3]}", where)
-    from hoigen.pipeline.engine.goal import GOAL_SOURCES
-
-    end, pose_path, up = (
-        get("end"),
-        get("start_pose"),
-        _choice(get("up_axis", "y"), tuple(UP_AXES), "up_axis", where),
-    )
+    end, pose_path = get("end"), get("start_pose")
     no_end = end is None or (isinstance(end, str) and end == "none")
-    return dict(
+    options = dict(
         placement=placement_matrix(*placement),
-        up_axis=up,
+        up_axis=_choice(get("up_axis", "y"), tuple(UP_AXES), "up_axis", where),
         action=_choice(get("action", "sit"), ACTIONS, "action", where),
         start=numbers(get("start", "0,3,180"), (3,), "start", where),
         end=None if no_end else numbers(end, (3,), "end", where),
-        start_pose=None
-        if pose_path is None
-        else _naming(where, start_pose_features, _path(pose_path, base, "start_pose", where)),
         samples=whole_number(get("samples", 3), "samples", where, 1),
         goal_source=_choice(get("goal_source", "auto"), GOAL_SOURCES, "goal source", where),
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
@@ -245,6 +237,12 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
         redraws=whole_number(get("redraws", 0), "redraws", where, 0),
         sampling=sampling_options(fields, where),
     )
+    options["start_pose"] = None  # the one file read here, once every other field passed
+    if pose_path is not None:
+        options["start_pose"] = _naming(
+            where, start_pose_features, _path(pose_path, base, "start_pose", where)
+        )
+    return options
 
 
 def parse_tasks(tasks, where) -> tuple[tuple[str, str], ...]:

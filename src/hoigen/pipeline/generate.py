@@ -30,7 +30,7 @@ from hoigen.pipeline import plausibility
 from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 from hoigen.pipeline.engine import chain
 from hoigen.pipeline.engine.ablations import chains_for
-from hoigen.pipeline.engine.goal import ChosenGoal, choose_goals
+from hoigen.pipeline.engine.goal import ChosenGoal, align_lying, choose_goals
 from hoigen.pipeline.engine.scene import MAP_MARGIN, Scene, build_scene, check_point, goal_admissible
 from hoigen.pipeline.request import Request, placed
 
@@ -171,6 +171,27 @@ def to_sequence(
     )
 
 
+@dataclass(frozen=True)
+class TaskSpan:
+    """One task's frames in a sample: its walk (first, last) and its interaction, the hold, from the
+    walk's last frame to the hold's last (first, last); inclusive, as ``MotionSequence.phases``."""
+
+    approach: tuple[int, int]
+    interaction: tuple[int, int]
+
+
+def phase_names(spans: list[TaskSpan], leave: tuple[int, int] | None) -> dict[str, tuple[int, int]]:
+    """A sample's ``MotionSequence.phases``: ``approach`` and ``interaction`` for one task, numbered
+    ``approach_1``, ``interaction_1``, ... for several (a scene), then ``leave`` where it walks away."""
+    out = {}
+    for j, span in enumerate(spans):
+        tag = "" if len(spans) == 1 else f"_{j + 1}"
+        out[f"approach{tag}"], out[f"interaction{tag}"] = span.approach, span.interaction
+    if leave is not None:
+        out["leave"] = leave
+    return out
+
+
 def _given_goals(req: Request, k: int) -> list[ChosenGoal]:
     x, y, z, yaw = (float(v) for v in req.goal)
     fwd = np.array([np.sin(np.radians(yaw)), 0.0, np.cos(np.radians(yaw))])
@@ -199,83 +220,12 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
     prepared = prepared or prepare(req)
     timer.seconds["sensing"] = prepared.seconds
     ctx = chain.Context(w, prepared.field, chain.Sampling.start(req.sampling, w.device))
-    rng = np.random.default_rng(req.sampling.seed)
-    method = _chain(req)
-    k = req.samples
-    n_approach, n_leave = req.milestones or (None, None)
-    tasks = targets(req, prepared)
-    # 1. goals and goal poses, task by task
-    task_goals, goal_poses = [], []
-    for t in tasks:
-        if req.goal is not None:
-            goals = _given_goals(req, k)
-        else:
-            with timer("goal"):
-                goals = choose_goals(
-                    w, t.mesh_world, t.goal_field, t.action, k, req.goal_source, rng,
-                    ctx.sampling.generator, t.mesh_path, t.admissible,
-                )  # fmt: skip
-        with timer("goal_pose"):
-            goal_root = np.stack([g.root for g in goals])  # (K, 4)
-            heights = np.array([g.position[1] for g in goals])
-            goal_poses.append(
-                method.goal_pose(replace(ctx, field=t.field), goal_root, heights, ACTION_INDEX[t.action])
-            )
-        task_goals.append(goals)
-    # 2. a leg and a hold per task
-    start_root = np.repeat(root_from_xz_yaw_deg(req.start)[None], k, 0)
-    start_pose = (
-        chain.standing_pose(w, k) if req.start_pose is None else np.repeat(req.start_pose[None], k, 0)
-    )
-    start_action = np.repeat(chain.one_hot(IDLE)[None], k, 0)
-    parts: list[list] = [[] for _ in range(k)]
-    phases: list[dict] = [{} for _ in range(k)]
-    hold = int(round(req.hold_seconds * FPS))
-    for j, (t, goals, goal_pose) in enumerate(zip(tasks, task_goals, goal_poses, strict=True)):
-        ctx_t = replace(ctx, field=t.field)
-        leg = chain.Leg(
-            start_root, start_pose, start_action, np.stack([g.root for g in goals]), goal_pose,
-            ACTION_INDEX[t.action], num_milestones=n_approach if j == 0 else None,
-        )  # fmt: skip
-        walk = chain.run_leg(method, ctx_t, leg, timer)
-        with timer("hold"):
-            held = method.hold(ctx_t, walk, hold)
-        tag = "" if len(tasks) == 1 else f"_{j + 1}"
-        for i in range(k):
-            r, p, st = (
-                walk[i] if j == 0 else (x[1:] for x in walk[i])
-            )  # a later leg's first frame = the hold's last
-            first = sum(len(x[0]) for x in parts[i]) - (1 if j else 0)
-            parts[i] += [(r, p, st), held[i]]
-            a = first + len(walk[i][0]) - 1
-            phases[i][f"approach{tag}"] = (max(first, 0), a)
-            phases[i][f"interaction{tag}"] = (a, a + len(held[i][0]))
-        start_root, start_pose, start_action = _last_frames(
-            [h if len(h[0]) else wk for wk, h in zip(walk, held, strict=True)]
-        )
-    # 3. leave to the end point, from the last frame of the last hold
-    if req.end is not None:
-        leave_leg = chain.Leg(
-            start_root, start_pose, start_action, np.repeat(root_from_xz_yaw_deg(req.end)[None], k, 0),
-            chain.standing_pose(w, k), IDLE, num_milestones=n_leave,
-        )  # fmt: skip
-        for i, (r, p, st) in enumerate(
-            chain.run_leg(method, replace(ctx, field=tasks[-1].field), leave_leg, timer)
-        ):
-            first = sum(len(x[0]) for x in parts[i]) - 1
-            parts[i].append((r[1:], p[1:], st[1:]))
-            phases[i]["leave"] = (first, first + len(r) - 1)
-    # 4. assemble, each task's seated frames at its goal's height
-    features = []  # per sample (roots, poses, states)
-    for i in range(k):
-        roots, poses, states = (np.concatenate([x[c] for x in parts[i]]) for c in range(3))
-        for j, (t, goals) in enumerate(zip(tasks, task_goals, strict=True)):
-            if method.settle is not None:
-                tag = "" if len(tasks) == 1 else f"_{j + 1}"
-                first, hold_frames = phases[i][f"approach{tag}"][0], phases[i][f"interaction{tag}"]
-                height = float(goals[i].position[1])
-                poses = method.settle(poses, states, first, hold_frames, height, ACTION_INDEX[t.action])
-        features.append((roots, poses, states))
+    job = _Job(req, w, ctx, _chain(req), timer, targets(req, prepared))
+    task_goals, goal_poses = _goals(job, np.random.default_rng(req.sampling.seed))
+    parts, spans, leaves = _walks(job, task_goals, goal_poses)
+    features = _features(job, parts, spans, task_goals)
+    phases = [phase_names(spans[i], leaves[i]) for i in range(req.samples)]
+    method, k, tasks = job.method, req.samples, job.tasks
     fit = None if method.refine is None else (lambda p, r, o: method.refine(p, r, o, prepared.field))
     feet = method.feet if req.foot_cleanup else None
     with timer("skeleton"), ThreadPoolExecutor(min(k, os.cpu_count() or 1)) as pool:
@@ -292,6 +242,110 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
     seconds = {k_: round(v, 4) for k_, v in timer.seconds.items()}
     res = Result(sequences, task_goals, prepared.mesh_world, seconds, checks)
     return plausibility.redraw_failing(req, res, lambda r: generate(r, w, prepared))
+
+
+@dataclass
+class _Job:
+    """What every step of one generation reads."""
+
+    req: Request
+    w: ChainWeights
+    ctx: chain.Context
+    method: chain.Chain
+    timer: chain.StageTimer
+    tasks: list[Target]
+
+
+def _goals(job: _Job, rng) -> tuple[list[list[ChosenGoal]], list[np.ndarray]]:
+    """Per task the K goals and goal poses ((K, 264) each), task by task."""
+    req, k, timer = job.req, job.req.samples, job.timer
+    task_goals, goal_poses = [], []
+    for t in job.tasks:
+        if req.goal is not None:
+            goals = _given_goals(req, k)
+        else:
+            with timer("goal"):
+                goals = choose_goals(
+                    job.w, t.mesh_world, t.goal_field, t.action, k, req.goal_source, rng,
+                    job.ctx.sampling.generator, t.mesh_path, t.admissible,
+                )  # fmt: skip
+        with timer("goal_pose"):
+            goal_root = np.stack([g.root for g in goals])  # (K, 4)
+            heights = np.array([g.position[1] for g in goals])
+            poses = job.method.goal_pose(
+                replace(job.ctx, field=t.field), goal_root, heights, ACTION_INDEX[t.action]
+            )  # (K, 264)
+            if t.action == "lie" and req.goal is None:
+                goals = align_lying(goals, poses)
+            goal_poses.append(poses)
+        task_goals.append(goals)
+    return task_goals, goal_poses
+
+
+def _walks(job: _Job, task_goals, goal_poses) -> tuple[list[list], list[list[TaskSpan]], list]:
+    """A leg and a hold per task, then the leave to the end point from the last hold's last frame.
+    Returns per sample its parts (roots (T, 4), poses (T, 264), states (T, 122)) in order, its
+    tasks' spans and its leave's frames (None without an end)."""
+    req, w, ctx, method, timer, tasks = job.req, job.w, job.ctx, job.method, job.timer, job.tasks
+    k = req.samples
+    n_approach, n_leave = req.milestones or (None, None)
+    start_root = np.repeat(root_from_xz_yaw_deg(req.start)[None], k, 0)
+    start_pose = (
+        chain.standing_pose(w, k) if req.start_pose is None else np.repeat(req.start_pose[None], k, 0)
+    )
+    start_action = np.repeat(chain.one_hot(IDLE)[None], k, 0)
+    parts: list[list] = [[] for _ in range(k)]
+    spans: list[list[TaskSpan]] = [[] for _ in range(k)]  # per sample, per task
+    leaves: list[tuple[int, int] | None] = [None] * k  # per sample: the leave's frames
+    hold = int(round(req.hold_seconds * FPS))
+    for j, (t, goals, goal_pose) in enumerate(zip(tasks, task_goals, goal_poses, strict=True)):
+        ctx_t = replace(ctx, field=t.field)
+        leg = chain.Leg(
+            start_root, start_pose, start_action, np.stack([g.root for g in goals]), goal_pose,
+            ACTION_INDEX[t.action], num_milestones=n_approach if j == 0 else None,
+        )  # fmt: skip
+        walk = chain.run_leg(method, ctx_t, leg, timer)
+        with timer("hold"):
+            held = method.hold(ctx_t, walk, hold)
+        for i in range(k):
+            r, p, st = (
+                walk[i] if j == 0 else (x[1:] for x in walk[i])
+            )  # a later leg's first frame = the hold's last
+            first = sum(len(x[0]) for x in parts[i]) - (1 if j else 0)
+            parts[i] += [(r, p, st), held[i]]
+            a = first + len(walk[i][0]) - 1
+            spans[i].append(TaskSpan((max(first, 0), a), (a, a + len(held[i][0]))))
+        start_root, start_pose, start_action = _last_frames(
+            [h if len(h[0]) else wk for wk, h in zip(walk, held, strict=True)]
+        )
+    if req.end is not None:
+        leave_leg = chain.Leg(
+            start_root, start_pose, start_action, np.repeat(root_from_xz_yaw_deg(req.end)[None], k, 0),
+            chain.standing_pose(w, k), IDLE, num_milestones=n_leave,
+        )  # fmt: skip
+        for i, (r, p, st) in enumerate(
+            chain.run_leg(method, replace(ctx, field=tasks[-1].field), leave_leg, timer)
+        ):
+            first = sum(len(x[0]) for x in parts[i]) - 1
+            parts[i].append((r[1:], p[1:], st[1:]))
+            leaves[i] = (first, first + len(r) - 1)
+    return parts, spans, leaves
+
+
+def _features(job: _Job, parts, spans, task_goals) -> list[tuple[np.ndarray, ...]]:
+    """Per sample (roots (T, 4), poses (T, 264), states (T, 122)), its parts joined, each task's
+    seated frames at its goal's height (``Chain.settle``)."""
+    features = []
+    for i in range(job.req.samples):
+        roots, poses, states = (np.concatenate([x[c] for x in parts[i]]) for c in range(3))
+        for t, goals, span in zip(job.tasks, task_goals, spans[i], strict=True):
+            if job.method.settle is not None:
+                height = float(goals[i].position[1])
+                poses = job.method.settle(
+                    poses, states, span.approach[0], span.interaction, height, ACTION_INDEX[t.action]
+                )
+        features.append((roots, poses, states))
+    return features
 
 
 def _chain(req: Request) -> chain.Chain:

@@ -210,7 +210,8 @@ def main() -> None:
         f"soak: {args.minutes:g} min, {args.clients} clients, every {args.hostile_every}-th request hostile "
         f"({', '.join(HOSTILE)}); valid request {REQUEST} with a new seed each",
         "",
-        "| from minute | answered | 503s | hostile refused | errors | median (s) | p95 (s) | max (s) | RSS (MB) |",
+        "| from minute | answered | 503s | hostile refused | errors | median (s) | p95 (s) | max (s) "
+        "| RSS (MB) |",
         "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         *(w.row(soak.t0) for w in soak.windows),
     ]

@@ -158,6 +158,7 @@ def _broken_clip(samp_dir, tmp_path, name="broken"):
         ("missing_key", "missing keys"),
         ("labels_length", "labels.per_frame has"),
         ("bad_json", "not valid JSON"),
+        ("deep_json", "100,001 levels deep"),  # issue 30: the bounded loader, no RecursionError
         ("truncated_bvh", "motion.bvh"),
         ("empty_mesh", "object.obj"),
         ("far_mesh", "from the closest pelvis"),
@@ -183,6 +184,8 @@ def test_bad_input_one_line_error_and_no_partial_cache(samp_dir, tmp_path, probl
     (d / "meta.json").write_text(json.dumps(meta))
     if problem == "bad_json":
         (d / "meta.json").write_text("{not json")
+    elif problem == "deep_json":
+        (d / "meta.json").write_text('{"labels": ' + "[" * 100_000 + "]" * 100_000 + "}")
     elif problem == "truncated_bvh":
         text = (d / "motion.bvh").read_text()
         (d / "motion.bvh").write_text(text[: len(text) // 2])
@@ -210,7 +213,7 @@ def test_bad_input_one_line_error_and_no_partial_cache(samp_dir, tmp_path, probl
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and expect in lines[0], r.stderr
-    assert not (out / "summary.json").exists() and not list((out / "clips").glob("*.npz"))
+    assert not out.exists()  # the cache folder this build made goes with it
 
 
 def test_load_clip_restricts_to_valid_range(samp_dir):

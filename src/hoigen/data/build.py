@@ -175,6 +175,7 @@ def build_cache(
                 return old
         except json.JSONDecodeError:
             pass
+    created = not out.exists()  # a refused clip removes a cache folder this call made, and only that
     (out / "clips").mkdir(parents=True, exist_ok=True)
     (out / "objects").mkdir(exist_ok=True)
     staging = out / f".staging-{os.getpid()}"
@@ -193,6 +194,10 @@ def build_cache(
             os.replace(staging / f"{r['name']}.npz", out / "clips" / f"{r['name']}.npz")
         os.replace(staging / "datasets.npz", out / "datasets.npz")
         os.replace(staging / "stats.npz", out / "stats.npz")
+    except BaseException:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     summary = _summary(per_clip, train, held, windows, fingerprint, options, time.perf_counter() - t0)

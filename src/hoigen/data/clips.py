@@ -8,7 +8,6 @@ of a ``Clip`` is the first valid frame. Documented in ``shared/data/samp/README.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 
 from hoigen.data.skeleton import BodyMotion, load_body_motion
 from hoigen.errors import HoigenError
+from hoigen.io.untrusted import load_json, read_limited
 
 ACTIONS = ("Idle", "Walk", "Run", "Sit", "Liedown")
 IDLE, WALK, RUN, SIT, LIEDOWN = range(5)
@@ -83,11 +83,11 @@ def find_clips(data_dirs: list[Path] | Path) -> list[Path]:
 
 
 def _read_meta(path: Path) -> dict:
+    # a clip's per-frame lists make meta.json several hundred kB: 64 MB bounds it far above that
+    data = read_limited(path, "meta.json", 64 * 2**20)
     try:
-        meta = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError) as e:
-        raise HoigenError(f"cannot read: {e}", path) from None
-    except json.JSONDecodeError as e:
+        meta = load_json(data, None, "the file", max_bytes=64 * 2**20)
+    except HoigenError as e:
         raise HoigenError(f"not valid JSON: {e}", path) from None
     if not isinstance(meta, dict):
         raise HoigenError("top level must be an object", path)

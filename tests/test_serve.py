@@ -187,6 +187,12 @@ def test_hostile_bodies_are_one_line_400s(client, body, word):
     assert stored(client) == before
 
 
+def test_a_body_nested_100000_deep_is_past_the_size_limit(client):
+    """Issue 30's request body: 200 kB of brackets is refused by its size before any parsing."""
+    one_line_error(client.post("/generate", content=b"[" * 100_000 + b"]" * 100_000), 413, "65,536")
+    assert client.post("/generate", json=QUICK).status_code == 200
+
+
 def test_a_method_a_path_does_not_take_is_a_json_405(client):
     r = client.delete("/generate")
     one_line_error(r, 405, "DELETE /generate", "POST")

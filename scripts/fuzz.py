@@ -3,7 +3,8 @@
 Usage: ``python scripts/fuzz.py N [--families bvh,mesh,...] [--seed S] [--keep DIR]`` (or
 ``scripts/fuzz.sh N``): N inputs per family, then a table of what happened to them; the exit code
 is 1 when anything crashed (an exception other than HoigenError, or a 5xx from the server), hung
-(past ``--hang-seconds``) or left an output behind.
+(past ``--hang-seconds``), left an output behind, or wrote to stderr or warned on the way (through
+the CLI that would be a second line beside the one error).
 
 Families, each seeded from real files (made by the code, or the bundled room):
 
@@ -38,6 +39,7 @@ import sys
 import tempfile
 import time
 import traceback
+import warnings
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -498,6 +500,7 @@ class Tally:
     crash: int = 0
     hang: int = 0
     leftover: int = 0
+    noise: int = 0  # inputs during which a reader wrote to stderr or warned (the CLI's line is its only one)
     seconds: float = 0.0
     findings: list[str] = field(default_factory=list)  # the first few crashes, hangs and leftovers
 
@@ -538,9 +541,20 @@ def run_family(family: Family, n: int, seed: int = 0, hang_seconds: float = 10.0
             tally.tried += 1
             problem = None
             try:
-                with _time_limit(hang_seconds), contextlib.redirect_stderr(io.StringIO()):
+                err = io.StringIO()
+                with (
+                    _time_limit(hang_seconds),
+                    contextlib.redirect_stderr(err),
+                    warnings.catch_warnings(record=True) as caught,
+                ):
+                    warnings.simplefilter("always")
                     state = family.attempt(data, work, variant)
                 setattr(tally, state, getattr(tally, state) + 1)
+                # the CLI's error is its one stderr line: a reader's own warning or log line would be a second
+                noise = err.getvalue().strip() or "\n".join(str(w.message) for w in caught)
+                if noise:
+                    tally.noise += 1
+                    problem = f"wrote to stderr: {noise[:160]!r}"
                 gone = family.leftover(work)
                 if gone:
                     tally.leftover += 1
@@ -575,12 +589,15 @@ def make_family(name: str, app: _App | None = None) -> Family:
 
 
 def table(tallies: list[Tally]) -> str:
-    head = "| family | tried | accepted | clean error | crash | hang | leftover outputs | seconds | per s |"
-    rows = [head, "|---|---|---|---|---|---|---|---|---|"]
+    head = (
+        "| family | tried | accepted | clean error | crash | hang | outputs left | stderr noise | seconds "
+        "| per s |"
+    )
+    rows = [head, "|---|---|---|---|---|---|---|---|---|---|"]
     for t in tallies:
         rate = t.tried / t.seconds if t.seconds else 0.0
         rows.append(f"| {t.family} | {t.tried:,} | {t.accepted:,} | {t.clean:,} | {t.crash} | {t.hang} | "
-                    f"{t.leftover} | {t.seconds:.0f} | {rate:.0f} |")  # fmt: skip
+                    f"{t.leftover} | {t.noise} | {t.seconds:.0f} | {rate:.0f} |")  # fmt: skip
     return "\n".join(rows)
 
 
@@ -610,7 +627,7 @@ def main(argv: list[str] | None = None) -> int:
         if app is not None:
             app.close()
     print(table(tallies))
-    return 1 if any(t.crash or t.hang or t.leftover for t in tallies) else 0
+    return 1 if any(t.crash or t.hang or t.leftover or t.noise for t in tallies) else 0
 
 
 if __name__ == "__main__":

@@ -71,7 +71,7 @@ def test_mutated_real_files_give_clean_answers(name, request):
     n = max(1, round(BUDGET[name] * SCALE))
     tally = fuzz.run_family(family, n, seed=int(os.environ.get("HOIGEN_FUZZ_SEED", "0")), hang_seconds=10)
     assert tally.tried == n
-    assert (tally.crash, tally.hang, tally.leftover) == (0, 0, 0), "\n".join(tally.findings)
+    assert (tally.crash, tally.hang, tally.leftover, tally.noise) == (0, 0, 0, 0), "\n".join(tally.findings)
     # the mutations reach both sides of every reader: some inputs still pass, most are refused
     assert tally.accepted > 0 and tally.clean > n // 2, tally
 
@@ -116,6 +116,8 @@ def test_the_harness_counts_crashes_hangs_and_leftovers():
             raise ValueError("a bug")
         if variant == "hang":
             time.sleep(5)
+        if variant == "noisy":
+            print("a second line", file=sys.stderr)
         if variant == "leave":
             (work / "stray.txt").write_text("x")
             return fuzz._clean(lambda: (_ for _ in ()).throw(HoigenError("refused, but wrote first")))
@@ -127,10 +129,11 @@ def test_the_harness_counts_crashes_hangs_and_leftovers():
             p.unlink()
         return left
 
-    seeds = [("crash", b"a"), ("hang", b"b"), ("leave", b"c"), ("fine", b"d")]
+    seeds = [("crash", b"a"), ("hang", b"b"), ("leave", b"c"), ("noisy", b"d"), ("fine", b"e")]
     family = fuzz.Family("test", seeds, attempt, leftover=leftover)
-    tally = fuzz.run_family(family, 4, hang_seconds=0.2)
-    assert (tally.crash, tally.hang, tally.leftover, tally.clean, tally.accepted) == (1, 1, 1, 1, 1)
+    tally = fuzz.run_family(family, 5, hang_seconds=0.2)
+    assert (tally.crash, tally.hang, tally.leftover, tally.noise) == (1, 1, 1, 1)
+    assert (tally.clean, tally.accepted) == (1, 2)
     assert any("ValueError" in f for f in tally.findings)
 
 
@@ -149,7 +152,8 @@ def test_fuzz_sh_prints_the_table(tmp_path):
     )  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
     rows = [line for line in r.stdout.splitlines() if line.startswith("| bvh") or line.startswith("| jobs")]
-    assert len(rows) == 2 and all("| 3 |" in row for row in rows), r.stdout
+    assert len(rows) == 2 and all(row.split("|")[2].strip() == "3" for row in rows), r.stdout
+    assert all(row.split("|")[5:9] == [" 0 "] * 4 for row in rows), r.stdout  # crash, hang, left, noise
 
 
 # ----------------------------------------------------------------------------------- hypothesis

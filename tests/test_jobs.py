@@ -65,7 +65,7 @@ def test_jobs_take_every_option_of_the_command_line(tmp_path):
         ('{"start": [0, 3, 180]}', "needs an object"),
         ('{"object": "x.obj", "samples": 0}', "samples must be a whole number >= 1"),
         ('{"object": "x.obj", "start": [0, 3]}', "start must be 3 comma-separated numbers"),
-        ('{"object": "x.obj", "steps": 0}', "steps must be a whole number >= 1"),
+        ('{"object": "x.obj", "steps": 0}', r"steps must be a whole number in \[1, 1000\]"),
         ('{"object": "x.obj", "precision": "fp8"}', "precision must be one of"),
         ('{"object": "x.obj", "foot_cleanup": "yes"}', "foot_cleanup must be true or false"),
         ('{"object": "x.obj", "colour": "red"}', "unknown keys colour"),

@@ -21,16 +21,20 @@ r, r + P, r + 2P, ... (no process group is needed); with CUDA, rank r uses GPU L
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from hoigen.errors import HoigenError
-from hoigen.pipeline.request import FIELDS, check_choices, parse_tasks, request_options
+from hoigen.io.untrusted import check_path, check_text, load_json, read_limited
+from hoigen.pipeline.request import FIELDS, parse_tasks, request_options
 
 KEYS = {"id", *FIELDS}
+# an id names the job's output folder, written beside under a longer temporary name: well under the
+# 255 bytes a file name may have
+MAX_ID_BYTES = 200
+MAX_JOBS_BYTES = 256 * 2**20  # a million jobs of 256 bytes
 
 
 @dataclass(frozen=True)
@@ -47,10 +51,7 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     any model loads; the mesh or scene file is read, and the request made and checked, when the jobs
     run (``run_jobs``, still before the weights load).
     """
-    try:
-        d = json.loads(line)
-    except json.JSONDecodeError as e:
-        raise HoigenError(f"not JSON: {e.msg}", where) from None
+    d = load_json(line, where, "the line")
     if not isinstance(d, dict):
         raise HoigenError("a job must be a JSON object", where)
     unknown = sorted(set(d) - KEYS)
@@ -59,28 +60,28 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     scene = d.get("scene") is not None
     if not scene and ("object" not in d or not isinstance(d["object"], str)):
         raise HoigenError("a job needs an object mesh path (or a scene file)", where)
-    job_id = str(d.pop("id", f"job_{number:05d}"))
-    if not job_id or "/" in job_id or "\\" in job_id or job_id.startswith("."):
+    job_id = d.pop("id", f"job_{number:05d}")
+    if isinstance(job_id, int) and not isinstance(job_id, bool):
+        job_id = str(job_id)  # "id": 7 names the folder 7
+    job_id = check_text(job_id, "id", where, MAX_ID_BYTES)
+    if "/" in job_id or "\\" in job_id or job_id.startswith("."):
         raise HoigenError(f"id {job_id!r} is not a plain folder name", where)
     fields = {"samples": 1, "seed": number, **d}
     if scene and d.get("object") is not None:
         raise HoigenError("give an object or a scene, not both", where)
+    check_path(d["scene"] if scene else d["object"], "scene" if scene else "object", where)
     parse_tasks(d.get("tasks"), where)
-    try:
-        check_choices(d.get("action") or "sit", d.get("goal_source") or "auto")
-    except HoigenError as e:
-        raise HoigenError(str(e), where) from None
     request_options({k: v for k, v in fields.items() if k not in ("object", "scene", "tasks")}, where, folder)
     return Job(job_id, fields, where)
 
 
 def read_jobs(path: str | Path) -> list[Job]:
     """All jobs of a JSONL file (blank lines skipped); ids must be unique."""
-    path = Path(path)
+    path = check_path(path, "the jobs file")
     try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as e:
-        raise HoigenError(f"cannot read the jobs file: {e}", path) from None
+        lines = read_limited(path, "the jobs file", MAX_JOBS_BYTES).decode("utf-8").splitlines()
+    except UnicodeDecodeError as e:
+        raise HoigenError(f"the jobs file is not UTF-8 text (byte {e.start})", path) from None
     jobs, seen = [], {}
     for i, line in enumerate(lines, 1):
         if not line.strip():
@@ -126,20 +127,20 @@ def run_jobs(
 
     jobs = read_jobs(jobs_path)
     rank, world = shard_info()
-    out = Path(out)
+    out = check_path(out, "the output folder")
     mine = jobs[rank::world]
     todo = [j for j in mine if not (out / j.id / "summary.json").exists()]
     meshes: dict[Path, object] = {}
     # every request made and checked before the weights load and the output folder appears (those
     # checks that need a field: in generate)
     requests = [build_request(j.fields, j.where, Path(jobs_path).parent, meshes=meshes) for j in todo]
-    out.mkdir(parents=True, exist_ok=True)
     body = None
     if smplx_model is not None:
         from hoigen.export.smplx_mesh import load_smplx_body
 
         body = load_smplx_body(smplx_model)
     weights = load_weights(weights_dir, device=resolve_device(device))
+    out.mkdir(parents=True, exist_ok=True)  # only now: a refused job or weights folder leaves no folder
     t0 = time.perf_counter()
     bar = tqdm(
         list(zip(todo, requests, strict=True)), desc=f"jobs (rank {rank}/{world})", disable=not progress

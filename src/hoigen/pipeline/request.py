@@ -41,9 +41,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hoigen.data.windows import FPS, MAX_MILESTONES, MILESTONE_SPACING
-from hoigen.diffusion import SamplingOptions
+from hoigen.diffusion import MAX_SEED, MAX_STEPS, SamplingOptions
 from hoigen.errors import HoigenError
 from hoigen.io.scene import SceneFile, SceneObject
+from hoigen.io.untrusted import check_path, finite_number, numbers, shown, whole_number
 
 if TYPE_CHECKING:
     from hoigen.pipeline.engine.goal import GoalSource
@@ -70,6 +71,10 @@ HOLD_HELP = (
 # person covers in that time at a steady 0.85 m/s, so farther starts and ends are refused up front
 MAX_WALK_METRES = 30.0
 LONGEST_LEG_SECONDS = (MAX_MILESTONES - 1) * MILESTONE_SPACING / FPS  # 36 s
+# a start pose's first frame (every 3rd SAMP clip's: joints up to 1.6 m from the root, up to 0.4 m/s):
+# past these it is no human pose and the chain would start from garbage
+START_POSE_REACH = 3.0  # metres from the root, per axis
+START_POSE_SPEED = 20.0  # m/s, a sprinter's hand is under 15
 
 
 @dataclass
@@ -121,57 +126,81 @@ def new_request(scene: SceneFile, tasks=None, limits: Limits | None = None, wher
     return req
 
 
-def numbers(value, sizes: tuple[int, ...], what: str, where: str | None = None) -> tuple[float, ...]:
-    """``"1,-2,90"`` or ``[1, -2, 90]`` -> finite floats, as many as one of ``sizes``."""
-    items = value.split(",") if isinstance(value, str) else value
-    if not isinstance(items, list | tuple) or len(items) not in sizes:
-        sizes_text = " or ".join(map(str, sizes))
-        raise HoigenError(f"{what} must be {sizes_text} comma-separated numbers, got {value!r}", where)
-    try:
-        out = tuple(float(v) for v in items)
-    except (TypeError, ValueError):
-        raise HoigenError(f"{what} must be numbers, got {value!r}", where) from None
-    if not all(np.isfinite(out)):
-        raise HoigenError(f"{what} must be finite, got {value!r}", where)
-    return out
-
-
-def _whole(value, what: str, where, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise HoigenError(f"{what} must be a whole number >= {lo}, got {value!r}", where)
-    return value
-
-
 def _flag(value, what: str, where) -> bool:
     if not isinstance(value, bool):
-        raise HoigenError(f"{what} must be true or false, got {value!r}", where)
+        raise HoigenError(f"{what} must be true or false, got {shown(value)}", where)
     return value
 
 
-def _path(value, base: Path | None) -> Path:
-    p = Path(value)
+def _choice(value, choices, what: str, where) -> str:
+    if not isinstance(value, str) or value not in choices:  # a list or dict is no choice
+        raise HoigenError(f"unknown {what} {shown(value)}: choose {' or '.join(choices)}", where)
+    return value
+
+
+def _naming(where, read, path: Path):
+    """``read(path)``, its HoigenError (which names the file) also naming ``where`` (a jobs line)."""
+    try:
+        return read(path)
+    except HoigenError as e:
+        if where is None:
+            raise
+        raise HoigenError(str(e), where) from None
+
+
+def _path(value, base: Path | None, what: str, where=None) -> Path:
+    p = check_path(value, what, where)  # NUL, newlines, length: before any filesystem call
     return p if p.is_absolute() or base is None else (base / p).resolve()
 
 
 def start_pose_features(path: Path) -> np.ndarray:
-    """Pose features (264,) of the first frame of a BVH, in its own root frame."""
+    """Pose features (264,) of the first frame of a BVH, in its own root frame; a HoigenError naming
+    the file for a first frame that is no human pose (``START_POSE_REACH``, ``START_POSE_SPEED``)."""
     from hoigen.data import features as F
     from hoigen.data.skeleton import load_body_motion
 
     m = load_body_motion(path)
     roots = F.root_from_joints(m.positions[:2])
-    return F.pose_features(m.positions[:2], m.rotations[:2], roots, m.fps)[0].astype(float)
+    pose = F.pose_features(m.positions[:2], m.rotations[:2], roots, m.fps)[0].astype(float)
+    joints = pose.reshape(-1, 12)  # per joint: position, forward, up, velocity in the root frame
+    reach, speed = np.abs(joints[:, :3]).max(), np.linalg.norm(joints[:, 9:], axis=1).max()
+    if not reach <= START_POSE_REACH:  # NaN fails too
+        raise HoigenError(
+            f"the first frame's joints reach {reach:.3g} m from its root (a body reaches {START_POSE_REACH:g}"
+            " at most): no human pose (wrong units or scale?)",
+            path,
+        )
+    if not speed <= START_POSE_SPEED:
+        raise HoigenError(
+            f"a joint of the first frame moves at {speed:.3g} m/s (at most {START_POSE_SPEED:g}): no start "
+            "pose (a jump between its first frames, or a wrong Frame Time?)",
+            path,
+        )
+    return pose
 
 
 def sampling_options(fields: dict, where: str | None = None) -> SamplingOptions:
     """The ``SamplingOptions`` of ``fields`` (absent or None: the default)."""
+    from hoigen.diffusion import PRECISIONS
+
     given = {k: fields[k] for k in SAMPLING_FIELDS if fields.get(k) is not None}
-    for k in ("steps", "seed"):
-        if k in given:
-            given[k] = _whole(given[k], k, where, 1 if k == "steps" else 0)
+    if "steps" in given:
+        given["steps"] = whole_number(given["steps"], "steps", where, 1, MAX_STEPS)
+    if "seed" in given:  # what torch's generators take, checked before the weights load
+        given["seed"] = whole_number(given["seed"], "seed", where, 0, MAX_SEED)
+    if "precision" in given and not (
+        isinstance(given["precision"], str) and given["precision"] in PRECISIONS
+    ):
+        raise HoigenError(
+            f"precision must be one of {', '.join(PRECISIONS)}, got {shown(given['precision'])}", where
+        )
+    if "milestone_guidance" in given:
+        guidance = given["milestone_guidance"]
+        given["milestone_guidance"] = finite_number(guidance, "milestone guidance", where, 0.0, 10.0)
     if "walk_speeds" in given:
         speeds = given["walk_speeds"]
-        given["walk_speeds"] = None if speeds == "none" else numbers(speeds, (2,), "walk speeds", where)
+        none = isinstance(speeds, str) and speeds == "none"
+        given["walk_speeds"] = None if none else numbers(speeds, (2,), "walk speeds", where)
     try:
         return SamplingOptions(**given)
     except HoigenError as e:
@@ -183,6 +212,7 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
     pose BVH is read), with the one object's ``placement`` (4, 4), ``up_axis`` and ``action``; the
     rules that need no file are ``check``'s."""
     from hoigen.io.mesh import UP_AXES, placement_matrix
+    from hoigen.pipeline.engine.goal import GOAL_SOURCES
 
     unknown = sorted(set(fields) - set(FIELDS))
     if unknown:
@@ -191,24 +221,28 @@ def request_options(fields: dict, where: str | None = None, base: Path | None = 
     placement = numbers(get("placement", "0,0,0"), (3, 4), "placement", where)
     if len(placement) == 4 and not 0.0 < placement[3] <= 100.0:
         raise HoigenError(f"the placement's scale must be in (0, 100], got {placement[3]}", where)
-    end, pose_path, up = get("end"), get("start_pose"), get("up_axis", "y")
-    if up not in UP_AXES:
-        raise HoigenError(f"up_axis must be y or z, got {up!r}", where)
-    return dict(
+    end, pose_path = get("end"), get("start_pose")
+    no_end = end is None or (isinstance(end, str) and end == "none")
+    options = dict(
         placement=placement_matrix(*placement),
-        up_axis=up,
-        action=get("action", "sit"),
+        up_axis=_choice(get("up_axis", "y"), tuple(UP_AXES), "up_axis", where),
+        action=_choice(get("action", "sit"), ACTIONS, "action", where),
         start=numbers(get("start", "0,3,180"), (3,), "start", where),
-        end=None if end in (None, "none") else numbers(end, (3,), "end", where),
-        start_pose=None if pose_path is None else start_pose_features(_path(pose_path, base)),
-        samples=_whole(get("samples", 3), "samples", where, 1),
-        goal_source=get("goal_source", "auto"),
+        end=None if no_end else numbers(end, (3,), "end", where),
+        samples=whole_number(get("samples", 3), "samples", where, 1),
+        goal_source=_choice(get("goal_source", "auto"), GOAL_SOURCES, "goal source", where),
         goal=None if get("goal") is None else numbers(get("goal"), (4,), "goal", where),
-        hold_seconds=numbers([get("hold_seconds", 3.0)], (1,), "hold_seconds", where)[0],
+        hold_seconds=_check_hold(finite_number(get("hold_seconds", 3.0), "hold_seconds", where), where),
         foot_cleanup=_flag(get("foot_cleanup", True), "foot_cleanup", where),
-        redraws=_whole(get("redraws", 0), "redraws", where, 0),
+        redraws=whole_number(get("redraws", 0), "redraws", where, 0),
         sampling=sampling_options(fields, where),
     )
+    options["start_pose"] = None  # the one file read here, once every other field passed
+    if pose_path is not None:
+        options["start_pose"] = _naming(
+            where, start_pose_features, _path(pose_path, base, "start_pose", where)
+        )
+    return options
 
 
 def parse_tasks(tasks, where) -> tuple[tuple[str, str], ...]:
@@ -248,10 +282,10 @@ def build_request(
         if mesh is None:
             if not isinstance(fields.get("object"), str | Path):
                 raise HoigenError("an object mesh path is needed", where)
-            path = _path(fields["object"], base)
+            path = _path(fields["object"], base, "object", where)
             cache = {} if meshes is None else meshes
             if path not in cache:
-                cache[path] = load_mesh(path)
+                cache[path] = _naming(where, load_mesh, path)
             mesh = (cache[path], str(path))
         if up != "y":  # turned into the mesh itself: the object's local frame stays +Y up
             mesh = (mesh[0].copy().apply_transform(UP_AXES[up]), mesh[1])
@@ -263,7 +297,7 @@ def build_request(
     if scene is None:
         if not isinstance(fields["scene"], str | Path):
             raise HoigenError(f"the scene must be a file path, got {fields['scene']!r}", where)
-        scene = read_scene(_path(fields["scene"], base))
+        scene = _naming(where, read_scene, _path(fields["scene"], base, "scene", where))
     for end in ("start", "end"):  # the scene file's unless the fields give them
         if fields.get(end) is None and getattr(scene, end) is not None:
             options[end] = getattr(scene, end)
@@ -315,10 +349,14 @@ def _check_limits(req: Request, lim: Limits) -> None:
 def check_choices(action: str, goal_source: str) -> None:
     from hoigen.pipeline.engine.goal import GOAL_SOURCES
 
-    if action not in ACTIONS:
-        raise HoigenError(f"unknown action {action!r}: choose sit or lie")
-    if goal_source not in GOAL_SOURCES:
-        raise HoigenError(f"unknown goal source {goal_source!r}: choose {', '.join(GOAL_SOURCES)}")
+    _choice(action, ACTIONS, "action", None)
+    _choice(goal_source, GOAL_SOURCES, "goal source", None)
+
+
+def _check_hold(seconds: float, where) -> float:
+    if not 0.0 <= seconds <= MAX_HOLD_SECONDS:
+        raise HoigenError(f"the hold must be 0-60 s, got {seconds}", where)
+    return seconds
 
 
 def _check_rules(req: Request, where) -> None:
@@ -333,8 +371,7 @@ def _check_rules(req: Request, where) -> None:
     methods = chains_for(sf)
     if req.method not in methods:
         raise HoigenError(f"unknown method {req.method!r}; choose from {', '.join(methods)}")
-    if not 0.0 <= req.hold_seconds <= MAX_HOLD_SECONDS:
-        raise HoigenError(f"the hold must be 0-60 s, got {req.hold_seconds}")
+    _check_hold(req.hold_seconds, None)
     if not 0 <= req.redraws <= MAX_REDRAWS:
         raise HoigenError(f"redraws must be between 0 and {MAX_REDRAWS}, got {req.redraws}")
     if sf.alone:

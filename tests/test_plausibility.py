@@ -82,6 +82,21 @@ def test_a_hold_is_measured_against_the_nearest_goal():
     assert m["approach_speed_mps"] == pytest.approx(1.3 / 2.0)
 
 
+def test_a_seat_annotated_facing_several_ways_is_faced_by_the_best_of_them():
+    """A table's one seat annotated facing -z, -x and +x (in that order); a sit facing +x is 0
+    degrees off (+x is annotated), not 90 against the first; a far goal facing +x is not counted."""
+    T = 150
+    xs = np.concatenate([np.linspace(0.5, 1.8, 60), np.full(T - 60, 1.8)])
+    seq = walk(xs, np.concatenate([np.full(60, WALK), np.full(T - 60, SIT)]))  # it faces +x
+    fwd = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    table = P.Goals(np.array([[2.0, 0.5, 0.0]] * 3), fwd, "sit")
+    assert P.measures(seq, FIELD, table)["facing_deg"] == pytest.approx(0.0)
+    far = P.Goals(
+        np.array([[2.0, 0.5, 0.0], [2.0, 0.5, 1.0]]), np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0]]), "sit"
+    )
+    assert P.measures(seq, FIELD, far)["facing_deg"] == pytest.approx(90.0)
+
+
 def test_standing_still_while_labelled_walk_is_timed():
     xs = np.concatenate([np.linspace(-3, -2, 30), np.full(60, -2.0), np.linspace(-2, -1, 30)])
     m = P.measures(walk(xs, np.full(120, WALK)), FIELD, GOALS)

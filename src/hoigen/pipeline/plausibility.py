@@ -12,7 +12,8 @@ Per sample and target (``measures``):
 - the hold: the longest run of frames labelled with the target's action (within its phase where one
   is given), less its first and last half second (sitting down and getting up):
   - sit: ``seat_height_cm`` (median pelvis height minus the nearest goal's), ``facing_deg`` (the
-    root's heading against that goal's forward), ``torso_pitch_deg`` (pelvis -> neck from vertical,
+    root's heading against that goal's forward; where one seat is annotated facing several ways,
+    the one faced most alike), ``torso_pitch_deg`` (pelvis -> neck from vertical,
     positive leaning forward along the facing);
   - lie: ``lie_torso_deg`` (pelvis -> neck from vertical) and ``lie_axis_deg`` (pelvis -> head on the
     floor against the goal's forward, which runs along a bed's length; 0-90);
@@ -46,6 +47,7 @@ STILL_SPEED = 0.1  # m/s
 SPEED_WINDOW = 5  # frames each side of the root speed's moving average
 SETTLE_SECONDS = 0.5  # the hold's first and last half second are the sit-down and the get-up
 RISE_WINDOW = 5  # frames of the pelvis's vertical speed
+SAME_SEAT = 0.15  # m: goals this much farther than the nearest are the same seat facing another way
 # a sample fails loudly when more of its upright frames than this are inside the target
 WALK_THROUGH_PCT = 1.0
 
@@ -118,6 +120,18 @@ def _inside_ratio(seq: MotionSequence, field, frames: np.ndarray, depth: float) 
     return 100.0 * float((d.max(axis=1) > depth).mean())
 
 
+def _nearest_goal(goals: Goals, pelvis: np.ndarray, heading: np.ndarray) -> int:
+    """The goal a held pelvis (3,) with root heading (2,) is at: the nearest on the floor, and among
+    those within ``SAME_SEAT`` of it the one facing most alike (a table's one seat is annotated
+    facing three ways; the nearest of equals was the first, 90 degrees off a sit facing another)."""
+    d = np.linalg.norm(goals.position[:, [0, 2]] - pelvis[[0, 2]], axis=1)  # (G,)
+    near = np.flatnonzero(d <= d.min() + SAME_SEAT)
+    if goals.action == "lie":  # the body axis has no sign: the nearest
+        return int(np.argmin(d))
+    off = [_heading_angle(heading, goals.forward[g, [0, 2]]) for g in near]
+    return int(near[int(np.argmin(off))])
+
+
 def pelvis_rise(height: np.ndarray, fps: float) -> float:
     """The fastest vertical move (m/s, up or down) of a pelvis height track (T,) over ``RISE_WINDOW``
     frames."""
@@ -166,7 +180,8 @@ def measures(
         return out
     out["reached"] = 1.0
     pelvis = np.median(pos[held, PELVIS], axis=0)  # (3,)
-    g = int(np.argmin(np.linalg.norm(goals.position[:, [0, 2]] - pelvis[[0, 2]], axis=1)))
+    heading = np.median(seq.root[held, 2:4], axis=0)
+    g = _nearest_goal(goals, pelvis, heading)
     fwd = goals.forward[g, [0, 2]]
     first = int(held[0])  # the first frame of the hold's run of labels
     while first > 0 and labels[first - 1] == goals.action_index:
@@ -177,7 +192,6 @@ def measures(
     out["hold_penetration_pct"] = _inside_ratio(seq, field, held, HOLD_INSIDE_METRES)
     t = torso[held].mean(axis=0)
     if goals.action == "sit":
-        heading = np.median(seq.root[held, 2:4], axis=0)
         out["seat_height_cm"] = 100.0 * float(pelvis[1] - goals.position[g, 1])
         out["facing_deg"] = _heading_angle(heading, fwd)
         h = heading / max(np.linalg.norm(heading), 1e-9)

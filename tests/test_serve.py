@@ -3,6 +3,7 @@ process, lifespan included), and a real uvicorn driven by Chromium (Playwright) 
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import shutil
@@ -539,9 +540,10 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def live_server():
-    """`hoigen serve` as a user starts it, on a free port; stopped (and waited for) afterwards."""
+@contextlib.contextmanager
+def started_server():
+    """`hoigen serve` as a user starts it, on a free port, once it says it is ready: (port, the
+    process); stopped (and waited for) afterwards unless the caller stopped it."""
     port = free_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "hoigen.cli", "serve", "--port", str(port), "--device", "cpu"],
@@ -551,10 +553,17 @@ def live_server():
     try:
         line = proc.stderr.readline()  # the ready line, after the weights and the warm-up
         assert "ready" in line, line + proc.stderr.read() if proc.poll() is not None else line
-        yield f"http://127.0.0.1:{port}/"
+        yield port, proc
     finally:
-        proc.terminate()
-        proc.wait(timeout=30)
+        if proc.poll() is None:
+            proc.terminate()
+        proc.wait(timeout=60)
+
+
+@pytest.fixture
+def live_server():
+    with started_server() as (port, _):
+        yield f"http://127.0.0.1:{port}/"
 
 
 def canvas_signature(page) -> np.ndarray:
@@ -701,15 +710,7 @@ def test_a_real_server_logs_a_hang_up_in_one_line_and_keeps_answering():
     leaves one log line and no traceback; bad requests get the JSON shape; it goes on serving."""
     import httpx
 
-    port = free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "hoigen.cli", "serve", "--port", str(port), "--device", "cpu"],
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        line = proc.stderr.readline()
-        assert "ready" in line, line
+    with started_server() as (port, proc):
         for _ in range(3):
             with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
                 s.sendall(
@@ -722,7 +723,6 @@ def test_a_real_server_logs_a_hang_up_in_one_line_and_keeps_answering():
             one_line_error(c.post("/generate", content=b"[" * 30_000), 400, "levels deep")
             one_line_error(c.post("/generate", json={**QUICK, "seed": 2**64}), 400, "seed")
             assert c.post("/generate", json=QUICK).status_code == 200
-    finally:
         proc.terminate()
         err = proc.communicate(timeout=60)[1]
     lines = [x for x in err.splitlines() if x.strip()]

@@ -542,4 +542,7 @@ def serve(host: str, port: int, weights_dir=None, device: str = "cpu", threads: 
     weights = load_weights(weights_dir, device)
     hosts = list(LOOPBACK) if host in LOOPBACK else None  # on another address: whatever names it has
     app = create_app(weights, threads=threads, announce=f"hoigen serve: http://{host}:{port}/", hosts=hosts)
+    # listening before uvicorn starts: the ready line comes from the app's startup, before uvicorn
+    # listens, and a client that connected on it was refused; now it waits in the queue instead
+    sock.listen(2048)
     uvicorn.Server(uvicorn.Config(app, log_level="warning", access_log=False)).run(sockets=[sock])

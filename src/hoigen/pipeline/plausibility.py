@@ -36,6 +36,7 @@ import numpy as np
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
 from hoigen.data.skeleton import HEAD, NECK, PELVIS, body_points
+from hoigen.pipeline.body.foot_cleanup import contact_runs
 
 WALK, RUN = 1, 2
 # the largest one-frame joint step in all 66 SAMP clips is 0.111 m
@@ -75,13 +76,6 @@ def max_step(positions: np.ndarray) -> tuple[float, int]:
     return float(step[t]), t + 1
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Inclusive (first, last) of each run of True."""
-    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
-    edges = np.flatnonzero(np.diff(padded))
-    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-
-
 def held_frames(seq: MotionSequence, action_index: int, within: tuple[int, int] | None = None) -> np.ndarray:
     """Frames of the longest run labelled ``action_index`` (inside ``within``, inclusive), less the
     settling half seconds at both ends where the run is long enough; empty if there is none."""
@@ -90,7 +84,7 @@ def held_frames(seq: MotionSequence, action_index: int, within: tuple[int, int] 
         keep = np.zeros_like(mask)
         keep[within[0] : within[1] + 1] = True
         mask &= keep
-    runs = _runs(mask)
+    runs = contact_runs(mask)
     if not runs:
         return np.zeros(0, int)
     a, b = max(runs, key=lambda r: r[1] - r[0])
@@ -162,7 +156,7 @@ def measures(
     standing = np.isin(labels, (IDLE, WALK, RUN)) & (_angle_from_vertical(torso) < UPRIGHT_DEGREES)
     upright = np.flatnonzero(standing)
     slow = (labels == WALK) & (root_speed(seq) < STILL_SPEED)
-    still = max((b - a + 1 for a, b in _runs(slow)), default=0) / seq.fps
+    still = max((b - a + 1 for a, b in contact_runs(slow)), default=0) / seq.fps
     out = {
         "max_step_m": step,
         "max_step_s": step_frame / seq.fps,

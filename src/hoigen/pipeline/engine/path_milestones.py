@@ -23,8 +23,9 @@ import heapq
 import numpy as np
 
 from hoigen.data import windows as W
-from hoigen.data.clips import IDLE, WALK
+from hoigen.data.clips import IDLE, SIT, WALK
 from hoigen.geometry.object_field import ObjectField
+from hoigen.pipeline.body.foot_cleanup import contact_runs
 from hoigen.pipeline.engine import traj_ops
 from hoigen.pipeline.engine.chain import (
     STYLE_PIVOT,
@@ -117,14 +118,22 @@ def plan_path(field: ObjectField | None, start: np.ndarray, goal: np.ndarray) ->
     return np.concatenate([start[None, :2], poly[1:-1], approach[None], goal[None, :2]])
 
 
-def _resample(poly: np.ndarray, spacing: float) -> np.ndarray:
-    """Points every ``spacing`` metres along a polyline, the last point included (N, 2)."""
-    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    n = max(2, int(np.ceil(s[-1] / spacing)) + 1)
-    n = min(n, W.MAX_MILESTONES)
-    q = np.linspace(0.0, s[-1], n)
+def _arc_lengths(poly: np.ndarray) -> np.ndarray:
+    """(P,) the distance along a polyline (P, 2) to each of its points."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+
+
+def _points_at(poly: np.ndarray, s: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(Q, 2) the points at distances q (Q,) along a polyline (P, 2) whose arc lengths are s (P,)."""
     return np.stack([np.interp(q, s, poly[:, 0]), np.interp(q, s, poly[:, 1])], axis=1)
+
+
+def _resample(poly: np.ndarray, spacing: float, most: int = W.MAX_MILESTONES) -> np.ndarray:
+    """Points every ``spacing`` metres along a polyline (at most ``most``), the last point included
+    (N, 2)."""
+    s = _arc_lengths(poly)
+    n = min(max(2, int(np.ceil(s[-1] / spacing)) + 1), most)
+    return _points_at(poly, s, np.linspace(0.0, s[-1], n))
 
 
 def milestones_along(
@@ -296,10 +305,7 @@ def _route(floor, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
 
 def _crosses(floor, target: int, pts: np.ndarray) -> bool:
     """Whether the polyline (P, 2) passes over the target's solid footprint (5 cm samples)."""
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    q = np.linspace(0.0, s[-1], max(2, int(s[-1] / 0.05) + 1))
-    dense = np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], axis=1)
+    dense = _resample(pts, 0.05, most=np.iinfo(np.int32).max)
     return bool(floor.hits(floor.blocked(radius=0.0, only=target), dense).any())
 
 
@@ -335,16 +341,12 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     clips' largest step: 0.111 m); the far part of a long leg, walked at ``SPEED``, joined a slower
     sampled near part; and from behind a chair it walked straight through it, the push-out then
     sweeping a knee round 140 degrees in 10 frames."""
-    from hoigen.data.clips import SIT
-
     floor = getattr(ctx.field, "floor", None)
     sits = leg.goal_action == SIT
     roots = []
     for i, (r, st) in enumerate(zip(ms.roots, ms.states, strict=True)):
         walking = np.isin(st[:, STYLE_PIVOT].argmax(1), (IDLE, WALK))
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], walking.astype(np.int8), [0]])))
-        spans = list(zip(edges[::2], edges[1::2] - 1, strict=True))  # inclusive (first, last)
-        a, b = max(spans, key=lambda ab: ab[1] - ab[0], default=(0, 0))
+        a, b = max(contact_runs(walking), key=lambda ab: ab[1] - ab[0], default=(0, 0))
         if b - a < 2:
             roots.append(r)
             continue
@@ -360,12 +362,11 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
         if not redo:  # the sampled walk as it is: its own pace is the data's (held-out FD)
             roots.append(r)
             continue
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        s = _arc_lengths(pts)
         if s[-1] < 1e-6:
             roots.append(r)
             continue
-        q = s[-1] * _pace_profile(b - a)
-        moved = np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], axis=1)  # (n, 2)
+        moved = _points_at(pts, s, s[-1] * _pace_profile(b - a))  # (n, 2)
         tangent = moved[2:] - moved[:-2]  # (n - 2, 2) central differences at the interior points
         norm = np.linalg.norm(tangent, axis=1, keepdims=True)
         r = r.copy()

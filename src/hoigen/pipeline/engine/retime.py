@@ -21,6 +21,7 @@ import numpy as np
 
 from hoigen.data.windows import FPS
 from hoigen.geometry import planar
+from hoigen.pipeline.body.foot_cleanup import contact_runs
 
 PELVIS_SPEED = 0.7  # m/s: the clips' fastest rise is 0.74, their fastest drop 0.65
 MAX_STRETCH = 3.0  # a step lasts at most this many frames
@@ -34,10 +35,9 @@ def durations(pelvis_height: np.ndarray) -> np.ndarray:
     speed = np.abs(np.diff(np.asarray(pelvis_height, np.float64))) * FPS  # (T - 1,) m/s
     d = np.clip(speed / PELVIS_SPEED, 1.0, MAX_STRETCH)
     excess = d - 1.0
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], (excess > 0).astype(np.int8), [0]])))
-    for a, b in zip(edges[::2], edges[1::2], strict=True):  # runs [a, b)
-        total = excess[a:b].sum()
-        excess[a:b] *= round(total) / total if total > 0 else 0.0
+    for a, b in contact_runs(excess > 0):  # inclusive
+        total = excess[a : b + 1].sum()
+        excess[a : b + 1] *= round(total) / total
     return 1.0 + excess
 
 

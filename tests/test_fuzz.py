@@ -143,6 +143,7 @@ def test_a_hoigen_error_is_one_line_whatever_it_quotes():
     assert str(e) == "f\\ng.obj: a\\nb\\x00c\\r" and len(str(e).splitlines()) == 1
 
 
+@pytest.mark.slow  # the long-run script through a shell and a fresh interpreter: about 3 s
 def test_fuzz_sh_prints_the_table(tmp_path):
     import subprocess
 

@@ -354,10 +354,10 @@ def contact_sheet(path: Path, seqs, piece: Piece, title: str, flags: list[list[s
         marks = _key_frames(seq, piece.goals.action_index)
         for v, (view, axis) in enumerate(views):
             ax = axes[2 * s + v][0]
-            x0 = 0.0
+            x0, hs = 0.0, (surface - centre) @ axis  # (N,) the object along the view's horizontal
             for name, t in marks:
                 p = seq.positions[t]  # (22, 3)
-                hs, hp = (surface - centre) @ axis, (p - centre) @ axis
+                hp = (p - centre) @ axis
                 lo = min(hs.min(), hp.min()) - 0.1
                 hi = max(hs.max(), hp.max(), lo + 1.2) + 0.1
                 shift = x0 - lo

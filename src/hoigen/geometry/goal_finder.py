@@ -158,15 +158,23 @@ class _Grid:
         return np.stack([self.c0[0] + i * self.res, self.c0[2] + k * self.res], axis=-1)
 
 
-def _grid_from_mesh(vertices_local: np.ndarray, faces: np.ndarray) -> _Grid:
-    # 1. surface samples (every surface point within 2/3 of a voxel of one), 2. bin them
-    pts, _ = sample_triangles(vertices_local[faces], RESOLUTION / 3)
+def grid_from_samples(points: np.ndarray, lo: np.ndarray, floor: float) -> _Grid:
+    """The occupancy of (P, 3) local surface samples (spacing at most RESOLUTION / 3) binned into
+    RESOLUTION voxels from the corner ``lo`` (3,) (at most the samples' minimum), two free voxels of
+    padding around; ``floor`` is the local height of the floor the heights are measured from."""
     pad = 2
-    lo = vertices_local[np.unique(faces)].min(axis=0)
-    idx = np.floor((pts - lo) / RESOLUTION).astype(np.int64) + pad
+    idx = np.floor((points - lo) / RESOLUTION).astype(np.int64) + pad
     occ = np.zeros(tuple(idx.max(axis=0) + pad + 1), bool)
     occ[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-    return _Grid(occ, lo + (0.5 - pad) * RESOLUTION, RESOLUTION, lo[1])
+    return _Grid(occ, lo + (0.5 - pad) * RESOLUTION, RESOLUTION, floor)
+
+
+def _grid_from_mesh(vertices_local: np.ndarray, faces: np.ndarray) -> _Grid:
+    # 1. surface samples (every surface point within 2/3 of a voxel of one), 2. bin them; the floor is
+    #    the object's lowest point
+    pts, _ = sample_triangles(vertices_local[faces], RESOLUTION / 3)
+    lo = vertices_local[np.unique(faces)].min(axis=0)
+    return grid_from_samples(pts, lo, lo[1])
 
 
 def _grid_from_field(field: ObjectField) -> _Grid:
@@ -478,7 +486,6 @@ def find_goals(
         raise ValueError(f"action must be 'sit' or 'lie', got {action!r}")
     if max_goals < 1:
         raise ValueError(f"max_goals must be >= 1, got {max_goals}")
-    spec = SPECS[action]
     # 1. occupancy in the local frame
     if field is not None:
         local_to_world = field.local_to_world
@@ -490,10 +497,10 @@ def find_goals(
         vertices = np.asarray(mesh.vertices, dtype=np.float64)
         local = (vertices - local_to_world[:3, 3]) @ local_to_world[:3, :3]  # R^T (v - t)
         grid = _grid_from_mesh(local, np.asarray(mesh.faces, dtype=np.int64))
-    # 2-5. surfaces and goals in the local frame
-    seat = _seat_map(grid, spec)
-    p, h, d, score = (_sit_goals if action == "sit" else _lie_goals)(grid, seat, spec)
-    if len(p) == 0:
+    # 2-6. surfaces and goals in the local frame
+    pos, fwd, score = local_goals(grid, action, max_goals)
+    if len(pos) == 0:
+        spec = SPECS[action]
         what = "sit on" if action == "sit" else "lie on"
         size = f"{spec.length:g} x {spec.width:g} m"
         raise HoigenError(
@@ -502,15 +509,31 @@ def find_goals(
             f"{spec.clearance:g} m free above it)",
             mesh_path,
         )
-    # 6. pelvis height, suppression, world frame
-    kept = _nms(p, d, score, max_goals)
-    kept = kept[:1] + [i for i in kept[1:] if score[i] > 0.0]  # heavily penalised alternatives go
+    # the world frame
     rot, trans = local_to_world[:3, :3], local_to_world[:3, 3]
     goals = []
-    for i in kept:
-        pos = rot @ np.array([p[i, 0], h[i] + spec.pelvis_above, p[i, 1]]) + trans
-        fwd = rot @ np.array([d[i, 0], 0.0, d[i, 1]])
-        fwd[1] = 0.0
-        fwd /= max(np.linalg.norm(fwd), 1e-12)
-        goals.append(Goal(position=pos, forward=fwd, score=float(score[i]), action=action))
+    for i in range(len(pos)):
+        f = rot @ fwd[i]
+        f[1] = 0.0
+        f /= max(np.linalg.norm(f), 1e-12)
+        goals.append(Goal(position=rot @ pos[i] + trans, forward=f, score=float(score[i]), action=action))
     return goals
+
+
+def local_goals(grid: _Grid, action: str, max_goals: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps 2-6 of the module docstring on an occupancy grid: the kept goals in the grid's frame.
+
+    Returns (K, 3) pelvis positions, (K, 3) horizontal unit forwards and (K,) scores, best first
+    (K = 0: no usable surface; at most ``max_goals``).
+    """
+    spec = SPECS[action]
+    seat = _seat_map(grid, spec)
+    p, h, d, score = (_sit_goals if action == "sit" else _lie_goals)(grid, seat, spec)
+    if len(p) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    # pelvis height, suppression
+    kept = _nms(p, d, score, max_goals)
+    kept = kept[:1] + [i for i in kept[1:] if score[i] > 0.0]  # heavily penalised alternatives go
+    pos = np.stack([p[kept, 0], h[kept] + spec.pelvis_above, p[kept, 1]], axis=-1)
+    fwd = np.stack([d[kept, 0], np.zeros(len(kept)), d[kept, 1]], axis=-1)
+    return pos, fwd, score[kept].astype(np.float64)

@@ -207,6 +207,11 @@ def _seat_map(grid: _Grid, spec: SurfaceSpec) -> np.ndarray:
     return np.where(top >= 0, grid.c0[1] + top * grid.res, np.nan)
 
 
+def surface_columns(grid: _Grid, action: str) -> int:
+    """How many (x, z) columns of the grid hold a surface usable for ``action`` (step 2)."""
+    return int(np.count_nonzero(~np.isnan(_seat_map(grid, SPECS[action]))))
+
+
 def _support(seat: np.ndarray, cells: np.ndarray, window: tuple[int, int], tol: float) -> np.ndarray:
     """Fraction of the (wx, wz) window (odd sizes) of cells centred on each (N, 2) cell within ``tol`` of
     its height."""
@@ -286,7 +291,8 @@ def _candidates(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, along_x: bool)
 
 
 def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
-    """(M, 2) local pelvis xz, (M,) surface height, (M, 2) facing, (M,) score of every valid sit."""
+    """(M, 2) local pelvis xz, (M,) surface height, (M, 2) facing, (M,) score and (M,) backrest fraction of
+    every valid sit."""
     cells = _candidates(grid, seat, spec, along_x=True)
     ang = np.arange(8) * np.pi / 4
     dirs = np.stack([np.sin(ang), np.cos(ang)], axis=-1)  # (8, 2) yaw 0 = +Z
@@ -365,11 +371,12 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
         j = np.argmin(dist, axis=1)
         toward = to_front[np.arange(len(p)), j] / np.maximum(dist[np.arange(len(p)), j], 1e-9)[:, None]
         score = score + ROOM_BONUS * ((b < 0.5) & (np.sum(toward * d, axis=1) > 0.5))
-    return p, h, d, score
+    return p, h, d, score, b
 
 
 def _lie_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
-    """(M, 2) local pelvis xz, (M,) surface height, (M, 2) forward, (M,) score of every valid lie."""
+    """(M, 2) local pelvis xz, (M,) surface height, (M, 2) forward, (M,) score and (M,) zeros (no backrest)
+    of every valid lie."""
     ps, hs, ds, ss = [], [], [], []
     for along_x in (True, False):
         cells = _candidates(grid, seat, spec, along_x)
@@ -416,8 +423,9 @@ def _lie_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
         ds += [-head, head[unsure]]
         ss += [score, score[unsure] - 0.4 * confidence[unsure] - 0.01]
     if not ps:
-        return np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), np.zeros(0)
-    return np.concatenate(ps), np.concatenate(hs), np.concatenate(ds), np.concatenate(ss)
+        return np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+    s = np.concatenate(ss)
+    return np.concatenate(ps), np.concatenate(hs), np.concatenate(ds), s, np.zeros_like(s)
 
 
 def _end_height(grid: _Grid, seat: np.ndarray, p, a, length, h) -> np.ndarray:
@@ -498,7 +506,7 @@ def find_goals(
         local = (vertices - local_to_world[:3, 3]) @ local_to_world[:3, :3]  # R^T (v - t)
         grid = _grid_from_mesh(local, np.asarray(mesh.faces, dtype=np.int64))
     # 2-6. surfaces and goals in the local frame
-    pos, fwd, score = local_goals(grid, action, max_goals)
+    pos, fwd, score, _ = local_goals(grid, action, max_goals)
     if len(pos) == 0:
         spec = SPECS[action]
         what = "sit on" if action == "sit" else "lie on"
@@ -520,20 +528,20 @@ def find_goals(
     return goals
 
 
-def local_goals(grid: _Grid, action: str, max_goals: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def local_goals(grid: _Grid, action: str, max_goals: int):
     """Steps 2-6 of the module docstring on an occupancy grid: the kept goals in the grid's frame.
 
-    Returns (K, 3) pelvis positions, (K, 3) horizontal unit forwards and (K,) scores, best first
-    (K = 0: no usable surface; at most ``max_goals``).
+    Returns (K, 3) pelvis positions, (K, 3) horizontal unit forwards, (K,) scores and (K,) backrest
+    fractions (step 4's b; 0 for lie), best first (K = 0: no usable surface; at most ``max_goals``).
     """
     spec = SPECS[action]
     seat = _seat_map(grid, spec)
-    p, h, d, score = (_sit_goals if action == "sit" else _lie_goals)(grid, seat, spec)
+    p, h, d, score, b = (_sit_goals if action == "sit" else _lie_goals)(grid, seat, spec)
     if len(p) == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0)
     # pelvis height, suppression
     kept = _nms(p, d, score, max_goals)
     kept = kept[:1] + [i for i in kept[1:] if score[i] > 0.0]  # heavily penalised alternatives go
     pos = np.stack([p[kept, 0], h[kept] + spec.pelvis_above, p[kept, 1]], axis=-1)
     fwd = np.stack([d[kept, 0], np.zeros(len(kept)), d[kept, 1]], axis=-1)
-    return pos, fwd, score[kept].astype(np.float64)
+    return pos, fwd, score[kept].astype(np.float64), b[kept].astype(np.float64)

@@ -41,6 +41,11 @@ MAX_NAME_BYTES = 255
 # a coordinate (metres) or an angle (degrees) past this is garbage: a room is tens of metres across,
 # and squaring or chaining such numbers loses every digit or overflows downstream
 MAX_NUMBER = 1e4
+# a room mesh (hoigen.io.room): a scanned flat of a few rooms is a few million triangles and a few
+# hundred MB of PLY; a room wider than this in metres is a unit mistake or a whole building
+MAX_ROOM_BYTES = 1 << 30
+MAX_ROOM_FACES = 5_000_000
+MAX_ROOM_METRES = 25.0
 # a string with one of these breaks a one-line message or a filesystem call
 _CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 

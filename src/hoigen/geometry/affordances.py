@@ -1,0 +1,344 @@
+"""Where a person can sit and lie in a whole room, from its geometry alone: one unsegmented triangle mesh.
+
+Conventions: right-handed, +Y up, metres, the floor at y = 0 (``hoigen.io.room`` brings any file there);
+yaw about +Y counter-clockwise seen from above, 0 = facing +Z. Arrays: vertices (V, 3) float, faces
+(F, 3) int. A goal is what the annotated furniture has (``goal_finder``): the pelvis position and a
+horizontal unit forward (sit: the way the person faces; lie: along the surface, head end -> feet).
+
+Algorithm
+1. Surface samples (``room_samples``): triangles with every edge under ``VERTEX_EDGE`` (a scan's or a
+   subdivided mesh's) are covered by their vertices, the rest by ``sample_triangles`` (spacing
+   RESOLUTION / 3 as goal_finder; coarser on the floor and on walls); samples under ``FLOOR_SKIN`` (the
+   floor slab) and over ``TOP`` (the ceiling) are left out of the furniture.
+2. One occupancy grid of the room in world axes (RESOLUTION voxels). Wall columns: (x, z) columns
+   occupied over ``WALL_FILL`` of the heights up to ``TOP`` (walls, the sides of tall cupboards); they
+   stay obstacles but are cut out of the furniture, so a sofa pushed against a wall is a piece of its own.
+3. Pieces: the 26-connected components of the rest (a chair touching a table merges with it: the
+   headroom test of step 5 still sees the table top). Each piece's faces are those with a sample in it.
+4. The piece's own axes: the yaw of its side faces' normals, mod 90 degrees (the area-weighted circular
+   mean of 4 yaw), so the 8 headings of goal_finder follow a piece turned by any angle.
+5. Per piece, goal_finder's search (``local_goals``) on the room's samples within ``CROP`` of the
+   piece, in the piece's axes, with the room's floor: walls, tables and neighbours are in that grid,
+   so a seat under a table has no headroom and a seat facing a wall no leg room. Goals whose
+   surface is not on the piece (a neighbour inside the crop) are dropped; lie runs on pieces at least
+   ``LIE_MIN_LENGTH`` long.
+6. Reachability on a floor map (``FLOOR_CELL`` cells): obstacles are columns with geometry between
+   ``FLOOR_SKIN`` and ``BODY_HEIGHT``; the free floor (where there is a floor: samples under
+   ``FLOOR_SKIN``, or anywhere for a lone object) shrunk by ``BODY_RADIUS``; its largest 8-connected
+   region is the room's walkable floor. A sit needs that floor 0.45-0.9 m ahead of the pelvis, a lie
+   0.5-1.2 m to one side.
+7. Numbering: by score, best first (ties by position), 1-based.
+
+Every step is a pure function of the arrays: the same room gives the same affordances, bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from hoigen.errors import HoigenError
+from hoigen.geometry.goal_finder import RESOLUTION, SPECS, grid_from_samples, local_goals
+from hoigen.geometry.object_field import sample_triangles
+
+VERTEX_EDGE = 0.02  # a triangle with shorter edges lies within 1.2 cm of a vertex: its vertices cover it
+FLOOR_SKIN = 0.02  # samples lower than this above the floor are the floor
+WALL_SPAN = 1.5  # metres: a face spanning this much height is a wall's (or a tall cupboard's side)
+TOP = 2.0  # metres: geometry above belongs to walls, ceilings and lamps, never to a seat
+WALL_FILL = 0.85  # a column occupied over this fraction of the heights up to TOP is a wall
+CROP = 0.8  # metres of room around a piece in its search grid: backrest, thigh and leg room, lie ends
+MIN_PIECE_VOXELS = 8  # smaller components are debris (a scan's floaters)
+LIE_MIN_LENGTH = 1.4  # a piece shorter than this along its longer axis holds no lie goal
+MAX_GOALS = 8  # per piece and action, as goal_finder
+FLOOR_CELL = 0.05  # metres, the floor map's cells
+BODY_HEIGHT = 1.8  # geometry below this blocks a walking person
+BODY_RADIUS = 0.2  # the free floor shrinks by this: where a person's centre can stand
+LONE_MARGIN = 1.5  # metres of open floor around a mesh with no floor of its own
+MAX_CELLS = 100_000_000  # the room grid's voxels: 25 x 25 m of 2.5 cm voxels up to TOP is 80 million
+GRID_OFFSET = 0.37  # the grids start this fraction of a voxel off the geometry's round numbers
+SIT_AHEAD = (0.45, 0.9)  # metres ahead of the pelvis where a sitter's approach must be walkable floor
+LIE_SIDE = (0.5, 1.2)  # metres to a side of the pelvis where a lier's approach must be
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One connected piece of furniture (or several touching ones).
+
+    faces : (K,) int64 indices into the room's faces: the piece's triangles (its interaction target;
+        the rest of the room is its obstacles).
+    yaw : float, radians: the piece's own axes are the world's turned by this about +Y.
+    lo, hi : (3,) float64 world bounds of its occupancy.
+    """
+
+    faces: np.ndarray
+    yaw: float
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+@dataclass(frozen=True)
+class Affordance:
+    """One place to sit or lie, in the world frame.
+
+    number : int, 1-based, best first.
+    action : "sit" or "lie".
+    position : (3,) float64 pelvis position.
+    forward : (3,) float64 horizontal unit facing (lie: head -> feet along the surface).
+    backrest : bool, a sit with a backrest behind it (which set its facing); False for lie.
+    score : float, goal_finder's score (comparable within one action).
+    piece : int, index into ``Affordances.pieces``.
+    """
+
+    number: int
+    action: str
+    position: np.ndarray
+    forward: np.ndarray
+    backrest: bool
+    score: float
+    piece: int
+
+    @property
+    def yaw(self) -> float:
+        """Heading in radians about +Y, 0 = facing +Z."""
+        return float(np.arctan2(self.forward[0], self.forward[2]))
+
+
+@dataclass(frozen=True)
+class FloorMap:
+    """The top view: cell (i, k) has centre ``origin + (i, k) * cell`` (world x, z).
+
+    obstacle : (X, Z) bool, geometry between FLOOR_SKIN and BODY_HEIGHT.
+    walkable : (X, Z) bool, where a person's centre can stand and reach the room's main floor.
+    """
+
+    origin: np.ndarray
+    cell: float
+    obstacle: np.ndarray
+    walkable: np.ndarray
+
+    def at(self, xz: np.ndarray) -> np.ndarray:
+        """``walkable`` at (..., 2) world xz points (False outside the map)."""
+        i = np.rint((xz[..., 0] - self.origin[0]) / self.cell).astype(np.int64)
+        k = np.rint((xz[..., 1] - self.origin[1]) / self.cell).astype(np.int64)
+        ok = (i >= 0) & (i < self.walkable.shape[0]) & (k >= 0) & (k < self.walkable.shape[1])
+        return ok & self.walkable[np.where(ok, i, 0), np.where(ok, k, 0)]
+
+
+@dataclass(frozen=True)
+class Affordances:
+    """Everything found in a room: ``items`` best first (``items[n - 1].number == n``)."""
+
+    items: tuple[Affordance, ...]
+    pieces: tuple[Piece, ...]
+    floor: FloorMap
+
+    def faces_of(self, a: Affordance) -> np.ndarray:
+        """(K,) face indices of the piece ``a`` lies on."""
+        return self.pieces[a.piece].faces
+
+    def of(self, action: str) -> list[Affordance]:
+        return [a for a in self.items if a.action == action]
+
+
+# ---------------------------------------------------------------------------------------------- samples
+def room_samples(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P, 3) surface samples and (P,) int64 the face of each (a vertex: the first small face using it).
+
+    Every surface point of the furniture lies within 2/3 of a voxel of a sample (goal_finder's rule).
+    Small triangles are covered by their shared vertices (a 1,000,000-face scan costs about its vertex
+    count); the floor only feeds the floor map (a FLOOR_CELL / 2 lattice) and what lies under it
+    nothing; walls (faces spanning WALL_SPAN in height) take a RESOLUTION / 2 lattice: they need no
+    seat-map detail, and in a room built of big faces they hold most of the area.
+    """
+    tri = vertices[faces]  # (F, 3, 3)
+    edge = np.linalg.norm(tri[:, [1, 2, 0]] - tri[:, [2, 0, 1]], axis=-1).max(axis=1)
+    y0, y1 = tri[..., 1].min(axis=1), tri[..., 1].max(axis=1)
+    small = edge <= VERTEX_EDGE
+    used, first = np.unique(faces[small].ravel(), return_index=True)
+    out = [(vertices[used], np.flatnonzero(small)[first // 3])]
+    big = ~small & (y1 >= -FLOOR_SKIN)
+    floor = big & (y1 < FLOOR_SKIN)
+    wall = big & ~floor & (y1 - y0 >= WALL_SPAN)
+    for which, spacing in (
+        (floor, FLOOR_CELL / 2),
+        (wall, RESOLUTION / 2),
+        (big & ~floor & ~wall, RESOLUTION / 3),
+    ):
+        rows = np.flatnonzero(which)
+        pts, face = sample_triangles(tri[rows], spacing)
+        out.append((pts, rows[face]))
+    return np.concatenate([o[0] for o in out]), np.concatenate([o[1] for o in out])
+
+
+# ---------------------------------------------------------------------------------------------- pieces
+def _piece_yaw(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Yaw (radians, in [-pi/4, pi/4)) of a piece's axes from its faces' horizontal normals."""
+    tri = vertices[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # (K, 3), length = 2 area
+    w = np.hypot(n[:, 0], n[:, 2])  # area times the horizontal part: the side faces weigh
+    phi = np.arctan2(n[:, 0], n[:, 2])
+    z = np.sum(w * np.exp(4j * phi))
+    return float(np.angle(z) / 4) if abs(z) > 1e-12 else 0.0
+
+
+def _floor_map(pts: np.ndarray) -> FloorMap:
+    """The floor map around the samples (LONE_MARGIN beyond them): obstacles, and the walkable main floor.
+
+    The floor is where samples lie within FLOOR_SKIN of y = 0; a mesh with less than a square metre of
+    it outside the obstacles (a lone chair, a sofa's flat bottom) stands on open floor everywhere.
+    """
+    lo = pts[:, [0, 2]].min(axis=0) - LONE_MARGIN
+    shape = tuple(np.floor((pts[:, [0, 2]].max(axis=0) + LONE_MARGIN - lo) / FLOOR_CELL + 1.5).astype(int))
+    idx = np.floor((pts[:, [0, 2]] - lo) / FLOOR_CELL + 0.5).astype(np.int64)
+    y = pts[:, 1]
+    obstacle = np.zeros(shape, bool)
+    block = (y >= FLOOR_SKIN) & (y <= BODY_HEIGHT)
+    obstacle[idx[block, 0], idx[block, 1]] = True
+    floor = np.zeros(shape, bool)
+    on = np.abs(y) < FLOOR_SKIN
+    floor[idx[on, 0], idx[on, 1]] = True
+    floor = ndimage.binary_closing(floor, iterations=2)  # a scan's holes in the floor
+    if np.count_nonzero(floor & ~obstacle) * FLOOR_CELL**2 < 1.0:
+        floor = np.ones(shape, bool)
+    r = int(np.ceil(BODY_RADIUS / FLOOR_CELL))
+    disk = np.hypot(*np.mgrid[-r : r + 1, -r : r + 1]) <= r
+    free = ndimage.binary_erosion(floor & ~obstacle, structure=disk, border_value=0)
+    labels, n = ndimage.label(free, structure=np.ones((3, 3), bool))
+    walkable = free
+    if n > 1:
+        sizes = np.bincount(labels.ravel(), minlength=n + 1)
+        sizes[0] = 0
+        walkable = labels == int(np.argmax(sizes))
+    return FloorMap(lo.astype(np.float64), FLOOR_CELL, obstacle, walkable)
+
+
+def _reachable(floor: FloorMap, pos: np.ndarray, fwd: np.ndarray, action: str) -> np.ndarray:
+    """(K,) whether each goal's approach (ahead for sit, to a side for lie) is on the walkable floor."""
+    xz, d = pos[:, [0, 2]], fwd[:, [0, 2]]
+    if action == "sit":
+        t = np.linspace(*SIT_AHEAD, 10)
+        q = xz[:, None] + t[None, :, None] * d[:, None]  # (K, T, 2)
+    else:
+        t = np.linspace(*LIE_SIDE, 8)
+        n = np.stack([-d[:, 1], d[:, 0]], axis=-1)
+        q = xz[:, None] + np.concatenate([t, -t])[None, :, None] * n[:, None]
+    return floor.at(q).any(axis=1)
+
+
+# ---------------------------------------------------------------------------------------------- search
+def find_affordances(vertices, faces) -> Affordances:
+    """Seats and lying surfaces of a room (or of one piece of furniture) from its geometry alone.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, world frame (+Y up, metres, floor at y = 0).
+    faces : (F, 3) int.
+
+    Returns
+    -------
+    Affordances
+        Its ``items`` best first (maybe none), the ``pieces`` they lie on and the floor map.
+
+    Raises
+    ------
+    HoigenError
+        When nothing stands above the floor, or the room's grid would pass ``MAX_CELLS``.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    pts, pface = room_samples(vertices, faces)
+    # 1. the room's grid in world axes (above the floor skin, up to TOP)
+    lo = pts.min(axis=0) - GRID_OFFSET * RESOLUTION
+    lo[1] = FLOOR_SKIN
+    idx = np.floor((pts - lo) / RESOLUTION).astype(np.int64)
+    ny = int(np.ceil((TOP - FLOOR_SKIN) / RESOLUTION))
+    shape = (int(idx[:, 0].max()) + 1, ny, int(idx[:, 2].max()) + 1)
+    if shape[0] * shape[1] * shape[2] > MAX_CELLS:
+        raise HoigenError(
+            f"the room is too large to search ({shape[0] * RESOLUTION:.0f} x {shape[2] * RESOLUTION:.0f} m)"
+        )
+    inside = (idx[:, 1] >= 0) & (idx[:, 1] < ny)
+    occ = np.zeros(shape, bool)
+    occ[idx[inside, 0], idx[inside, 1], idx[inside, 2]] = True
+    if not occ.any():
+        raise HoigenError("nothing stands above the floor (no furniture to sit or lie on)")
+    # 2. walls out of the furniture; 3. the pieces
+    wall = occ.mean(axis=1) >= WALL_FILL  # (X, Z)
+    labels, n = ndimage.label(occ & ~wall[:, None, :], structure=np.ones((3, 3, 3), bool))
+    sample_label = np.zeros(len(pts), np.int64)
+    sample_label[inside] = labels[idx[inside, 0], idx[inside, 1], idx[inside, 2]]
+    face_label = np.zeros(len(faces), np.int64)
+    np.maximum.at(face_label, pface, sample_label)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    # 6. the floor map; a 1 m tile index of the samples, for the crops
+    floor = _floor_map(pts)
+    keep = (pts[:, 1] >= FLOOR_SKIN) & (pts[:, 1] <= TOP + CROP)
+    cpts = pts[keep]
+    tile = np.floor(cpts[:, [0, 2]] - lo[[0, 2]]).astype(np.int64)  # 1 m tiles
+    ntz = int(tile[:, 1].max()) + 1
+    tid = tile[:, 0] * ntz + tile[:, 1]
+    order = np.argsort(tid, kind="stable")
+    cpts, tid = cpts[order], tid[order]
+    found = []  # (action, score, pos, fwd, backrest, piece index)
+    pieces: list[Piece] = []
+    objs = ndimage.find_objects(labels)
+    for lab in range(1, n + 1):
+        if sizes[lab] < MIN_PIECE_VOXELS:
+            continue
+        sl = objs[lab - 1]
+        p_lo = lo + np.array([s.start for s in sl]) * RESOLUTION
+        p_hi = lo + np.array([s.stop for s in sl]) * RESOLUTION
+        pf = np.flatnonzero(face_label == lab)
+        yaw = _piece_yaw(vertices, faces[pf]) if len(pf) else 0.0
+        pieces.append(Piece(pf, yaw, p_lo, p_hi))
+        k = len(pieces) - 1
+        if p_lo[1] > 0.85 or p_hi[1] < 0.18:  # no surface of the piece at a sitting height
+            continue
+        # 5. the crop around the piece, in its axes (local = R^T (p - c), floor at local y = 0)
+        t0 = np.floor(p_lo[[0, 2]] - CROP - lo[[0, 2]]).astype(int)
+        t1 = np.floor(p_hi[[0, 2]] + CROP - lo[[0, 2]]).astype(int)
+        ids = [a * ntz + b for a in range(max(t0[0], 0), t1[0] + 1) for b in range(max(t0[1], 0), t1[1] + 1)]
+        starts = np.searchsorted(tid, ids, "left")
+        stops = np.searchsorted(tid, ids, "right")
+        sel = np.concatenate([np.arange(a, b) for a, b in zip(starts, stops, strict=True)])
+        near = cpts[sel]
+        near = near[
+            np.all(near[:, [0, 2]] >= p_lo[[0, 2]] - CROP, axis=1)
+            & np.all(near[:, [0, 2]] <= p_hi[[0, 2]] + CROP, axis=1)
+        ]
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # yaw about +Y (local -> world)
+        centre = np.array([0.5 * (p_lo[0] + p_hi[0]), 0.0, 0.5 * (p_lo[2] + p_hi[2])])
+        local = (near - centre) @ rot  # R^T (p - c)
+        piece_local = (pts[sample_label == lab] - centre) @ rot
+        extent = piece_local.max(axis=0) - piece_local.min(axis=0)
+        g_lo = local.min(axis=0) - GRID_OFFSET * RESOLUTION
+        grid = grid_from_samples(local, g_lo, 0.0)
+        for action in ("sit", "lie"):
+            if action == "lie" and max(extent[0], extent[2]) < LIE_MIN_LENGTH:
+                continue
+            pos, fwd, score, back = local_goals(grid, action, MAX_GOALS)
+            if not len(pos):
+                continue
+            pos, fwd = pos @ rot.T + centre, fwd @ rot.T
+            fwd[:, 1] = 0.0
+            fwd /= np.linalg.norm(fwd, axis=1, keepdims=True)
+            ok = _on_piece(labels, lo, pos, action, lab) & _reachable(floor, pos, fwd, action)
+            found += [(action, score[i], pos[i], fwd[i], bool(back[i] >= 0.5), k) for i in np.flatnonzero(ok)]
+    # 7. best first, ties by position: the numbering is a function of the room
+    found.sort(key=lambda f: (-f[1], f[0], *np.round(f[2], 6)))
+    items = tuple(Affordance(i + 1, a, p, d, b, float(s), k) for i, (a, s, p, d, b, k) in enumerate(found))
+    return Affordances(items, tuple(pieces), floor)
+
+
+def _on_piece(labels: np.ndarray, lo: np.ndarray, pos: np.ndarray, action: str, lab: int) -> np.ndarray:
+    """(K,) whether the surface under each pelvis (within a voxel around) belongs to piece ``lab``."""
+    surface = pos - np.array([0.0, SPECS[action].pelvis_above, 0.0])
+    base = np.floor((surface - lo) / RESOLUTION).astype(np.int64)
+    off = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    q = base[:, None] + off[None]  # (K, 27, 3)
+    ok = np.all((q >= 0) & (q < labels.shape), axis=-1)
+    q = np.where(ok[..., None], q, 0)
+    return np.any(ok & (labels[q[..., 0], q[..., 1], q[..., 2]] == lab), axis=1)

@@ -1,0 +1,256 @@
+"""Read any room: one mesh (or many nodes, merged) in any up axis, units and floor height -> hoigen's frame.
+
+hoigen's world frame: right-handed, +Y up, metres, the floor at y = 0. A file's frame is found from
+its geometry (each part can be given instead):
+
+- up axis, +Y or +Z (a Z-up file turns as ``hoigen.io.mesh.UP_AXES``, its -Y front facing +Z): the one
+  under which the mesh offers more surface to sit on (goal_finder's seat map: a patch at sitting
+  height with headroom), the horizontal face area breaking a tie (a mesh with no seat). Face areas
+  alone mislead: a room's two long walls can outweigh its floor, a chair's backrest its seat;
+- the floor: the lowest large horizontal layer (faces within 10 degrees of level covering at least
+  FLOOR_COVER of the footprint), or the top of a slab up to SLAB metres above it; a lone object
+  without one stands on its lowest point;
+- units, metres, centimetres or millimetres: the one that puts the height above the floor nearest
+  a typical room's (ROOM_HEIGHT) or, without a floor, a typical piece of furniture's, within the
+  plausible range (a chair 0.9 m = 90 cm = 900 mm).
+
+``file_to_world`` (4x4, column vectors) = scale(units) @ translate(0, -floor, 0) @ rotate(up axis);
+world vertices are rounded to 1 micrometre, so the same room in other axes, units or floor heights
+reads to the same numbers, bit for bit (and the same affordances).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hoigen.errors import HoigenError
+from hoigen.geometry.goal_finder import grid_from_samples, surface_columns
+from hoigen.io.mesh import UP_AXES, load_mesh
+from hoigen.io.untrusted import MAX_ROOM_BYTES, MAX_ROOM_FACES, MAX_ROOM_METRES, check_path
+
+ROOM_SUFFIXES = (".ply", ".obj", ".glb", ".gltf")
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+UNIT_NAMES = {"m": "metres", "cm": "centimetres", "mm": "millimetres"}
+LEVEL = np.cos(np.deg2rad(10.0))  # a face this close to horizontal is level
+FLOOR_COVER = 0.25  # a floor layer covers at least this fraction of the footprint's bounding box
+SLAB = 0.3  # metres: a floor slab's top is at most this above its bottom
+# metres above the floor: (typical, lowest, highest) of a room (floor to ceiling or furniture top)
+# and of a lone piece of furniture
+ROOM_HEIGHT = (2.6, 0.4, 8.0)
+OBJECT_HEIGHT = (0.8, 0.1, 4.0)
+LAYERS = 500  # height bins of the floor search over the mesh's height
+DECIMALS = 6  # world vertices are rounded to micrometres
+
+
+@dataclass(frozen=True)
+class Frame:
+    """How a file's coordinates map to hoigen's world frame, and where each part came from.
+
+    up_axis : "y" or "z"; units : "m", "cm" or "mm"; floor : float, the floor's height along the up
+    axis in file units; has_floor : whether a floor layer was found (else the lowest point);
+    up_source, units_source : "detected" or "given" (the floor is always detected);
+    file_to_world : (4, 4) float64.
+    """
+
+    up_axis: str
+    up_source: str
+    units: str
+    units_source: str
+    floor: float
+    has_floor: bool
+    file_to_world: np.ndarray
+
+    def describe(self) -> str:
+        where = "floor" if self.has_floor else "lowest point"
+        return (
+            f"{self.up_axis.upper()} up ({self.up_source}), {UNIT_NAMES[self.units]} ({self.units_source}), "
+            f"{where} at {self.floor:.1f} {self.units} (detected)"
+        )
+
+    def as_dict(self) -> dict:
+        return {
+            "up_axis": self.up_axis,
+            "up_source": self.up_source,
+            "units": self.units,
+            "units_source": self.units_source,
+            "floor": self.floor,
+            "has_floor": self.has_floor,
+            "file_to_world": self.file_to_world.tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class Room:
+    """A room in hoigen's world frame: vertices (V, 3) float64, faces (F, 3) int64, and its frame."""
+
+    path: Path
+    vertices: np.ndarray
+    faces: np.ndarray
+    frame: Frame
+
+    @property
+    def file_to_world(self) -> np.ndarray:
+        return self.frame.file_to_world
+
+    def describe(self) -> str:
+        """One line: 'room.ply: Z up (detected), centimetres (detected), floor at 130.0 cm (detected),
+        1,000,000 faces'."""
+        return f"{self.path.name}: {self.frame.describe()}, {len(self.faces):,} faces"
+
+
+def _level_faces(v: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heights (K,) of the centroids and areas (K,) of the level faces of Y-up vertices (V, 3)."""
+    tri = v[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(n, axis=1)
+    level = np.abs(n[:, 1]) >= LEVEL * np.maximum(area2, 1e-300)
+    return tri[level, :, 1].mean(axis=1), 0.5 * area2[level]
+
+
+def _floor_layers(v: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(L,) heights of the large level layers of Y-up vertices, lowest first (empty: none)."""
+    y, area = _level_faces(v, faces)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    width = max(hi[1] - lo[1], 1e-12) / LAYERS
+    b = np.minimum(((y - lo[1]) / width).astype(np.int64), LAYERS - 1)
+    hist = np.bincount(b, weights=area, minlength=LAYERS)
+    near = hist + np.r_[0.0, hist[:-1]] + np.r_[hist[1:], 0.0]  # a layer on a bin edge
+    cover = FLOOR_COVER * (hi[0] - lo[0]) * (hi[2] - lo[2])
+    big = np.flatnonzero((near >= cover) & (near >= np.r_[0.0, near[:-1]]) & (near >= np.r_[near[1:], 0.0]))
+    heights = []
+    for k in big:  # the area-weighted mean height of each layer's faces
+        m = np.abs(b - k) <= 1
+        heights.append(float(np.sum(y[m] * area[m]) / np.sum(area[m])))
+    return np.array(sorted(set(heights)))
+
+
+def _units(height: float, has_floor: bool, given: str | None) -> str:
+    typical, low, high = ROOM_HEIGHT if has_floor else OBJECT_HEIGHT
+    if given is not None:
+        return given
+    fits = {u: abs(np.log(height * s / typical)) for u, s in UNITS.items() if low <= height * s <= high}
+    return min(fits, key=fits.get) if fits else "m"
+
+
+def _frame(v_file: np.ndarray, faces: np.ndarray, up: str, units: str | None):
+    """The frame under up axis ``up``: (up, units, floor, has_floor) and the world vertices."""
+    v = v_file @ UP_AXES[up][:3, :3].T
+    layers = _floor_layers(v, faces)
+    ymin, ymax = float(v[:, 1].min()), float(v[:, 1].max())
+    has_floor = len(layers) > 0
+    base = layers[0] if has_floor else ymin
+    unit = _units(ymax - base, has_floor, units)
+    floor = float(layers[layers <= base + SLAB / UNITS[unit]].max()) if has_floor else ymin
+    return unit, floor, has_floor, v
+
+
+def _to_world(up: str, unit: str, floor: float) -> np.ndarray:
+    s = UNITS[unit]
+    shift = np.eye(4)
+    shift[1, 3] = -floor
+    return np.diag([s, s, s, 1.0]) @ shift @ UP_AXES[up]
+
+
+def _seat_columns(v_world: np.ndarray, faces: np.ndarray) -> int:
+    """Columns of the grid with a surface to sit on, of world-frame vertices (the up-axis vote)."""
+    from hoigen.geometry.affordances import room_samples
+
+    pts, _ = room_samples(v_world, faces)
+    pts = pts[(pts[:, 1] > 0.1) & (pts[:, 1] < 1.5)]  # the seat heights and their headroom
+    if not len(pts):
+        return 0
+    return surface_columns(grid_from_samples(pts, pts.min(axis=0), 0.0), "sit")
+
+
+def detect_frame(vertices, faces, up_axis: str | None = None, units: str | None = None, where=None) -> Frame:
+    """The frame of a mesh in a file's coordinates (a room or a single piece of furniture).
+
+    Parameters
+    ----------
+    vertices : (V, 3) float, faces : (F, 3) int
+        As read from the file.
+    up_axis : "y", "z" or None (detect); units : "m", "cm", "mm" or None (detect).
+    where : the file, named in errors.
+
+    Raises
+    ------
+    HoigenError
+        When the mesh has no level face at all (no floor, seat or table top to stand it on).
+    """
+    if up_axis is not None and up_axis not in UP_AXES:
+        raise HoigenError(f"the up axis must be one of {', '.join(UP_AXES)}, got {up_axis!r}", where)
+    if units is not None and units not in UNITS:
+        raise HoigenError(f"the units must be one of {', '.join(UNITS)}, got {units!r}", where)
+    v_file = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    candidates = [up_axis] if up_axis is not None else list(UP_AXES)
+    found = {}
+    for up in candidates:
+        unit, floor, has_floor, v = _frame(v_file, faces, up, units)
+        level_area = float(_level_faces(v, faces)[1].sum())
+        found[up] = (unit, floor, has_floor, level_area)
+    if all(f[3] <= 0.0 for f in found.values()):
+        raise HoigenError("no floor found (no level face: nothing to stand on, sit on or lie on)", where)
+    if len(found) > 1:
+        votes = {}
+        for up, (unit, floor, _, level_area) in found.items():
+            m = _to_world(up, unit, floor)
+            votes[up] = (_seat_columns(v_file @ m[:3, :3].T + m[:3, 3], faces), level_area)
+        up = max(votes, key=votes.get)
+    else:
+        up = candidates[0]
+    unit, floor, has_floor, _ = found[up]
+    return Frame(
+        up_axis=up,
+        up_source="given" if up_axis is not None else "detected",
+        units=unit,
+        units_source="given" if units is not None else "detected",
+        floor=floor,
+        has_floor=has_floor,
+        file_to_world=_to_world(up, unit, floor),
+    )
+
+
+def read_room(path: str | Path, up_axis: str | None = None, units: str | None = None) -> Room:
+    """Read a room (or one piece of furniture) from PLY, OBJ, GLB or glTF into hoigen's world frame.
+
+    One mesh or many nodes (merged, their transforms applied); per-object segmentation is not used.
+    Scan-like meshes (holes, duplicate vertices, no normals, non-manifold) are fine.
+
+    Raises
+    ------
+    HoigenError
+        One line naming the file: missing, unsupported suffix, over ``MAX_ROOM_BYTES`` or
+        ``MAX_ROOM_FACES``, unreadable, no faces, non-finite or degenerate vertices (``load_mesh``), no
+        floor found, or wider or taller than ``MAX_ROOM_METRES`` in its units.
+    """
+    path = check_path(path, "the room file")
+    if path.suffix.lower() not in ROOM_SUFFIXES:
+        raise HoigenError(
+            f"unsupported room format {path.suffix!r} (use one of {', '.join(ROOM_SUFFIXES)})", path
+        )
+    if path.is_file() and os.stat(path).st_size > MAX_ROOM_BYTES:
+        raise HoigenError(
+            f"the room file is {os.stat(path).st_size:,} bytes; at most {MAX_ROOM_BYTES:,}", path
+        )
+    mesh = load_mesh(path)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    if len(faces) > MAX_ROOM_FACES:
+        raise HoigenError(f"the room has {len(faces):,} faces; at most {MAX_ROOM_FACES:,} are read", path)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    frame = detect_frame(vertices, faces, up_axis, units, where=path)
+    m = frame.file_to_world
+    world = np.round(vertices @ m[:3, :3].T + m[:3, 3], DECIMALS)
+    used = world[np.unique(faces)]
+    extent = used.max(axis=0) - used.min(axis=0)
+    if np.any(extent > MAX_ROOM_METRES):
+        size = " x ".join(f"{e:,.1f}" for e in extent[[0, 2, 1]])
+        raise HoigenError(
+            f"the room is {size} m (read as {UNIT_NAMES[frame.units]}); at most {MAX_ROOM_METRES:g} m a side",
+            path,
+        )
+    return Room(path, world, faces, frame)

@@ -169,6 +169,24 @@ def _cmd_render(args) -> None:
     print(render_gif(out, [read_npz(check_path(p, "the npz file")) for p in args.npz], mesh, fps=args.fps))
 
 
+def _cmd_room_show(args) -> None:
+    from hoigen.geometry.affordances import find_affordances
+    from hoigen.io.room import read_room
+    from hoigen.io.untrusted import check_path
+    from hoigen.viz.room import affordance_lines, write_top_view
+
+    out = check_path(args.out, "--out")
+    if out.suffix.lower() != ".png":
+        raise HoigenError("--out must name a .png file", out)
+    if not out.parent.is_dir():
+        raise HoigenError("the folder of --out does not exist", out)
+    room = read_room(args.room, up_axis=args.up_axis, units=args.units)
+    found = find_affordances(room.vertices, room.faces)
+    print(room.describe())
+    print("\n".join(affordance_lines(found)) if found.items else "no place to sit or lie found")
+    print(write_top_view(out, [(found, room.describe(), None)]))
+
+
 def _cmd_evaluate(args) -> None:
     from hoigen.eval.protocol import EvalOptions, evaluate, markdown_table
     from hoigen.pipeline.request import sampling_options
@@ -553,6 +571,27 @@ def _evaluate_parser(sub) -> None:
     e.set_defaults(func=_cmd_evaluate)
 
 
+def _room_parser(sub) -> None:
+    """``hoigen room show``."""
+    room = sub.add_parser("room", help="a room mesh: its seats and lying places").add_subparsers(
+        dest="room_cmd", required=True
+    )
+    s = room.add_parser(
+        "show",
+        help="find the seats and beds of a room mesh (PLY, OBJ, GLB, glTF: one mesh, any up axis and "
+        "units) and draw them numbered on a top view",
+    )
+    s.add_argument("room", help="the room's mesh file")
+    s.add_argument("--out", required=True, help="PNG file of the top view")
+    s.add_argument(
+        "--up-axis", default=None, choices=["y", "z"], help="the file's up axis (default: detected)"
+    )
+    s.add_argument(
+        "--units", default=None, choices=["m", "cm", "mm"], help="the file's units (default: detected)"
+    )
+    s.set_defaults(func=_cmd_room_show)
+
+
 def _bench_parser(sub) -> None:
     """``hoigen bench``: seconds per stage."""
     bn = sub.add_parser("bench", help="seconds per stage for a 720-frame interaction (and a batch of 10)")
@@ -579,7 +618,7 @@ def _render_parser(sub) -> None:
 
 
 _COMMANDS = (_data_parser, _train_parser, _generate_parser, _demo_parser, _serve_parser, _view_parser,
-             _evaluate_parser, _bench_parser, _render_parser)  # fmt: skip
+             _evaluate_parser, _bench_parser, _render_parser, _room_parser)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -194,6 +194,14 @@ def _cmd_evaluate(args) -> None:
     if args.scenes is not None:
         _evaluate_scenes(args)
         return
+    if args.rooms is not None:
+        from hoigen.eval.rooms import evaluate_rooms, markdown
+
+        report = evaluate_rooms(
+            Path(args.objects), Path(args.out), args.rooms, args.seed, progress=not args.quiet
+        )
+        print(markdown(report, f"# {args.rooms} merged rooms, seed {args.seed}"))
+        return
     if args.furniture is not None:
         _evaluate_furniture(args)
         return
@@ -525,7 +533,17 @@ def _evaluate_parser(sub) -> None:
         metavar="N",
         help="instead: the scenes benchmark on N random cluttered rooms from --objects (seeded by --seed)",
     )
-    e.add_argument("--objects", default="../shared/data/objects", help="with --scenes: the furniture folder")
+    e.add_argument(
+        "--rooms",
+        type=int,
+        default=None,
+        metavar="N",
+        help="instead: the room detection benchmark (seats and beds found in N merged rooms of --objects, "
+        "in every axis, unit, floor-height and scan variant; seeded by --seed)",
+    )
+    e.add_argument(
+        "--objects", default="../shared/data/objects", help="with --scenes or --rooms: the furniture folder"
+    )
     e.add_argument(
         "--furniture",
         default=None,

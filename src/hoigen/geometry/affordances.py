@@ -20,8 +20,8 @@ Algorithm
 5. Per piece, goal_finder's search (``local_goals``) on the room's samples within ``CROP`` of the
    piece, in the piece's axes, with the room's floor: walls, tables and neighbours are in that grid,
    so a seat under a table has no headroom and a seat facing a wall no leg room. Goals whose
-   surface is not on the piece (a neighbour inside the crop) are dropped; lie runs on pieces at least
-   ``LIE_MIN_LENGTH`` long.
+   surface is not on the piece (a neighbour inside the crop) are dropped, and so are sits higher than
+   ``SEAT_MAX`` (table tops); lie runs on pieces at least ``LIE_MIN_LENGTH`` long.
 6. Reachability on a floor map (``FLOOR_CELL`` cells): obstacles are columns with geometry between
    ``FLOOR_SKIN`` and ``BODY_HEIGHT``; the free floor (where there is a floor: samples under
    ``FLOOR_SKIN``, or anywhere for a lone object) shrunk by ``BODY_RADIUS``; its largest 8-connected
@@ -50,6 +50,9 @@ TOP = 2.0  # metres: geometry above belongs to walls, ceilings and lamps, never 
 WALL_FILL = 0.85  # a column occupied over this fraction of the heights up to TOP is a wall
 CROP = 0.8  # metres of room around a piece in its search grid: backrest, thigh and leg room, lie ends
 MIN_PIECE_VOXELS = 8  # smaller components are debris (a scan's floaters)
+# the highest annotated seat surface of the furniture folder is 0.63 m; dining tables, desks and
+# counters are 0.72 m and up: in a room a higher sit surface is a table
+SEAT_MAX = 0.68
 LIE_MIN_LENGTH = 1.4  # a piece shorter than this along its longer axis holds no lie goal
 MAX_GOALS = 8  # per piece and action, as goal_finder
 FLOOR_CELL = 0.05  # metres, the floor map's cells
@@ -326,6 +329,8 @@ def find_affordances(vertices, faces) -> Affordances:
             fwd[:, 1] = 0.0
             fwd /= np.linalg.norm(fwd, axis=1, keepdims=True)
             ok = _on_piece(labels, lo, pos, action, lab) & _reachable(floor, pos, fwd, action)
+            if action == "sit":
+                ok &= pos[:, 1] - SPECS["sit"].pelvis_above <= SEAT_MAX
             found += [(action, score[i], pos[i], fwd[i], bool(back[i] >= 0.5), k) for i in np.flatnonzero(ok)]
     # 7. best first, ties by position: the numbering is a function of the room
     found.sort(key=lambda f: (-f[1], f[0], *np.round(f[2], 6)))

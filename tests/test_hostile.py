@@ -295,7 +295,7 @@ def test_a_glb_scene_node_with_a_nan_transform(capsys, tmp_path):
     scene = trimesh.Scene()
     bad = np.eye(4)
     bad[0, 3] = np.nan
-    scene.add_geometry(load_mesh(CHAIR), node_name="chair", geom_name="chair", transform=bad)
+    scene.add_geometry(load_mesh(CHAIR).to_trimesh(), node_name="chair", geom_name="chair", transform=bad)
     path = tmp_path / "scene.glb"
     path.write_bytes(scene.export(file_type="glb"))
     cli_error(

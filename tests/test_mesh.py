@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hoigen.errors import HoigenError
+from hoigen.geometry.triangle_mesh import TriangleMesh
 from hoigen.io.mesh import load_mesh, parse_placement, placement_matrix
 
 BOX_OBJ = """v 0 0 0
@@ -43,10 +44,10 @@ def test_round_trip_of_trimesh_exports(tmp_path, suffix):
     path = tmp_path / f"box{suffix}"
     box.export(path)
     mesh = load_mesh(path)
-    assert isinstance(mesh, trimesh.Trimesh)
+    assert isinstance(mesh, TriangleMesh)  # one kind of mesh whatever the format
     assert len(mesh.faces) == 12
     np.testing.assert_allclose(mesh.bounds, box.bounds, atol=1e-6)
-    np.testing.assert_allclose(abs(mesh.volume), box.volume, rtol=1e-5)
+    np.testing.assert_allclose(abs(mesh.to_trimesh().volume), box.volume, rtol=1e-5)
 
 
 def test_gltf_scene_is_concatenated_with_node_transforms(tmp_path):

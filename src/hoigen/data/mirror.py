@@ -31,8 +31,6 @@ def mirrored_joint_order() -> np.ndarray:
 
 def mirror_clip(clip: Clip) -> Clip:
     """The mirror image of a clip (named ``<name>_mirror``), with its mirrored mesh in memory."""
-    import trimesh
-
     from hoigen.io.mesh import load_mesh
 
     order = mirrored_joint_order()
@@ -44,8 +42,7 @@ def mirror_clip(clip: Clip) -> Clip:
         offsets=(m.offsets @ MIRROR)[order],
     )
     mesh = (clip.mesh if clip.mesh is not None else load_mesh(clip.mesh_path)).copy()
-    assert isinstance(mesh, trimesh.Trimesh)
-    mesh.apply_transform(MIRROR_H)  # trimesh flips the face winding for a reflection
+    mesh.apply_transform(MIRROR_H)  # flips the face winding for a reflection (either mesh kind)
 
     def reflect(t):
         return None if t is None else MIRROR_H @ t @ MIRROR_H

@@ -136,7 +136,7 @@ def runs_of(piece: Piece, seed: int, first: int, distances=DISTANCES) -> list[Ru
 # ------------------------------------------------------------------------------------- the real clips
 def _length_axis(mesh) -> np.ndarray:
     """(3,) the footprint's long axis (principal axis of the surface samples on the floor)."""
-    pts = np.asarray(mesh.sample(4000, seed=0))
+    pts = np.asarray(mesh.to_trimesh().sample(4000, seed=0))
     xz = pts[:, [0, 2]] - pts[:, [0, 2]].mean(0)
     _, vecs = np.linalg.eigh(xz.T @ xz)
     a = vecs[:, -1]
@@ -346,7 +346,7 @@ def contact_sheet(path: Path, seqs, piece: Piece, title: str, flags: list[list[s
     fwd = piece.goals.forward[0]
     right = np.array([-fwd[2], 0.0, fwd[0]])  # the seat's right as seen from its front
     views = (("front", right), ("side", fwd))
-    surface = np.asarray(piece.mesh.sample(6000, seed=0))  # (N, 3): drawn as a dotted silhouette
+    surface = np.asarray(piece.mesh.to_trimesh().sample(6000, seed=0))  # (N, 3): drawn as a dotted silhouette
     centre = np.asarray(piece.mesh.bounds).mean(0)
     colours = {0: "#7f7f7f", 1: "#1f77b4", 2: "#1f77b4", 3: "#d62728", 4: "#9467bd"}
     fig, axes = plt.subplots(2 * len(seqs), 1, figsize=(16, 2.2 * 2 * len(seqs)), squeeze=False)

@@ -50,6 +50,10 @@ class TriangleMesh:
         self.vertices = self.vertices + np.asarray(offset, dtype=np.float64)
         return self
 
+    def apply_scale(self, factor: float) -> TriangleMesh:
+        self.vertices = self.vertices * float(factor)
+        return self
+
     def apply_transform(self, matrix) -> TriangleMesh:
         """Apply a (4, 4) rigid or scaling transform in place; a reflection flips the face winding."""
         m = np.asarray(matrix, dtype=np.float64)

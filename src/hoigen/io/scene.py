@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.errors import HoigenError
+from hoigen.geometry.triangle_mesh import TriangleMesh
 from hoigen.io.untrusted import (
     MAX_JSON_BYTES,
     MAX_NUMBER,
@@ -42,7 +43,7 @@ MAX_WALLS = 1024  # a floor plan's segments: a house has a few hundred at most
 @dataclass
 class SceneObject:
     name: str | None  # None: the one object of a single-mesh request
-    mesh: object  # trimesh.Trimesh in the object's own frame
+    mesh: TriangleMesh  # in the object's own frame
     placement: np.ndarray  # (4, 4) object -> world
     mesh_path: str  # where it came from, for error messages
     wall: bool = False  # an obstacle that no task may name
@@ -175,6 +176,7 @@ def _read_gltf(path: Path) -> SceneFile:
         transform = np.asarray(transform, float)
         if transform.shape != (4, 4) or not np.all(np.abs(transform) <= MAX_NUMBER):  # NaN fails too
             raise HoigenError(f"the node's transform is not finite or beyond +-{MAX_NUMBER:g}", where)
+        mesh = TriangleMesh(mesh.vertices, mesh.faces)  # one kind of mesh, as load_mesh gives
         objects.append(SceneObject(name, mesh, transform, where, wall=name.lower().startswith("wall")))
     if not objects:
         raise HoigenError("the file holds no mesh nodes", path)

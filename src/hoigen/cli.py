@@ -101,6 +101,11 @@ def _run_generation(args, mesh=None) -> None:
     check_out(args.out)
     body = _smplx_body(args.smplx_model)
     prepared = prepare(req)  # every check that needs no weights runs before they load
+    if req.scene.room is not None:  # what was detected in the room and what each task took
+        print(
+            "; ".join([req.scene.room["line"]] + [t["line"] for t in req.scene.room["tasks"]]),
+            file=sys.stderr,
+        )
     weights = load_weights(args.weights, device=resolve_device(args.device))
     res = generate(req, weights, prepared)
     out = write_result(req, res, Path(args.out), smplx_body=body)
@@ -116,8 +121,8 @@ def _cmd_generate(args) -> None:
         result = run_jobs(args.jobs, args.out, args.weights, args.device, smplx_model=args.smplx_model)
         print(json.dumps(result, indent=1))
         return
-    if args.object is None and args.scene is None:
-        raise HoigenError("generate needs --object MESH, --scene SCENE or --jobs JOBS.jsonl")
+    if args.object is None and args.scene is None and args.room is None:
+        raise HoigenError("generate needs --object MESH, --scene SCENE, --room ROOM or --jobs JOBS.jsonl")
     _run_generation(args)
 
 
@@ -202,6 +207,9 @@ def _cmd_evaluate(args) -> None:
         )
         print(markdown(report, f"# {args.rooms} merged rooms, seed {args.seed}"))
         return
+    if args.room_tasks is not None:
+        _evaluate_room_tasks(args)
+        return
     if args.furniture is not None:
         _evaluate_furniture(args)
         return
@@ -242,6 +250,18 @@ def _evaluate_scenes(args) -> None:
         progress=not args.quiet,
     )  # fmt: skip
     print(markdown_scenes(report, f"# {args.scenes} rooms, seed {args.seed}"))
+
+
+def _evaluate_room_tasks(args) -> None:
+    from hoigen.eval.room_tasks import evaluate_room_tasks, markdown
+    from hoigen.models.weights import load_weights, resolve_device
+
+    weights = load_weights(args.weights, device=resolve_device("auto"))
+    report = evaluate_room_tasks(
+        Path(args.objects), Path(args.out), args.room_tasks, weights, args.samples or 2, args.seed,
+        progress=not args.quiet,
+    )  # fmt: skip
+    print(markdown(report))
 
 
 def _evaluate_furniture(args) -> None:
@@ -468,12 +488,22 @@ def _generate_parser(sub) -> None:
         help="scene file (JSON or GLB: several objects, walls, tasks; see the README) instead of --object",
     )
     g.add_argument(
+        "--room",
+        default=None,
+        help="one room mesh (PLY, OBJ, GLB, glTF; any up axis and units, unsegmented): its seats and beds "
+        "are found (`hoigen room show ROOM` numbers them); with --task sit, sit:N or lie@X,Z",
+    )
+    g.add_argument(
+        "--units", default=None, choices=["m", "cm", "mm"], help="with --room: its units (default: detected)"
+    )
+    g.add_argument(
         "--task",
         dest="tasks",
         action="append",
         default=None,
-        metavar="ACTION:OBJECT",
-        help="with --scene: sit:NAME or lie:NAME, repeatable, in order (default: the scene file's tasks)",
+        metavar="TASK",
+        help="with --scene: sit:NAME or lie:NAME; with --room: sit (the nearest seat), sit:N (number N of "
+        "`hoigen room show`) or lie@X,Z (the nearest to that floor point); repeatable, in order",
     )
     g.add_argument("--start-pose", default=None, help="BVH whose first frame is the start pose")
     g.add_argument("--goal", default=None, help="explicit pelvis goal x,y,z,yaw instead of finding one")
@@ -542,7 +572,17 @@ def _evaluate_parser(sub) -> None:
         "in every axis, unit, floor-height and scan variant; seeded by --seed)",
     )
     e.add_argument(
-        "--objects", default="../shared/data/objects", help="with --scenes or --rooms: the furniture folder"
+        "--room-tasks",
+        type=int,
+        default=None,
+        metavar="N",
+        help="instead: generation in N merged rooms of --objects, a task on a found seat or bed each "
+        "(success, non-target penetration, plausibility flags; seeded by --seed)",
+    )
+    e.add_argument(
+        "--objects",
+        default="../shared/data/objects",
+        help="with --scenes, --rooms or --room-tasks: the furniture folder",
     )
     e.add_argument(
         "--furniture",

@@ -118,9 +118,8 @@ def _meta(row: dict) -> dict:
 
 def build_room(seed: int, furniture: list[dict], meshes: dict) -> BenchRoom:
     """The room of ``seed`` (see the module docstring)."""
-    import trimesh
-
     from hoigen.data.goals import is_heldout
+    from hoigen.geometry.triangle_mesh import concatenate
     from hoigen.io.mesh import load_mesh
 
     rng = np.random.default_rng(seed)
@@ -206,7 +205,7 @@ def build_room(seed: int, furniture: list[dict], meshes: dict) -> BenchRoom:
                 "action": g["action"], "position": position, "forward": fwd / np.linalg.norm(fwd),
                 "category": row["category"], "object": row["name"], "split": split,
             })  # fmt: skip
-    merged = trimesh.util.concatenate(parts)
+    merged = concatenate(parts)  # trimesh boxes and load_mesh's TriangleMesh alike
     return BenchRoom(
         seed,
         split,

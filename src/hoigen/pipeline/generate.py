@@ -192,8 +192,8 @@ def phase_names(spans: list[TaskSpan], leave: tuple[int, int] | None) -> dict[st
     return out
 
 
-def _given_goals(req: Request, k: int) -> list[ChosenGoal]:
-    x, y, z, yaw = (float(v) for v in req.goal)
+def _given_goals(goal: tuple[float, float, float, float], k: int) -> list[ChosenGoal]:
+    x, y, z, yaw = (float(v) for v in goal)
     fwd = np.array([np.sin(np.radians(yaw)), 0.0, np.cos(np.radians(yaw))])
     return [ChosenGoal(np.array([x, y, z]), fwd, "given")] * k
 
@@ -263,9 +263,10 @@ def _goals(job: _Job, rng) -> tuple[list[list[ChosenGoal]], list[np.ndarray]]:
     """Per task the K goals and goal poses ((K, 264) each), task by task."""
     req, k, timer = job.req, job.req.samples, job.timer
     task_goals, goal_poses = [], []
-    for t in job.tasks:
-        if req.goal is not None:
-            goals = _given_goals(req, k)
+    for i, t in enumerate(job.tasks):
+        given = req.task_goals[i] if req.task_goals is not None else req.goal
+        if given is not None:
+            goals = _given_goals(given, k)
         else:
             with timer("goal"):
                 goals = choose_goals(
@@ -278,7 +279,7 @@ def _goals(job: _Job, rng) -> tuple[list[list[ChosenGoal]], list[np.ndarray]]:
             poses = job.method.goal_pose(
                 replace(job.ctx, field=t.field), goal_root, heights, ACTION_INDEX[t.action]
             )  # (K, 264)
-            if t.action == "lie" and req.goal is None:
+            if t.action == "lie" and given is None:
                 goals = align_lying(goals, poses)
             goal_poses.append(poses)
         task_goals.append(goals)

@@ -46,6 +46,8 @@ def request_record(req: Request) -> dict:
     # a room's objects carry their own placements: the record shows the identity it always did
     record = {"placement": np.eye(4) if room else sf.objects[0].placement, "action": req.tasks[0][0]}
     record.update({f.name: getattr(req, f.name) for f in fields(req) if f.name not in ("scene", "tasks")})
+    if req.task_goals is None:  # a room's found goals only (summary.json as it was for the rest)
+        record.pop("task_goals")
     record["sampling"] = asdict(req.sampling)
     record.update(
         mesh_path=sf.path,
@@ -86,6 +88,7 @@ def summary_dict(req: Request, res: Result) -> dict:
         "seconds": res.seconds,
         "plausibility": [{"passed": not c, "failed": c} for c in res.checks],
         "request": request_record(req),
+        **({} if req.scene.room is None else {"room": req.scene.room}),
     }
 
 

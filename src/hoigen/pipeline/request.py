@@ -5,9 +5,13 @@ Fields (every one optional but ``object``; the command line and a job line use t
 ================== ==================================== ==================================
 field              value                                default
 ================== ==================================== ==================================
-object             mesh path (OBJ, PLY, STL, GLB)       (required unless scene)
+object             mesh path (OBJ, PLY, STL, GLB)       (required unless scene or room)
 scene              scene file (JSON, GLB; io.scene)     none: the one object
-tasks              ACTION:OBJECT list, with a scene     the scene file's tasks
+room               one room mesh (PLY, OBJ, GLB, glTF;  none
+                   io.room), its seats found
+tasks              ACTION:OBJECT list, with a scene;    the scene file's tasks
+                   sit, sit:N or lie@X,Z in a room
+                   (pipeline.room)
 placement          x, z, yaw[, scale] (m, m, degrees)   0, 0, 0
 action             sit or lie                           sit
 start              x, z, yaw                            0, 3, 180 (or the scene file's)
@@ -17,7 +21,8 @@ goal               explicit pelvis goal x, y, z, yaw    found on the object
 goal_source        auto, goalnet or geometric           auto
 samples            1 ... 1000                           3
 hold_seconds       0 ... 60 (``HOLD_HELP``)             3
-up_axis            y or z: the mesh's up axis           y
+up_axis            y or z: the mesh's up axis           y (a room: detected)
+units              m, cm or mm: a room's units          detected
 foot_cleanup       true / false                         true
 redraws            0 ... 10: batches drawn again for    0
                    samples failing a plausibility check
@@ -53,8 +58,8 @@ SAMPLING_FIELDS = tuple(
     f.name for f in dataclass_fields(SamplingOptions) if f.name != "eta"
 )  # steps, seed, ...
 FIELDS = (
-    "object", "scene", "tasks", "placement", "action", "start", "end", "start_pose", "goal", "goal_source",
-    "samples", "hold_seconds", "foot_cleanup", "up_axis", "redraws", *SAMPLING_FIELDS,
+    "object", "scene", "room", "tasks", "placement", "action", "start", "end", "start_pose", "goal",
+    "goal_source", "samples", "hold_seconds", "foot_cleanup", "up_axis", "units", "redraws", *SAMPLING_FIELDS,
 )  # fmt: skip
 ACTIONS = ("sit", "lie")
 MAX_SAMPLES = 1000
@@ -91,6 +96,8 @@ class Request:
     samples: int = 3
     goal_source: GoalSource = "auto"
     goal: tuple[float, float, float, float] | None = None  # explicit pelvis goal (x, y, z, yaw), world
+    # one goal per task (x, y, z, yaw), world: a room's found affordances (``pipeline.room``); None: found
+    task_goals: tuple[tuple[float, float, float, float], ...] | None = None
     hold_seconds: float = 3.0
     method: str = "hoigen"  # a chain of hoigen.pipeline.engine.ablations.chains_for(scene) (the baselines)
     milestones: tuple[int, int] | None = None  # force N for the approach and the leave (benchmarks)
@@ -273,6 +280,10 @@ def build_request(
     from hoigen.io.mesh import UP_AXES, load_mesh
     from hoigen.io.scene import read_scene
 
+    if fields.get("room") is not None:
+        return _room_request(fields, where, base, limits)
+    if fields.get("units") is not None:
+        raise HoigenError("units apply to a room (--room ROOM)", where)
     options = request_options({k: v for k, v in fields.items() if k not in ("scene", "tasks")}, where, base)
     placement, action, up = options.pop("placement"), options.pop("action"), options.pop("up_axis")
     tasks = parse_tasks(fields.get("tasks"), where)
@@ -302,6 +313,34 @@ def build_request(
         if fields.get(end) is None and getattr(scene, end) is not None:
             options[end] = getattr(scene, end)
     return new_request(scene, tasks or None, limits, where, **options)
+
+
+def _room_request(fields: dict, where, base: Path | None, limits: Limits | None) -> Request:
+    """A request on a room mesh: its affordances found, each task's piece the target, the rest of the
+    room the obstacle (``hoigen.pipeline.room``); the start, if not given, on its free floor."""
+    from hoigen.pipeline.room import default_start, read_plan, room_scene, task_goals
+
+    for other in ("object", "scene", "goal"):
+        if fields.get(other) is not None:
+            raise HoigenError(f"give a room or the {other}, not both", where)
+    up, units = fields.get("up_axis"), fields.get("units")
+    if up is not None:
+        _choice(up, ("y", "z"), "up_axis", where)
+    if units is not None:
+        _choice(units, ("m", "cm", "mm"), "units", where)
+    tasks = fields.get("tasks") or []
+    if isinstance(tasks, str) or not isinstance(tasks, list | tuple):
+        raise HoigenError(f"tasks must be a list (sit, sit:N, lie@X,Z), got {shown(tasks)}", where)
+    plain = {k: v for k, v in fields.items() if k not in ("room", "tasks", "up_axis", "units")}
+    options = request_options(plain, where, base)
+    for unused in ("placement", "action", "up_axis"):
+        options.pop(unused)
+    path = _path(fields["room"], base, "room", where)
+    start = options["start"] if fields.get("start") is not None else None
+    plan = _naming(where, lambda p: read_plan(p, tasks, start, up, units, where), path)
+    if start is None:
+        options["start"] = default_start(plan.found, plan.chosen[0])
+    return new_request(room_scene(plan), None, limits, where, task_goals=task_goals(plan), **options)
 
 
 def check(req: Request, limits: Limits | None = None, where=None) -> None:

@@ -38,14 +38,17 @@ def _write(tmp_path, parts, name="room.obj"):
     return path
 
 
-@pytest.fixture(scope="module")
-def room(tmp_path_factory):
-    """A 5 x 4 m room, merged into one OBJ: a chair with a backrest and a bed."""
+def room_parts() -> list:
+    """A 5 x 4 m room: floor, walls, a chair with a backrest and a bed."""
     chair, _ = furniture.chair()
     bed, _ = furniture.bed()
-    return _write(
-        tmp_path_factory.mktemp("room"), _walls() + [_placed(chair, *CHAIR_AT), _placed(bed, *BED_AT)]
-    )
+    return _walls() + [_placed(chair, *CHAIR_AT), _placed(bed, *BED_AT)]
+
+
+@pytest.fixture(scope="module")
+def room(tmp_path_factory):
+    """The room merged into one OBJ."""
+    return _write(tmp_path_factory.mktemp("room"), room_parts())
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 import shutil
 import socket
 import subprocess
@@ -728,3 +729,84 @@ def test_a_real_server_logs_a_hang_up_in_one_line_and_keeps_answering():
     lines = [x for x in err.splitlines() if x.strip()]
     assert "Traceback" not in err, err
     assert len(lines) == 3 and all("client went away mid-body: POST /generate" in x for x in lines), err
+
+
+def test_an_uploaded_room_shows_its_seats_and_generates_on_one(client, tmp_path):
+    from hoigen.geometry.triangle_mesh import concatenate, obj_text
+    from test_room_tasks import CHAIR_AT, room_parts
+
+    m = concatenate(room_parts())
+    data = obj_text(m.vertices, m.faces).encode()
+    r = client.post("/rooms", params={"name": "my room.obj"}, content=data)
+    assert r.status_code == 200, r.text
+    up = r.json()
+    assert up["line"].startswith("my room.obj: Y up (detected), metres (detected)")
+    chair = next(a for a in up["affordances"] if a["backrest"])
+    assert np.hypot(chair["position"][0] - CHAIR_AT[0], chair["position"][2] - CHAIR_AT[1]) < 0.15
+    assert len(up["faces"]) == 3 * len(m.faces) and len(up["start"]) == 3
+    quick = {"samples": 1, "hold_seconds": 0, "start": up["start"]}
+    g = client.post("/generate", json={**quick, "room": up["id"], "tasks": [f"sit:{chair['number']}"]})
+    assert g.status_code == 200, g.text
+    goal = g.json()["tasks"][0]["goals"][0]
+    assert goal["source"] == "given" and goal["position"] == pytest.approx(chair["position"], abs=1e-3)
+    # a room is no object, an object no room, and a bad room upload leaves nothing
+    one_line_error(client.post("/generate", json={**QUICK, "object": up["id"]}), 400, "neither")
+    one_line_error(
+        client.post("/generate", json={**QUICK, "room": "nope", "tasks": ["sit"]}), 400, "no uploaded room"
+    )
+    before = stored(client)[1]
+    for name, body, word in (
+        ("walls.obj", obj_text(*_walls_only()).encode(), "no place to sit or lie"),
+        ("room.stl", data, "unsupported room format"),
+        ("empty.ply", b"", "empty"),
+    ):
+        one_line_error(client.post("/rooms", params={"name": name}, content=body), 400, word)
+        assert stored(client)[1] == before, name
+
+
+def _walls_only():
+    from hoigen.geometry.triangle_mesh import concatenate
+    from test_room_tasks import _walls
+
+    m = concatenate(_walls())
+    return m.vertices, m.faces
+
+
+@pytest.mark.slow  # a browser with software WebGL next to a generation: 15-30 s on 2 cores
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
+def test_a_room_in_chromium(live_server, tmp_path):
+    """A room file chosen: its seats and beds listed and drawn, one clicked as a task, Generate."""
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright not installed (the test extra)")
+    from hoigen.geometry.triangle_mesh import concatenate, obj_text
+    from test_room_tasks import room_parts
+
+    m = concatenate(room_parts())
+    room_file = tmp_path / "my_room.obj"
+    room_file.write_text(obj_text(m.vertices, m.faces))
+    shot = os.environ.get("HOIGEN_ROOM_SHOT")  # where to keep a screenshot of the page, to look at
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM,
+            args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
+        )
+        page = browser.new_page(viewport={"width": 1100, "height": 700})
+        problems = []
+        page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: problems.append(str(e)))
+        page.goto(live_server)
+        page.wait_for_function("document.querySelector('#object').options.length >= 5", timeout=20_000)
+        page.set_input_files("#room-file", str(room_file))
+        page.wait_for_function("document.querySelectorAll('.affordance').length > 1", timeout=30_000)
+        assert "my_room.obj: Y up (detected)" in page.inner_text("#room-info")
+        assert page.locator(".task").count() == 1  # the best place, to begin with
+        page.locator(".affordance button").nth(1).click()  # + task on the second
+        assert page.locator(".task").count() == 2
+        page.fill("#samples", "1")
+        page.click("#generate")
+        page.wait_for_function("document.querySelector('#sample').options.length === 2", timeout=90_000)
+        assert page.inner_text("#error") == "", page.inner_text("#error")
+        page.wait_for_function("document.querySelector('#status').textContent.includes('2 tasks')")
+        if shot:
+            page.screenshot(path=shot)
+        browser.close()
+    assert problems == [], problems

@@ -269,19 +269,21 @@ def build_request(
     meshes: dict | None = None,
     scene=None,
     limits: Limits | None = None,
+    room=None,
 ) -> Request:
     """A checked ``Request`` from plain fields (see the module docstring).
 
     ``mesh``: (trimesh, name) given instead of the ``object`` field (the demo's bundled chair);
     ``meshes``: a cache path -> mesh shared by the jobs of one file; ``scene``: a ``SceneFile``
     given instead of the ``scene`` field's file (``hoigen serve`` builds its scenes in memory);
-    ``limits``: ``check``'s (``hoigen serve``'s own).
+    ``limits``: ``check``'s (``hoigen serve``'s own); ``room``: a (``Room``, ``Affordances``) read and
+    searched before, instead of the ``room`` field's file (``hoigen serve``'s uploaded rooms).
     """
     from hoigen.io.mesh import UP_AXES, load_mesh
     from hoigen.io.scene import read_scene
 
-    if fields.get("room") is not None:
-        return _room_request(fields, where, base, limits)
+    if fields.get("room") is not None or room is not None:
+        return _room_request(fields, where, base, limits, room)
     if fields.get("units") is not None:
         raise HoigenError("units apply to a room (--room ROOM)", where)
     options = request_options({k: v for k, v in fields.items() if k not in ("scene", "tasks")}, where, base)
@@ -315,10 +317,11 @@ def build_request(
     return new_request(scene, tasks or None, limits, where, **options)
 
 
-def _room_request(fields: dict, where, base: Path | None, limits: Limits | None) -> Request:
+def _room_request(fields: dict, where, base: Path | None, limits: Limits | None, room=None) -> Request:
     """A request on a room mesh: its affordances found, each task's piece the target, the rest of the
-    room the obstacle (``hoigen.pipeline.room``); the start, if not given, on its free floor."""
-    from hoigen.pipeline.room import default_start, read_plan, room_scene, task_goals
+    room the obstacle (``hoigen.pipeline.room``); the start, if not given, on its free floor.
+    ``room``: the (Room, Affordances) of the ``room`` field, read before."""
+    from hoigen.pipeline.room import default_start, plan_room, read_plan, room_scene, task_goals
 
     for other in ("object", "scene", "goal"):
         if fields.get(other) is not None:
@@ -335,9 +338,12 @@ def _room_request(fields: dict, where, base: Path | None, limits: Limits | None)
     options = request_options(plain, where, base)
     for unused in ("placement", "action", "up_axis"):
         options.pop(unused)
-    path = _path(fields["room"], base, "room", where)
     start = options["start"] if fields.get("start") is not None else None
-    plan = _naming(where, lambda p: read_plan(p, tasks, start, up, units, where), path)
+    if room is not None:
+        plan = plan_room(room[0], tasks, start, where, found=room[1])
+    else:
+        path = _path(fields["room"], base, "room", where)
+        plan = _naming(where, lambda p: read_plan(p, tasks, start, up, units, where), path)
     if start is None:
         options["start"] = default_start(plan.found, plan.chosen[0])
     return new_request(room_scene(plan), None, limits, where, task_goals=task_goals(plan), **options)

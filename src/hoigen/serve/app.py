@@ -12,6 +12,10 @@ The API (OpenAPI schema at ``/openapi.json``; no docs page, which would load fro
 - ``GET /results/{id}``: the names of its files (written on this first ask); ``GET
   /results/{id}/{file}``: ``sample_<k>.bvh`` / ``.npz`` / ``.glb`` / ``.smplx.npz`` (where written),
   ``object.obj``, ``summary.json``, ``viewer.html`` or ``all.zip``.
+- ``POST /rooms?name=FILE.ply`` with one room mesh as the body (PLY, OBJ, GLB; any up axis and units,
+  unsegmented): its seats and beds found (``hoigen.pipeline.room``); answers its ``id``, what was
+  detected, the numbered affordances, a default start and its triangles for drawing. ``POST
+  /generate`` with ``room`` (that id) and ``tasks`` (``sit``, ``sit:N``, ``lie@X,Z``) runs in it.
 - ``GET /scenes/room``: the bundled room as a ``scene`` for ``POST /generate``.
 - ``GET /info``: the bundled objects, the fields, the limits and the queue.
 
@@ -130,7 +134,7 @@ class Server:
         """The mesh named by a request's ``object``: a bundled name or an upload's id."""
         if isinstance(oid, str) and oid in self.bundled:
             return self.bundled[oid], oid
-        if isinstance(oid, str) and oid in self.store.uploads:
+        if isinstance(oid, str) and oid in self.store.uploads and self.store.uploads[oid].room is None:
             up = self.store.uploads[oid]
             return up.mesh, up.name
         raise HoigenError(
@@ -152,6 +156,15 @@ class Server:
                 raise HoigenError(f"{name}: the server takes no {what} (hoigen generate does)")
         lim = self.limits
         limits = RequestLimits(lim.samples, lim.steps, lim.tasks, lim.frames, lim.total_frames, lim.redraws)
+        if fields.get("room") is not None:
+            rid = fields["room"]
+            up = self.store.uploads.get(rid) if isinstance(rid, str) else None
+            if up is None or up.room is None:
+                raise HoigenError(
+                    f"room: {shown(rid)} is no uploaded room's id (POST /rooms; the last "
+                    f"{lim.keep_uploads} uploads are kept)"
+                )
+            return build_request(fields, room=up.room, limits=limits)
         if fields.get("scene") is not None:
             for name, why in NOT_WITH_SCENE.items():
                 if fields.get(name) is not None:
@@ -195,6 +208,46 @@ class Server:
         )
         data["server_s"] = round(time.perf_counter() - t0, 4)
         return json.dumps(data, separators=(",", ":")).encode()
+
+    def upload_room(self, path: Path, name: str) -> dict:
+        """Read an uploaded room and find its affordances (in the files thread); its page data."""
+        from hoigen.geometry.affordances import find_affordances
+        from hoigen.geometry.triangle_mesh import TriangleMesh
+        from hoigen.io.room import read_room
+        from hoigen.pipeline.room import affordance_record, default_start
+        from hoigen.viz.viewer import object_data
+
+        shown_name = display_name(name)
+        try:
+            try:
+                room = read_room(path)
+                found = find_affordances(room.vertices, room.faces)
+            except HoigenError as e:
+                raise HoigenError(
+                    str(e).replace(str(path), shown_name).replace(path.name, shown_name)
+                ) from None
+            if len(room.faces) > self.limits.scene_faces:
+                raise HoigenError(
+                    f"the room has {len(room.faces):,} faces; this server takes at most "
+                    f"{self.limits.scene_faces:,}",
+                    shown_name,
+                )
+            if not found.items:
+                raise HoigenError("no place to sit or lie found in the room", shown_name)
+        except BaseException:
+            shutil.rmtree(path.parent, ignore_errors=True)
+            raise
+        mesh = TriangleMesh(room.vertices, room.faces)
+        uid = path.parent.name
+        self.store.add_upload(uid, Upload(mesh, shown_name, path.parent, room=(room, found)))
+        return {
+            "id": uid,
+            "name": shown_name,
+            "line": room.describe().replace(path.name, shown_name),
+            "affordances": [affordance_record(a) for a in found.items],
+            "start": list(default_start(found, found.items[0])),
+            **object_data(mesh),
+        }
 
     def upload(self, path: Path, name: str) -> dict:
         """Check an upload (in the files thread); its page data."""
@@ -367,7 +420,7 @@ def create_app(
         # read this API as its own origin; its requests carry that name, not ours
         app.add_middleware(KnownHostsOnly, hosts=hosts)
     app.add_middleware(InternalErrors)  # added last: the outermost of these, so it sees every bug
-    for add in (_error_handlers, _page_routes, _object_routes, _generation_routes):
+    for add in (_error_handlers, _page_routes, _object_routes, _room_routes, _generation_routes):
         add(app)
     return app
 
@@ -483,6 +536,40 @@ def _object_routes(app: FastAPI) -> None:
             shutil.rmtree(folder, ignore_errors=True)
             raise
         return await server.files.run(server.upload, path, name)  # removes the folder when refused
+
+
+def _room_routes(app: FastAPI) -> None:
+    """Room uploads: one mesh, its seats and beds found."""
+
+    @app.post(
+        "/rooms",
+        summary="Upload a room mesh (the file as the body): its seats and beds found",
+        openapi_extra={"requestBody": {"required": True, "content": {
+            "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}}},
+    )  # fmt: skip
+    async def upload_room(
+        request: Request, name: str = Query(..., max_length=255, description="the file's name: its format")
+    ):
+        from hoigen.io.room import ROOM_SUFFIXES
+
+        server: Server = request.app.state.server
+        suffix = Path(display_name(name)).suffix.lower()
+        if suffix not in ROOM_SUFFIXES or suffix == ".gltf":  # a .gltf names other files
+            raise HoigenError(
+                f"unsupported room format {suffix or '(none)'!r} (upload .ply, .obj or .glb)",
+                display_name(name),
+            )
+        uid, folder = server.store.upload_folder()
+        path = folder / f"room{suffix}"
+        try:
+            with path.open("wb") as f:
+                size = await _receive(request, server.limits.upload_bytes, f.write)
+            if size == 0:
+                raise HoigenError("the upload is empty", display_name(name))
+        except BaseException:
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
+        return await server.files.run(server.upload_room, path, name)  # removes the folder when refused
 
 
 def _generation_routes(app: FastAPI) -> None:

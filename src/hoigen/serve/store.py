@@ -42,6 +42,7 @@ class Upload:
     mesh: object
     name: str  # the user's file name, as shown
     folder: Path
+    room: tuple | None = None  # an uploaded room: its (Room, Affordances) (``POST /rooms``); None: an object
 
 
 @dataclass

@@ -117,6 +117,7 @@ async function setKind(o, kind) {
   if (o.auto) o.name = autoName(o);
 }
 async function addObject(kind, placement, name = '') {
+  if (room.data) { clearRoom(); renderTasks(); }
   const o = {group: new THREE.Group(), mesh: null, kind, name, auto: !name, scale: 1, text: ''};
   scene.add(o.group);
   objects.push(o);
@@ -222,8 +223,117 @@ window.addEventListener('dragleave', (ev) => { if (ev.target === drop) drop.styl
 window.addEventListener('drop', (ev) => {
   ev.preventDefault();
   drop.style.display = 'none';
-  if (ev.dataTransfer.files.length) upload(ev.dataTransfer.files[0]);
+  if (ev.dataTransfer.files.length) (room.checked() ? uploadRoom : upload)(ev.dataTransfer.files[0]);
 });
+
+// ---- your room: one mesh, its seats and beds found by the server; a click on one adds a task on it
+const ROOM_CUT = 1.4;  // metres: a room is drawn up to this height
+const room = {
+  data: null,  // POST /rooms's answer: id, name, line, affordances, start, vertices, faces
+  mesh: null, marks: new THREE.Group(), tasks: [],  // tasks: 'sit:N' / 'lie:N'
+  checked: () => $('room-drop').checked,
+};
+scene.add(room.marks);
+const roomLabels = document.createElement('div');  // the affordances' numbers, over the view
+document.body.append(roomLabels);
+function showRoomLabels() {
+  // each number where its cone is on the screen (CSS pixels), hidden behind the camera
+  const r = renderer.domElement.getBoundingClientRect();
+  [...roomLabels.children].forEach((label, i) => {
+    const p = room.marks.children[i].position.clone().project(camera);
+    label.style.display = p.z < 1 ? 'block' : 'none';
+    label.style.left = `${r.left + ((p.x + 1) / 2) * r.width + 6}px`;
+    label.style.top = `${r.top + ((1 - p.y) / 2) * r.height - 22}px`;
+  });
+}
+function clearRoom() {
+  roomLabels.textContent = '';
+  if (room.mesh) { scene.remove(room.mesh); room.mesh.geometry.dispose(); room.mesh = null; }
+  for (const m of [...room.marks.children]) room.marks.remove(m);
+  room.data = null;
+  room.tasks.length = 0;
+  $('room-info').textContent = '';
+  $('affordances').textContent = '';
+}
+function affordanceMark(a) {
+  // a cone at the pelvis goal pointing the way the person faces (lie: head to feet)
+  const mat = new THREE.MeshBasicMaterial({color: a.action === 'sit' ? 0x1f77b4 : 0xd62728});
+  const cone = new THREE.Mesh(new THREE.ConeGeometry(0.06, 0.22, 12), mat);
+  cone.rotation.x = Math.PI / 2;
+  const g = new THREE.Group();
+  g.add(cone);
+  g.position.set(...a.position);
+  g.rotation.y = Math.atan2(a.forward[0], a.forward[2]);
+  g.userData.affordance = a;
+  return g;
+}
+function renderRoom() {
+  const box = $('affordances');
+  box.textContent = '';
+  for (const a of room.data.affordances) {
+    const row = document.createElement('div');
+    row.className = 'item affordance';
+    const [x, , z] = a.position;
+    row.append(`${a.number}. ${a.action} at ${fmt(x)}, ${fmt(z)}${a.backrest ? ' (backrest)' : ''} `,
+      button('+ task', `${a.action} here`, () => { room.tasks.push(`${a.action}:${a.number}`); renderRoomTasks(); }));
+    box.append(row);
+  }
+  renderRoomTasks();
+}
+function renderRoomTasks() {
+  const box = $('tasks');
+  box.textContent = '';
+  room.tasks.forEach((t, i) => {
+    const row = document.createElement('div');
+    row.className = 'item task';
+    row.append(`${i + 1}. ${t} `, button('×', 'remove this task', () => { room.tasks.splice(i, 1); renderRoomTasks(); }));
+    box.append(row);
+  });
+}
+async function uploadRoom(file) {
+  showError('');
+  $('status').textContent = `reading ${file.name} and finding its seats and beds ...`;
+  try {
+    const data = await api(`rooms?name=${encodeURIComponent(file.name)}`, {method: 'POST', body: file});
+    for (const o of [...objects]) dropObject(o);
+    tasks.length = 0;
+    $('walls-on').checked = false;
+    showWalls();
+    clearRoom();
+    room.data = data;
+    room.mesh = hoigenObjectMesh(THREE, data);
+    // cut away above ROOM_CUT: the walls and the ceiling would hide the furniture from any view
+    renderer.localClippingEnabled = true;
+    room.mesh.material.clippingPlanes = [new THREE.Plane(new THREE.Vector3(0, -1, 0), ROOM_CUT)];
+    scene.add(room.mesh);
+    // the view from above and in front of the room's middle, far enough to take it in
+    room.mesh.geometry.computeBoundingBox();
+    const box = room.mesh.geometry.boundingBox, mid = box.min.clone().add(box.max).multiplyScalar(0.5);
+    const size = Math.max(box.max.x - box.min.x, box.max.z - box.min.z, 2);
+    camera.position.set(mid.x, 1.1 * size, mid.z + 0.9 * size);
+    controls.target.set(mid.x, 0.3, mid.z);
+    controls.update();
+    for (const a of data.affordances) {
+      room.marks.add(affordanceMark(a));
+      const label = document.createElement('div');
+      label.className = `room-label ${a.action}`;
+      label.textContent = String(a.number);
+      roomLabels.append(label);
+    }
+    room.tasks.push(`${data.affordances[0].action}:${data.affordances[0].number}`);
+    $('room-info').textContent = data.line;
+    $('start').value = data.start.map(fmt).join(', ');
+    $('end-on').checked = false;
+    showMarker('start');
+    showMarker('end');
+    renderRoom();
+    $('status').textContent = `${data.name}: ${data.affordances.length} places to sit or lie`;
+  } catch (e) {
+    $('status').textContent = '';
+    showError(e.message);
+  }
+}
+$('room-file').onchange = () => { if ($('room-file').files.length) uploadRoom($('room-file').files[0]); };
 
 // ---- walls: a rectangle of four segments, each drawn as a see-through pane of the walls' height
 const WALL_HEIGHT = 2.4;  // hoigen.pipeline.engine.scene's (its walls are 10 cm thick boxes over the segments)
@@ -257,6 +367,7 @@ $('walls-on').onchange = $('walls').onchange = showWalls;
 // ---- tasks: what to do on which object, in order
 const tasks = [];  // {action: 'sit' | 'lie', obj: an entry of objects}
 function renderTasks() {
+  if (room.data) { renderRoomTasks(); return; }
   const box = $('tasks');
   box.textContent = '';
   tasks.forEach((t, i) => {
@@ -281,6 +392,7 @@ function renderTasks() {
   });
 }
 $('add-task').onclick = () => {
+  if (room.data) return;  // a room's tasks come from its affordances (+ task, or a click on a cone)
   tasks.push({action: 'sit', obj: current || objects[0]});
   renderTasks();
 };
@@ -341,6 +453,15 @@ renderer.domElement.addEventListener('pointerup', (ev) => {
   pressed = null;
   if (!click || ev.button !== 0 || !gizmo.enabled || gizmo.axis !== null) return;
   aim(ev);
+  if (room.data) {
+    const mark = raycaster.intersectObjects(room.marks.children, true)[0];
+    if (mark) {
+      const a = mark.object.parent.userData.affordance;
+      room.tasks.push(`${a.action}:${a.number}`);
+      renderRoomTasks();
+    }
+    return;
+  }
   const hit = raycaster.intersectObjects(objects.map((o) => o.mesh).filter(Boolean))[0];
   if (hit && hit.object.userData.entry !== current) select(hit.object.userData.entry);
 });
@@ -386,6 +507,7 @@ function request() {
     steps: numberField('steps'),
     hold_seconds: numberField('hold'),
   };
+  if (room.data) return {room: room.data.id, tasks: [...room.tasks], ...body};
   const wallList = wallSegments();
   if (objects.length === 1 && tasks.length === 1 && tasks[0].obj === objects[0] && !wallList.length) {
     // one object, one task: the single-object request, as hoigen generate --object makes it
@@ -477,6 +599,7 @@ function tick(now) {
   player.show();
   controls.update();
   renderer.render(scene, camera);
+  if (room.data) showRoomLabels();
   if (firstFrame) {
     const {t0, r} = firstFrame;
     const ms = performance.now() - t0;

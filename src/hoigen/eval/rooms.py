@@ -1,11 +1,11 @@
 """The room detection benchmark: merged, unsegmented rooms of real furniture; are its seats and beds found?
 
 A room (``build_room``, a pure function of the seed and the furniture folder): a floor slab (top at
-y = 0) and four 2.5 m walls around a random 5-8 m x 4.5-7 m floor; 3-6 pieces of annotated furniture
+y = 0) and four 2.5 m walls around a random 5-8 m x 4.5-7 m floor; 4-7 pieces of annotated furniture drawn
 (``eval.scenes.catalogue``) of ONE side of the furniture split (every fourth room the validation
 models, the others the train models, so that tuning on train rooms leaves the validation rooms
-unseen), turned by any yaw and placed apart (footprints 0.15 m apart, each annotated goal's approach
-free: 0.7 m ahead of a sit, 0.8 m to a side of a lie); half the rooms get one of the lie objects.
+unseen), turned by any yaw and placed apart (footprints 0.15 m apart and 0.5 m from the walls, each
+annotated goal's approach free: 0.7 m ahead of a sit, 0.8 m to a side of a lie); half the rooms get one of the lie objects.
 Three negatives: a dining table (top 0.73-0.77 m) with a chair pushed under it, a shelf board 1.5 m
 up on a wall, and the walls' tops. Everything is merged into one triangle mesh; the truth is the
 annotated pelvis goals moved with their pieces.
@@ -41,6 +41,9 @@ from hoigen.eval.scenes import catalogue
 
 POS_TOL, ANGLE_TOL = 0.15, 30.0  # metres (horizontal), degrees
 GAP = 0.15
+# metres between a piece's footprint and the walls: a narrower gap can close a pocket of floor in front
+# of an L-sofa's seats, which no one can then reach (its annotated goals would be unreachable truth)
+WALL_GAP = 0.5
 WALL_HEIGHT, WALL_THICKNESS = 2.5, 0.1
 SHELF_HEIGHT = 1.5
 TABLE_TOP = 0.77
@@ -176,25 +179,24 @@ def build_room(seed: int, furniture: list[dict], meshes: dict) -> BenchRoom:
     # the annotated furniture
     truth, names = [], []
     rows = ([lie[int(rng.integers(len(lie)))]] if lie and rng.random() < 0.5 else []) + [
-        sit[int(rng.integers(len(sit)))] for _ in range(int(rng.integers(3, 7)))
+        sit[int(rng.integers(len(sit)))] for _ in range(int(rng.integers(4, 8)))
     ]
     for k, row in enumerate(rows):
         mesh = mesh_of(row)
         goals = _meta(row)["goals"]
         v = np.asarray(mesh.vertices)
-        for _ in range(60):
+        for _ in range(100):
             m = _yaw_matrix(rng.uniform(0, 2 * np.pi), rng.uniform(-w / 2, w / 2), rng.uniform(-d / 2, d / 2))
             box = _footprint(v, m)
             if (
-                _in_box(box, interior, -0.1).all()
+                _in_box(box, interior, -WALL_GAP).all()
                 and _apart(box, boxes, GAP)
                 and _approach_free(goals, m, boxes, interior)
+                and all(_approach_free(g2, m2, [box], interior) for _, _, g2, m2 in names)  # earlier ones'
             ):
                 break
         else:
             continue
-        if not all(_approach_free(g2, m2, [box], interior) for _, _, g2, m2 in names):
-            continue  # it would block an earlier piece's approach
         boxes.append(box)
         names.append((f"{k}_{row['name']}", row, goals, m))
         parts.append(mesh.copy().apply_transform(m))

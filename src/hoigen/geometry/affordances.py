@@ -6,10 +6,9 @@ yaw about +Y counter-clockwise seen from above, 0 = facing +Z. Arrays: vertices 
 horizontal unit forward (sit: the way the person faces; lie: along the surface, head end -> feet).
 
 Algorithm
-1. Surface samples (``room_samples``): triangles with every edge under ``VERTEX_EDGE`` (a scan's or a
-   subdivided mesh's) are covered by their vertices, the rest by ``sample_triangles`` (spacing
-   RESOLUTION / 3 as goal_finder; coarser on the floor and on walls); samples under ``FLOOR_SKIN`` (the
-   floor slab) and over ``TOP`` (the ceiling) are left out of the furniture.
+1. Surface samples (``room_samples``): the corners of each face split into similar triangles with
+   sides of at most ``VERTEX_EDGE`` (a scan's small triangles: their vertices); samples under
+   ``FLOOR_SKIN`` (the floor slab) and over ``TOP`` (the ceiling) are left out of the furniture.
 2. One occupancy grid of the room in world axes (RESOLUTION voxels). Wall columns: (x, z) columns
    occupied over ``WALL_FILL`` of the heights up to ``TOP`` (walls, the sides of tall cupboards); they
    stay obstacles but are cut out of the furniture, so a sofa pushed against a wall is a piece of its own.
@@ -27,7 +26,8 @@ Algorithm
    ``FLOOR_SKIN``, or anywhere for a lone object) shrunk by ``BODY_RADIUS``; its largest 8-connected
    region is the room's walkable floor. A sit needs that floor 0.45-0.9 m ahead of the pelvis, a lie
    0.5-1.2 m to one side.
-7. Numbering: by score, best first (ties by position), 1-based.
+7. Numbering: the pieces' best goals (goal_finder's suppression, 0.4 m apart) by score, then the
+   ones between them (``FILL_RADIUS`` apart), by score; ties by position; 1-based.
 
 Every step is a pure function of the arrays: the same room gives the same affordances, bit for bit.
 """
@@ -41,20 +41,25 @@ from scipy import ndimage
 
 from hoigen.errors import HoigenError
 from hoigen.geometry.goal_finder import RESOLUTION, SPECS, grid_from_samples, local_goals
-from hoigen.geometry.object_field import sample_triangles
 
-VERTEX_EDGE = 0.02  # a triangle with shorter edges lies within 1.2 cm of a vertex: its vertices cover it
+# a triangle with shorter edges lies within VERTEX_EDGE / sqrt(3) = 1.4 cm of a vertex, inside
+# goal_finder's 2/3 of a voxel: its vertices cover it
+VERTEX_EDGE = 0.025
 FLOOR_SKIN = 0.02  # samples lower than this above the floor are the floor
-WALL_SPAN = 1.5  # metres: a face spanning this much height is a wall's (or a tall cupboard's side)
 TOP = 2.0  # metres: geometry above belongs to walls, ceilings and lamps, never to a seat
 WALL_FILL = 0.85  # a column occupied over this fraction of the heights up to TOP is a wall
 CROP = 0.8  # metres of room around a piece in its search grid: backrest, thigh and leg room, lie ends
+# ... and its top: a seat's headroom and backrest end by 1.65 m, the head end of a bed is seen below this
+CROP_TOP = 1.7
 MIN_PIECE_VOXELS = 8  # smaller components are debris (a scan's floaters)
 # the highest annotated seat surface of the furniture folder is 0.63 m; dining tables, desks and
 # counters are 0.72 m and up: in a room a higher sit surface is a table
 SEAT_MAX = 0.68
 LIE_MIN_LENGTH = 1.4  # a piece shorter than this along its longer axis holds no lie goal
 MAX_GOALS = 8  # per piece and action, as goal_finder
+# ... and as many more at least this far from the kept ones: a sofa's seats are anywhere along it,
+# its annotated ones 15-30 cm from the finder's best (the train rooms' misses)
+FILL_RADIUS = 0.2
 FLOOR_CELL = 0.05  # metres, the floor map's cells
 BODY_HEIGHT = 1.8  # geometry below this blocks a walking person
 BODY_RADIUS = 0.2  # the free floor shrinks by this: where a person's centre can stand
@@ -92,6 +97,8 @@ class Affordance:
     backrest : bool, a sit with a backrest behind it (which set its facing); False for lie.
     score : float, goal_finder's score (comparable within one action).
     piece : int, index into ``Affordances.pieces``.
+    primary : bool, one of its piece's best, well apart (goal_finder's suppression); False: a seat
+        between them (a sofa's), numbered after every primary one.
     """
 
     number: int
@@ -101,6 +108,7 @@ class Affordance:
     backrest: bool
     score: float
     piece: int
+    primary: bool
 
     @property
     def yaw(self) -> float:
@@ -146,33 +154,58 @@ class Affordances:
 
 
 # ---------------------------------------------------------------------------------------------- samples
-def room_samples(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(P, 3) surface samples and (P,) int64 the face of each (a vertex: the first small face using it).
+def _subdivision(tri: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of each triangle's uniform subdivision into n^2 similar triangles, but its corners.
 
-    Every surface point of the furniture lies within 2/3 of a voxel of a sample (goal_finder's rule).
-    Small triangles are covered by their shared vertices (a 1,000,000-face scan costs about its vertex
-    count); the floor only feeds the floor map (a FLOOR_CELL / 2 lattice) and what lies under it
-    nothing; walls (faces spanning WALL_SPAN in height) take a RESOLUTION / 2 lattice: they need no
-    seat-map detail, and in a room built of big faces they hold most of the area.
+    tri : (F, 3, 3) corners, n : (F,) int >= 1. Returns (P, 3) points and (P,) the triangle of each.
+    """
+    rows = np.repeat(np.arange(len(tri)), n + 1)
+    i = _ragged_arange(n + 1)  # row i of a triangle holds n + 1 - i points
+    m = n[rows] + 1 - i
+    pt_row = np.repeat(np.arange(len(i)), m)
+    j = _ragged_arange(m)
+    face, i = rows[pt_row], i[pt_row]
+    nf = n[face]
+    corner = ((i == 0) & ((j == 0) | (j == nf))) | (i == nf)
+    face, i, j, nf = face[~corner], i[~corner], j[~corner], nf[~corner]
+    p0 = tri[face, 0]
+    a, b = (i / nf)[:, None], (j / nf)[:, None]
+    return p0 + a * (tri[face, 1] - p0) + b * (tri[face, 2] - p0), face
+
+
+def _ragged_arange(counts: np.ndarray) -> np.ndarray:
+    """[0..c0-1, 0..c1-1, ...] for integer counts (K,)."""
+    starts = np.cumsum(counts) - counts
+    return np.arange(int(counts.sum())) - np.repeat(starts, counts)
+
+
+def room_samples(vertices: np.ndarray, faces: np.ndarray, edge: float = VERTEX_EDGE):
+    """(P, 3) surface samples and (P,) int64 the face of each (a vertex: one face using it).
+
+    Every face is split uniformly into similar triangles with sides of at most ``edge``, whose corners
+    are the samples: every surface point lies within edge / sqrt(3) of one (1.4 cm by default, inside
+    goal_finder's 2/3 of a voxel). A scan's small triangles cost their shared vertices only, a big face
+    about one sample per 2.7 square centimetres. The floor (faces within FLOOR_SKIN of y = 0) only feeds
+    the floor map, at FLOOR_CELL; what lies under it gives nothing.
     """
     tri = vertices[faces]  # (F, 3, 3)
-    edge = np.linalg.norm(tri[:, [1, 2, 0]] - tri[:, [2, 0, 1]], axis=-1).max(axis=1)
-    y0, y1 = tri[..., 1].min(axis=1), tri[..., 1].max(axis=1)
-    small = edge <= VERTEX_EDGE
-    used, first = np.unique(faces[small].ravel(), return_index=True)
-    out = [(vertices[used], np.flatnonzero(small)[first // 3])]
-    big = ~small & (y1 >= -FLOOR_SKIN)
-    floor = big & (y1 < FLOOR_SKIN)
-    wall = big & ~floor & (y1 - y0 >= WALL_SPAN)
-    for which, spacing in (
-        (floor, FLOOR_CELL / 2),
-        (wall, RESOLUTION / 2),
-        (big & ~floor & ~wall, RESOLUTION / 3),
-    ):
-        rows = np.flatnonzero(which)
-        pts, face = sample_triangles(tri[rows], spacing)
-        out.append((pts, rows[face]))
-    return np.concatenate([o[0] for o in out]), np.concatenate([o[1] for o in out])
+    longest = np.linalg.norm(tri[:, [1, 2, 0]] - tri[:, [2, 0, 1]], axis=-1).max(axis=1)
+    y1 = tri[..., 1].max(axis=1)
+    keep = y1 >= -FLOOR_SKIN
+    vface = np.full(len(vertices), -1, np.int64)
+    vface[faces[keep].ravel()] = np.repeat(np.flatnonzero(keep), 3)  # one of the faces using each
+    used = np.flatnonzero(vface >= 0)
+    step = np.where(y1 < FLOOR_SKIN, FLOOR_CELL, edge)
+    n = np.maximum(1, np.ceil(longest / step - 1e-9)).astype(np.int64)
+    # n = 2 (most of a dense mesh's faces): the edge midpoints, without the general path's bookkeeping
+    two = np.flatnonzero(keep & (n == 2))
+    mids = 0.5 * (tri[two] + tri[two][:, [1, 2, 0]])  # (K, 3, 3)
+    rows = np.flatnonzero(keep & (n > 2))
+    pts, face = _subdivision(tri[rows], n[rows])
+    return (
+        np.concatenate([vertices[used], mids.reshape(-1, 3), pts]),
+        np.concatenate([vface[used], np.repeat(two, 3), rows[face]]),
+    )
 
 
 # ---------------------------------------------------------------------------------------------- pieces
@@ -268,23 +301,26 @@ def find_affordances(vertices, faces) -> Affordances:
     if not occ.any():
         raise HoigenError("nothing stands above the floor (no furniture to sit or lie on)")
     # 2. walls out of the furniture; 3. the pieces
-    wall = occ.mean(axis=1) >= WALL_FILL  # (X, Z)
+    wall = np.count_nonzero(occ, axis=1) >= WALL_FILL * ny  # (X, Z)
     labels, n = ndimage.label(occ & ~wall[:, None, :], structure=np.ones((3, 3, 3), bool))
     sample_label = np.zeros(len(pts), np.int64)
     sample_label[inside] = labels[idx[inside, 0], idx[inside, 1], idx[inside, 2]]
     face_label = np.zeros(len(faces), np.int64)
-    np.maximum.at(face_label, pface, sample_label)
+    on = sample_label > 0
+    face_label[pface[on]] = sample_label[on]  # a face across two pieces goes to one of them
+    by_label = np.argsort(face_label, kind="stable")
+    face_start = np.searchsorted(face_label[by_label], np.arange(n + 2))
     sizes = np.bincount(labels.ravel(), minlength=n + 1)
     # 6. the floor map; a 1 m tile index of the samples, for the crops
     floor = _floor_map(pts)
-    keep = (pts[:, 1] >= FLOOR_SKIN) & (pts[:, 1] <= TOP + CROP)
+    keep = (pts[:, 1] >= FLOOR_SKIN) & (pts[:, 1] <= CROP_TOP)
     cpts = pts[keep]
     tile = np.floor(cpts[:, [0, 2]] - lo[[0, 2]]).astype(np.int64)  # 1 m tiles
     ntz = int(tile[:, 1].max()) + 1
     tid = tile[:, 0] * ntz + tile[:, 1]
     order = np.argsort(tid, kind="stable")
     cpts, tid = cpts[order], tid[order]
-    found = []  # (action, score, pos, fwd, backrest, piece index)
+    found = []  # (not primary, action, score, pos, fwd, backrest, piece index)
     pieces: list[Piece] = []
     objs = ndimage.find_objects(labels)
     for lab in range(1, n + 1):
@@ -293,7 +329,7 @@ def find_affordances(vertices, faces) -> Affordances:
         sl = objs[lab - 1]
         p_lo = lo + np.array([s.start for s in sl]) * RESOLUTION
         p_hi = lo + np.array([s.stop for s in sl]) * RESOLUTION
-        pf = np.flatnonzero(face_label == lab)
+        pf = by_label[face_start[lab] : face_start[lab + 1]]
         yaw = _piece_yaw(vertices, faces[pf]) if len(pf) else 0.0
         pieces.append(Piece(pf, yaw, p_lo, p_hi))
         k = len(pieces) - 1
@@ -315,14 +351,15 @@ def find_affordances(vertices, faces) -> Affordances:
         rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # yaw about +Y (local -> world)
         centre = np.array([0.5 * (p_lo[0] + p_hi[0]), 0.0, 0.5 * (p_lo[2] + p_hi[2])])
         local = (near - centre) @ rot  # R^T (p - c)
-        piece_local = (pts[sample_label == lab] - centre) @ rot
-        extent = piece_local.max(axis=0) - piece_local.min(axis=0)
+        voxels = np.argwhere(labels[sl] == lab) * RESOLUTION + p_lo  # the piece's voxel corners
+        piece_local = (voxels - centre) @ rot
+        extent = piece_local.max(axis=0) - piece_local.min(axis=0) + RESOLUTION
         g_lo = local.min(axis=0) - GRID_OFFSET * RESOLUTION
         grid = grid_from_samples(local, g_lo, 0.0)
         for action in ("sit", "lie"):
             if action == "lie" and max(extent[0], extent[2]) < LIE_MIN_LENGTH:
                 continue
-            pos, fwd, score, back = local_goals(grid, action, MAX_GOALS)
+            pos, fwd, score, back, primary = local_goals(grid, action, MAX_GOALS, FILL_RADIUS)
             if not len(pos):
                 continue
             pos, fwd = pos @ rot.T + centre, fwd @ rot.T
@@ -331,10 +368,16 @@ def find_affordances(vertices, faces) -> Affordances:
             ok = _on_piece(labels, lo, pos, action, lab) & _reachable(floor, pos, fwd, action)
             if action == "sit":
                 ok &= pos[:, 1] - SPECS["sit"].pelvis_above <= SEAT_MAX
-            found += [(action, score[i], pos[i], fwd[i], bool(back[i] >= 0.5), k) for i in np.flatnonzero(ok)]
+            found += [
+                (not primary[i], action, score[i], pos[i], fwd[i], bool(back[i] >= 0.5), k)
+                for i in np.flatnonzero(ok)
+            ]
     # 7. best first, ties by position: the numbering is a function of the room
-    found.sort(key=lambda f: (-f[1], f[0], *np.round(f[2], 6)))
-    items = tuple(Affordance(i + 1, a, p, d, b, float(s), k) for i, (a, s, p, d, b, k) in enumerate(found))
+    found.sort(key=lambda f: (f[0], -f[2], f[1], *np.round(f[3], 6)))
+    items = tuple(
+        Affordance(i + 1, a, p, d, b, float(s), k, not fill)
+        for i, (fill, a, s, p, d, b, k) in enumerate(found)
+    )
     return Affordances(items, tuple(pieces), floor)
 
 

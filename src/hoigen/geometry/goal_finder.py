@@ -437,22 +437,26 @@ def _end_height(grid: _Grid, seat: np.ndarray, p, a, length, h) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------- selection
-def _nms(p: np.ndarray, d: np.ndarray, score: np.ndarray, max_goals: int) -> list[int]:
-    """Indices of kept goals, best first: a goal is dropped when a better one lies within NMS_RADIUS
-    with a heading less than NMS_ANGLE away."""
+def _nms(
+    p: np.ndarray, d: np.ndarray, score: np.ndarray, max_goals: int, radius: float = NMS_RADIUS, kept=()
+) -> list[int]:
+    """Indices of kept goals, best first: a goal is dropped when a better one lies within ``radius``
+    with a heading less than NMS_ANGLE away. ``kept``: goals kept already (they count, are not returned
+    and are not counted in ``max_goals``)."""
     order = np.lexsort((p[:, 1], p[:, 0], -score))  # deterministic ties
-    kept: list[int] = []
+    given = len(kept)
+    kept = list(kept)
     cos_lim = np.cos(NMS_ANGLE)
     for i in order:
-        if len(kept) >= max_goals:
+        if len(kept) - given >= max_goals:
             break
         if kept:
-            near = np.linalg.norm(p[kept] - p[i], axis=1) < NMS_RADIUS
+            near = np.linalg.norm(p[kept] - p[i], axis=1) < radius
             same = d[kept] @ d[i] > cos_lim
             if np.any(near & same):
                 continue
         kept.append(int(i))
-    return kept
+    return kept[given:]
 
 
 def find_goals(
@@ -506,7 +510,7 @@ def find_goals(
         local = (vertices - local_to_world[:3, 3]) @ local_to_world[:3, :3]  # R^T (v - t)
         grid = _grid_from_mesh(local, np.asarray(mesh.faces, dtype=np.int64))
     # 2-6. surfaces and goals in the local frame
-    pos, fwd, score, _ = local_goals(grid, action, max_goals)
+    pos, fwd, score, _, _ = local_goals(grid, action, max_goals)
     if len(pos) == 0:
         spec = SPECS[action]
         what = "sit on" if action == "sit" else "lie on"
@@ -528,20 +532,28 @@ def find_goals(
     return goals
 
 
-def local_goals(grid: _Grid, action: str, max_goals: int):
+def local_goals(grid: _Grid, action: str, max_goals: int, fill_radius: float | None = None):
     """Steps 2-6 of the module docstring on an occupancy grid: the kept goals in the grid's frame.
 
     Returns (K, 3) pelvis positions, (K, 3) horizontal unit forwards, (K,) scores and (K,) backrest
     fractions (step 4's b; 0 for lie), best first (K = 0: no usable surface; at most ``max_goals``).
+    ``fill_radius``: then up to ``max_goals`` more follow, the best of the rest at least this far
+    from every kept one (the seats between a sofa's best ones); (K,) bool ``primary`` tells the first
+    ones from them.
     """
     spec = SPECS[action]
     seat = _seat_map(grid, spec)
     p, h, d, score, b = (_sit_goals if action == "sit" else _lie_goals)(grid, seat, spec)
     if len(p) == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, bool)
     # pelvis height, suppression
     kept = _nms(p, d, score, max_goals)
     kept = kept[:1] + [i for i in kept[1:] if score[i] > 0.0]  # heavily penalised alternatives go
+    primary = np.ones(len(kept), bool)
+    if fill_radius is not None:
+        fill = [i for i in _nms(p, d, score, max_goals, fill_radius, kept) if score[i] > 0.0]
+        kept += fill
+        primary = np.r_[primary, np.zeros(len(fill), bool)]
     pos = np.stack([p[kept, 0], h[kept] + spec.pelvis_above, p[kept, 1]], axis=-1)
     fwd = np.stack([d[kept, 0], np.zeros(len(kept)), d[kept, 1]], axis=-1)
-    return pos, fwd, score[kept].astype(np.float64), b[kept].astype(np.float64)
+    return pos, fwd, score[kept].astype(np.float64), b[kept].astype(np.float64), primary

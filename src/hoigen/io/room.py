@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.errors import HoigenError
-from hoigen.geometry.goal_finder import grid_from_samples, surface_columns
+from hoigen.geometry.goal_finder import RESOLUTION, grid_from_samples, surface_columns
 from hoigen.io.mesh import UP_AXES, load_mesh
 from hoigen.io.untrusted import MAX_ROOM_BYTES, MAX_ROOM_FACES, MAX_ROOM_METRES, check_path
 
@@ -102,18 +102,18 @@ class Room:
         return f"{self.path.name}: {self.frame.describe()}, {len(self.faces):,} faces"
 
 
-def _level_faces(v: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Heights (K,) of the centroids and areas (K,) of the level faces of Y-up vertices (V, 3)."""
-    tri = v[faces]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    area2 = np.linalg.norm(n, axis=1)
-    level = np.abs(n[:, 1]) >= LEVEL * np.maximum(area2, 1e-300)
-    return tri[level, :, 1].mean(axis=1), 0.5 * area2[level]
+def _level_faces(normals: np.ndarray, centroids: np.ndarray, up: str) -> tuple[np.ndarray, np.ndarray]:
+    """Heights (K,) and areas (K,) of the faces within 10 degrees of level under up axis ``up``, from the
+    file's (F, 3) face normals (length = twice the area) and (F, 3) centroids."""
+    axis = UP_AXES[up][1, :3]  # the file direction that becomes +Y
+    area2 = np.linalg.norm(normals, axis=1)
+    level = np.abs(normals @ axis) >= LEVEL * np.maximum(area2, 1e-300)
+    return centroids[level] @ axis, 0.5 * area2[level]
 
 
-def _floor_layers(v: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(L,) heights of the large level layers of Y-up vertices, lowest first (empty: none)."""
-    y, area = _level_faces(v, faces)
+def _floor_layers(v: np.ndarray, level: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(L,) heights of the large level layers of Y-up vertices (V, 3), lowest first (empty: none)."""
+    y, area = level
     lo, hi = v.min(axis=0), v.max(axis=0)
     width = max(hi[1] - lo[1], 1e-12) / LAYERS
     b = np.minimum(((y - lo[1]) / width).astype(np.int64), LAYERS - 1)
@@ -136,10 +136,10 @@ def _units(height: float, has_floor: bool, given: str | None) -> str:
     return min(fits, key=fits.get) if fits else "m"
 
 
-def _frame(v_file: np.ndarray, faces: np.ndarray, up: str, units: str | None):
-    """The frame under up axis ``up``: (up, units, floor, has_floor) and the world vertices."""
+def _frame(v_file: np.ndarray, level, up: str, units: str | None):
+    """The frame under up axis ``up``: units, floor (file units), has_floor and the Y-up vertices."""
     v = v_file @ UP_AXES[up][:3, :3].T
-    layers = _floor_layers(v, faces)
+    layers = _floor_layers(v, level)
     ymin, ymax = float(v[:, 1].min()), float(v[:, 1].max())
     has_floor = len(layers) > 0
     base = layers[0] if has_floor else ymin
@@ -159,7 +159,7 @@ def _seat_columns(v_world: np.ndarray, faces: np.ndarray) -> int:
     """Columns of the grid with a surface to sit on, of world-frame vertices (the up-axis vote)."""
     from hoigen.geometry.affordances import room_samples
 
-    pts, _ = room_samples(v_world, faces)
+    pts, _ = room_samples(v_world, faces, edge=2 * RESOLUTION)  # the seat map's closing fills in
     pts = pts[(pts[:, 1] > 0.1) & (pts[:, 1] < 1.5)]  # the seat heights and their headroom
     if not len(pts):
         return 0
@@ -188,11 +188,14 @@ def detect_frame(vertices, faces, up_axis: str | None = None, units: str | None 
     v_file = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     candidates = [up_axis] if up_axis is not None else list(UP_AXES)
+    tri = v_file[faces]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    centroids = tri.mean(axis=1)
     found = {}
     for up in candidates:
-        unit, floor, has_floor, v = _frame(v_file, faces, up, units)
-        level_area = float(_level_faces(v, faces)[1].sum())
-        found[up] = (unit, floor, has_floor, level_area)
+        level = _level_faces(normals, centroids, up)
+        unit, floor, has_floor, _ = _frame(v_file, level, up, units)
+        found[up] = (unit, floor, has_floor, float(level[1].sum()))
     if all(f[3] <= 0.0 for f in found.values()):
         raise HoigenError("no floor found (no level face: nothing to stand on, sit on or lie on)", where)
     if len(found) > 1:

@@ -68,7 +68,9 @@ def main() -> None:
             t2 = time.perf_counter()
             read_s.append(t1 - t0)
             find_s.append(t2 - t1)
-    machine = f"{_cpu()}, {os.cpu_count()} CPU cores (OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', '-')})"
+    machine = (
+        f"{_cpu()}, {os.cpu_count()} CPU cores (OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', '-')})"
+    )
     rows = [("read_room (parse + detect frame)", read_s), ("find_affordances", find_s),
             ("read + find", [a + b for a, b in zip(read_s, find_s, strict=True)])]  # fmt: skip
     print(f"# Room speed: {len(f):,} faces, {len(v):,} vertices, {args.runs} runs; {machine}")

@@ -5,7 +5,8 @@ y = 0) and four 2.5 m walls around a random 5-8 m x 4.5-7 m floor; 4-7 pieces of
 (``eval.scenes.catalogue``) of ONE side of the furniture split (every fourth room the validation
 models, the others the train models, so that tuning on train rooms leaves the validation rooms
 unseen), turned by any yaw and placed apart (footprints 0.15 m apart and 0.5 m from the walls, each
-annotated goal's approach free: 0.7 m ahead of a sit, 0.8 m to a side of a lie); half the rooms get one of the lie objects.
+annotated goal's approach free: 0.7 m ahead of a sit, 0.8 m to a side of a lie); half the rooms get
+one of the lie objects.
 Three negatives: a dining table (top 0.73-0.77 m) with a chair pushed under it, a shelf board 1.5 m
 up on a wall, and the walls' tops. Everything is merged into one triangle mesh; the truth is the
 annotated pelvis goals moved with their pieces.

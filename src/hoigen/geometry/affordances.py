@@ -59,7 +59,7 @@ LIE_MIN_LENGTH = 1.4  # a piece shorter than this along its longer axis holds no
 MAX_GOALS = 8  # per piece and action, as goal_finder
 # ... and as many more at least this far from the kept ones: a sofa's seats are anywhere along it,
 # its annotated ones 15-30 cm from the finder's best (the train rooms' misses)
-FILL_RADIUS = 0.2
+FILL_RADIUS = 0.12
 FLOOR_CELL = 0.05  # metres, the floor map's cells
 BODY_HEIGHT = 1.8  # geometry below this blocks a walking person
 BODY_RADIUS = 0.2  # the free floor shrinks by this: where a person's centre can stand
@@ -74,8 +74,9 @@ LIE_SIDE = (0.5, 1.2)  # metres to a side of the pelvis where a lier's approach 
 class Piece:
     """One connected piece of furniture (or several touching ones).
 
-    faces : (K,) int64 indices into the room's faces: the piece's triangles (its interaction target;
-        the rest of the room is its obstacles).
+    faces : (K,) int64 indices into the room's faces, ascending: the piece's triangles (its interaction
+        target; the rest of the room is its obstacles), but those lying within FLOOR_SKIN of the floor
+        (the bottoms of its legs, which belong to the floor).
     yaw : float, radians: the piece's own axes are the world's turned by this about +Y.
     lo, hi : (3,) float64 world bounds of its occupancy.
     """
@@ -359,7 +360,7 @@ def find_affordances(vertices, faces) -> Affordances:
         for action in ("sit", "lie"):
             if action == "lie" and max(extent[0], extent[2]) < LIE_MIN_LENGTH:
                 continue
-            pos, fwd, score, back, primary = local_goals(grid, action, MAX_GOALS, FILL_RADIUS)
+            pos, fwd, score, back, primary = local_goals(grid, action, MAX_GOALS, FILL_RADIUS, deep=True)
             if not len(pos):
                 continue
             pos, fwd = pos @ rot.T + centre, fwd @ rot.T

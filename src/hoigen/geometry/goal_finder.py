@@ -66,6 +66,9 @@ MAX_SETBACK = 0.42  # ... except on a small backless top (table, stool): its cen
 SMALL_TOP = 0.9  # seat depth of a small top, at most
 BACKREST_REACH = 0.65  # a backrest further behind the pelvis gives no support
 ROOM_BONUS = 0.3  # score of a backless seat facing the open floor of the backrest seats
+# the SAMP annotations of deep armchairs put the pelvis 0.12-0.2 m in front of the backrest, 0.15-0.24 m
+# behind the finder's (the room benchmark's train rooms): the room search also offers that seat
+DEEP_BACK = 0.15
 LIE_HEAD_SHIFT = 0.1  # pelvis shift from the centre of the lying surface toward the head
 # a person lies along a surface's length, never across it: on a 1.64 x 2.22 m double bed the across
 # lie scored 1.85 against 2.1 and went to half the samples (feet over the edge). An axis shorter than
@@ -290,9 +293,9 @@ def _candidates(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, along_x: bool)
     return cells[_support(seat, cells, window, spec.tolerance) >= spec.min_support]
 
 
-def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
+def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = False):
     """(M, 2) local pelvis xz, (M,) surface height, (M, 2) facing, (M,) score and (M,) backrest fraction of
-    every valid sit."""
+    every valid sit; ``deep``: every seat with a backrest also sat back, DEEP_BACK in front of it."""
     cells = _candidates(grid, seat, spec, along_x=True)
     ang = np.arange(8) * np.pi / 4
     dirs = np.stack([np.sin(ang), np.cos(ang)], axis=-1)  # (8, 2) yaw 0 = +Z
@@ -322,6 +325,12 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
     b = np.where(depth - s_back <= BACKREST_REACH, b, 0.0)
     small_top = (depth <= SMALL_TOP) & (b < 0.25)
     s = np.where(small_top, np.minimum(0.5 * depth, MAX_SETBACK), s_back)
+    if deep:
+        back = (b >= 0.5) & (depth - DEEP_BACK > s + 0.05)
+        s = np.concatenate([s, (depth - DEEP_BACK)[back]])
+        p, d, h, e, b, depth, diagonal, oblique = (
+            np.concatenate([x, x[back]]) for x in (p, d, h, e, b, depth, diagonal, oblique)
+        )
     p = p + (e - s)[:, None] * d
     h = _smoothed_height(grid, seat, p, h, spec.tolerance)
     # 4. free room for the torso and thighs (up to 0.35 m past the front edge: no wall or armrest
@@ -532,18 +541,23 @@ def find_goals(
     return goals
 
 
-def local_goals(grid: _Grid, action: str, max_goals: int, fill_radius: float | None = None):
+def local_goals(
+    grid: _Grid, action: str, max_goals: int, fill_radius: float | None = None, deep: bool = False
+):
     """Steps 2-6 of the module docstring on an occupancy grid: the kept goals in the grid's frame.
 
     Returns (K, 3) pelvis positions, (K, 3) horizontal unit forwards, (K,) scores and (K,) backrest
     fractions (step 4's b; 0 for lie), best first (K = 0: no usable surface; at most ``max_goals``).
-    ``fill_radius``: then up to ``max_goals`` more follow, the best of the rest at least this far
+    ``fill_radius``: then up to 2 ``max_goals`` more follow, the best of the rest at least this far
     from every kept one (the seats between a sofa's best ones); (K,) bool ``primary`` tells the first
-    ones from them.
+    ones from them. ``deep``: sit also on seats with a backrest sat back (``_sit_goals``).
     """
     spec = SPECS[action]
     seat = _seat_map(grid, spec)
-    p, h, d, score, b = (_sit_goals if action == "sit" else _lie_goals)(grid, seat, spec)
+    if action == "sit":
+        p, h, d, score, b = _sit_goals(grid, seat, spec, deep)
+    else:
+        p, h, d, score, b = _lie_goals(grid, seat, spec)
     if len(p) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, bool)
     # pelvis height, suppression
@@ -551,7 +565,7 @@ def local_goals(grid: _Grid, action: str, max_goals: int, fill_radius: float | N
     kept = kept[:1] + [i for i in kept[1:] if score[i] > 0.0]  # heavily penalised alternatives go
     primary = np.ones(len(kept), bool)
     if fill_radius is not None:
-        fill = [i for i in _nms(p, d, score, max_goals, fill_radius, kept) if score[i] > 0.0]
+        fill = [i for i in _nms(p, d, score, 2 * max_goals, fill_radius, kept) if score[i] > 0.0]
         kept += fill
         primary = np.r_[primary, np.zeros(len(fill), bool)]
     pos = np.stack([p[kept, 0], h[kept] + spec.pelvis_above, p[kept, 1]], axis=-1)

@@ -326,7 +326,7 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
     small_top = (depth <= SMALL_TOP) & (b < 0.25)
     s = np.where(small_top, np.minimum(0.5 * depth, MAX_SETBACK), s_back)
     if deep:
-        back = (b >= 0.5) & (depth - DEEP_BACK > s + 0.05)
+        back = (b >= 0.5) & (depth - DEEP_BACK > s + 0.1)  # else the first one is as good
         s = np.concatenate([s, (depth - DEEP_BACK)[back]])
         p, d, h, e, b, depth, diagonal, oblique = (
             np.concatenate([x, x[back]]) for x in (p, d, h, e, b, depth, diagonal, oblique)

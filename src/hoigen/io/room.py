@@ -4,12 +4,12 @@ hoigen's world frame: right-handed, +Y up, metres, the floor at y = 0. A file's 
 its geometry (each part can be given instead):
 
 - up axis, +Y or +Z (a Z-up file turns as ``hoigen.io.mesh.UP_AXES``, its -Y front facing +Z): the one
-  under which the mesh offers more surface to sit on (goal_finder's seat map: a patch at sitting
-  height with headroom), the horizontal face area breaking a tie (a mesh with no seat). Face areas
-  alone mislead: a room's two long walls can outweigh its floor, a chair's backrest its seat;
+  under which the mesh offers more to sit on (``_best_frame``: far more surface, else the better seat,
+  else more level face area). Face areas alone mislead: a room's two long walls can outweigh its
+  floor, a chair's backrest its seat;
 - the floor: the lowest large horizontal layer (faces within 10 degrees of level covering at least
-  FLOOR_COVER of the footprint), or the top of a slab up to SLAB metres above it; a lone object
-  without one stands on its lowest point;
+  FLOOR_COVER of the footprint, with at most FLOOR_BELOW of the area below it), or the top of a slab
+  up to SLAB metres above it; a lone object without one stands on its lowest point;
 - units, metres, centimetres or millimetres: the one that puts the height above the floor nearest
   a typical room's (ROOM_HEIGHT) or, without a floor, a typical piece of furniture's, within the
   plausible range (a chair 0.9 m = 90 cm = 900 mm).
@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.errors import HoigenError
-from hoigen.geometry.goal_finder import RESOLUTION, grid_from_samples, surface_columns
+from hoigen.geometry.affordances import VERTEX_EDGE, room_samples
+from hoigen.geometry.goal_finder import RESOLUTION, grid_from_samples, local_goals, surface_columns
 from hoigen.io.mesh import UP_AXES, load_mesh
 from hoigen.io.untrusted import MAX_ROOM_BYTES, MAX_ROOM_FACES, MAX_ROOM_METRES, check_path
 
@@ -37,6 +38,7 @@ UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 UNIT_NAMES = {"m": "metres", "cm": "centimetres", "mm": "millimetres"}
 LEVEL = np.cos(np.deg2rad(10.0))  # a face this close to horizontal is level
 FLOOR_COVER = 0.25  # a floor layer covers at least this fraction of the footprint's bounding box
+FLOOR_BELOW = 0.05  # ... and has at most this fraction of the face area below it
 SLAB = 0.3  # metres: a floor slab's top is at most this above its bottom
 # metres above the floor: (typical, lowest, highest) of a room (floor to ceiling or furniture top)
 # and of a lone piece of furniture
@@ -111,8 +113,10 @@ def _level_faces(normals: np.ndarray, centroids: np.ndarray, up: str) -> tuple[n
     return centroids[level] @ axis, 0.5 * area2[level]
 
 
-def _floor_layers(v: np.ndarray, level: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """(L,) heights of the large level layers of Y-up vertices (V, 3), lowest first (empty: none)."""
+def _floor_layers(v: np.ndarray, level, every) -> np.ndarray:
+    """(L,) heights of the large level layers of Y-up vertices (V, 3), lowest first (empty: none, or
+    the lowest has more than FLOOR_BELOW of the area under it: a lone chair's seat is no floor).
+    level, every: heights (K,) and areas (K,) of the level faces and of every face."""
     y, area = level
     lo, hi = v.min(axis=0), v.max(axis=0)
     width = max(hi[1] - lo[1], 1e-12) / LAYERS
@@ -125,7 +129,11 @@ def _floor_layers(v: np.ndarray, level: tuple[np.ndarray, np.ndarray]) -> np.nda
     for k in big:  # the area-weighted mean height of each layer's faces
         m = np.abs(b - k) <= 1
         heights.append(float(np.sum(y[m] * area[m]) / np.sum(area[m])))
-    return np.array(sorted(set(heights)))
+    heights = np.array(sorted(set(heights)))
+    ey, earea = every
+    if len(heights) and np.sum(earea[ey < heights[0] - 2 * width]) > FLOOR_BELOW * np.sum(earea):
+        return heights[:0]
+    return heights
 
 
 def _units(height: float, has_floor: bool, given: str | None) -> str:
@@ -136,10 +144,10 @@ def _units(height: float, has_floor: bool, given: str | None) -> str:
     return min(fits, key=fits.get) if fits else "m"
 
 
-def _frame(v_file: np.ndarray, level, up: str, units: str | None):
+def _frame(v_file: np.ndarray, level, every, up: str, units: str | None):
     """The frame under up axis ``up``: units, floor (file units), has_floor and the Y-up vertices."""
     v = v_file @ UP_AXES[up][:3, :3].T
-    layers = _floor_layers(v, level)
+    layers = _floor_layers(v, level, every)
     ymin, ymax = float(v[:, 1].min()), float(v[:, 1].max())
     has_floor = len(layers) > 0
     base = layers[0] if has_floor else ymin
@@ -155,15 +163,35 @@ def _to_world(up: str, unit: str, floor: float) -> np.ndarray:
     return np.diag([s, s, s, 1.0]) @ shift @ UP_AXES[up]
 
 
-def _seat_columns(v_world: np.ndarray, faces: np.ndarray) -> int:
-    """Columns of the grid with a surface to sit on, of world-frame vertices (the up-axis vote)."""
-    from hoigen.geometry.affordances import room_samples
+def _seat_grid(v_world: np.ndarray, faces: np.ndarray, edge: float):
+    """goal_finder's grid of world-frame vertices between the seat heights and their backrests' tops."""
+    pts, _ = room_samples(v_world, faces, edge=edge)
+    pts = pts[(pts[:, 1] > 0.1) & (pts[:, 1] < 1.7)]
+    return grid_from_samples(pts, pts.min(axis=0), 0.0) if len(pts) else None
 
-    pts, _ = room_samples(v_world, faces, edge=2 * RESOLUTION)  # the seat map's closing fills in
-    pts = pts[(pts[:, 1] > 0.1) & (pts[:, 1] < 1.5)]  # the seat heights and their headroom
-    if not len(pts):
-        return 0
-    return surface_columns(grid_from_samples(pts, pts.min(axis=0), 0.0), "sit")
+
+def _best_frame(frames: dict, v_file: np.ndarray, faces: np.ndarray) -> str:
+    """The up axis of the frames (up -> (units, floor, has_floor, level area)) that offers more to sit on.
+
+    The surface to sit on (a coarse grid) decides when one frame has twice the other's: a room's seats
+    and beds against the sides of its furniture. Else the better seat (a fine grid): a lone chair on
+    its front is a bench as large as its seat, but one without a backrest. Then the level face area.
+    """
+    world = {}
+    for up, (unit, floor, _, _) in frames.items():
+        m = _to_world(up, unit, floor)
+        world[up] = v_file @ m[:3, :3].T + m[:3, 3]
+    grids = {up: _seat_grid(v, faces, 2 * RESOLUTION) for up, v in world.items()}
+    area = {up: surface_columns(g, "sit") if g is not None else 0 for up, g in grids.items()}
+    lo, hi = sorted(area.values())
+    if hi >= 2 * lo and hi > 0:
+        return max(area, key=area.get)
+    votes = {}
+    for up, v in world.items():
+        grid = _seat_grid(v, faces, VERTEX_EDGE)
+        score = local_goals(grid, "sit", 1)[2] if grid is not None else []
+        votes[up] = (round(float(score[0]), 6) if len(score) else -np.inf, frames[up][3])
+    return max(votes, key=votes.get)
 
 
 def detect_frame(vertices, faces, up_axis: str | None = None, units: str | None = None, where=None) -> Frame:
@@ -179,7 +207,8 @@ def detect_frame(vertices, faces, up_axis: str | None = None, units: str | None 
     Raises
     ------
     HoigenError
-        When the mesh has no level face at all (no floor, seat or table top to stand it on).
+        When the mesh has no level face at all (no floor, seat or table top to stand it on), or it is
+        wider or taller than ``MAX_ROOM_METRES`` in every frame.
     """
     if up_axis is not None and up_axis not in UP_AXES:
         raise HoigenError(f"the up axis must be one of {', '.join(UP_AXES)}, got {up_axis!r}", where)
@@ -194,18 +223,23 @@ def detect_frame(vertices, faces, up_axis: str | None = None, units: str | None 
     found = {}
     for up in candidates:
         level = _level_faces(normals, centroids, up)
-        unit, floor, has_floor, _ = _frame(v_file, level, up, units)
+        every = (centroids @ UP_AXES[up][1, :3], 0.5 * np.linalg.norm(normals, axis=1))
+        unit, floor, has_floor, _ = _frame(v_file, level, every, up, units)
         found[up] = (unit, floor, has_floor, float(level[1].sum()))
     if all(f[3] <= 0.0 for f in found.values()):
         raise HoigenError("no floor found (no level face: nothing to stand on, sit on or lie on)", where)
-    if len(found) > 1:
-        votes = {}
-        for up, (unit, floor, _, level_area) in found.items():
-            m = _to_world(up, unit, floor)
-            votes[up] = (_seat_columns(v_file @ m[:3, :3].T + m[:3, 3], faces), level_area)
-        up = max(votes, key=votes.get)
-    else:
-        up = candidates[0]
+    # a frame that makes the mesh wider or taller than a room can be is out (before any grid is made)
+    used = v_file[np.unique(faces)]
+    extent = {up: (used.max(axis=0) - used.min(axis=0)) * UNITS[f[0]] for up, f in found.items()}
+    fits = {up: f for up, f in found.items() if np.all(extent[up] <= MAX_ROOM_METRES)}
+    if not fits:
+        up, (unit, *_) = next(iter(found.items()))
+        size = " x ".join(f"{e:,.1f}" for e in np.abs(extent[up] @ UP_AXES[up][:3, :3].T)[[0, 2, 1]])
+        raise HoigenError(
+            f"the room is {size} m (read as {UNIT_NAMES[unit]}); at most {MAX_ROOM_METRES:g} m a side", where
+        )
+    found = fits
+    up = _best_frame(found, v_file, faces) if len(found) > 1 else next(iter(found))
     unit, floor, has_floor, _ = found[up]
     return Frame(
         up_axis=up,
@@ -248,12 +282,4 @@ def read_room(path: str | Path, up_axis: str | None = None, units: str | None = 
     frame = detect_frame(vertices, faces, up_axis, units, where=path)
     m = frame.file_to_world
     world = np.round(vertices @ m[:3, :3].T + m[:3, 3], DECIMALS)
-    used = world[np.unique(faces)]
-    extent = used.max(axis=0) - used.min(axis=0)
-    if np.any(extent > MAX_ROOM_METRES):
-        size = " x ".join(f"{e:,.1f}" for e in extent[[0, 2, 1]])
-        raise HoigenError(
-            f"the room is {size} m (read as {UNIT_NAMES[frame.units]}); at most {MAX_ROOM_METRES:g} m a side",
-            path,
-        )
     return Room(path, world, faces, frame)

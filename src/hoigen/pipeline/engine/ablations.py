@@ -64,7 +64,7 @@ from hoigen.pipeline.engine.path_milestones import (
     walk_off_object,
 )
 from hoigen.pipeline.engine.retime import slow_rises
-from hoigen.pipeline.engine.scene_paths import scene_milestones, scene_trajectory
+from hoigen.pipeline.engine.scene_paths import paced_scene_milestones, scene_trajectory
 from hoigen.pipeline.engine.seat_height import keep_height, settle_on_goal
 from hoigen.pipeline.engine.single_stage import single_stage_leg
 
@@ -132,7 +132,7 @@ HGHOI = Chain(  # ours
     feet=lock_and_fit,
 )
 # ours in a scene: paths planned around every object, sampled milestones kept only where clear
-SCENE = replace(HGHOI, milestones=scene_milestones, trajectory=scene_trajectory)
+SCENE = replace(HGHOI, milestones=paced_scene_milestones, trajectory=scene_trajectory)
 CHAINS: dict[str, Chain] = {
     "hoigen": HGHOI,
     "no-goalpose": replace(HGHOI, goal_pose=standing_goal_pose),

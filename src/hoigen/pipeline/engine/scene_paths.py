@@ -214,6 +214,13 @@ def scene_milestones(ctx: Context, leg: Leg) -> Milestones:
     return clean_labels(Milestones(roots, states), leg)
 
 
+def paced_scene_milestones(ctx: Context, leg: Leg) -> Milestones:
+    """``scene_milestones`` with the walk kept at one pace and round the target (``even_pace``)."""
+    from hoigen.pipeline.engine.path_milestones import even_pace
+
+    return even_pace(ctx, scene_milestones(ctx, leg), leg)
+
+
 def scene_trajectory(ctx: Context, ms: Milestones) -> Trajectory:
     """The trajectory DDPM's completion, colliding segments replaced by straight lines."""
     tr = trajectory_stage(ctx, ms)

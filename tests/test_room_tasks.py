@@ -99,7 +99,7 @@ def test_sit_takes_the_chair_and_the_rest_of_the_room_is_one_obstacle(sit):
     # the default start is on the free floor, facing the seat
     sx, sz, syaw = req.start
     assert 2.0 < np.hypot(sx - x, sz - z) < 4.0 and -2.5 < sx < 2.5 and -2.0 < sz < 2.0
-    record = req.scene.room
+    record = req.scene.detected
     assert record["tasks"][0]["number"] >= 1 and "Y up (detected), metres (detected)" in record["line"]
 
 
@@ -153,7 +153,6 @@ def test_bad_room_requests_exit_2_with_nothing_written(room, tmp_path, capsys):
         (["--room", str(room), "--task", "sit", "--start", "1.2,-1.0,0"], ["start point"]),
         (["--room", str(room), "--task", "sit", "--object", str(room)], ["room or the object"]),
         (["--room", str(tmp_path / "missing.ply"), "--task", "sit"], ["missing.ply"]),
-        (["--object", str(room), "--units", "cm"], ["units apply to a room"]),
     ):
         assert main(base + extra) == 2, extra
         err = capsys.readouterr().err.strip()
@@ -170,6 +169,22 @@ def test_generate_in_a_room_records_what_was_detected(room, tiny_weights, tmp_pa
     err = capsys.readouterr().err
     assert "room.obj: Y up (detected), metres (detected), floor at 0.0 m (detected)" in err
     s = json.loads((out / "summary.json").read_text())
-    assert s["room"]["detected"]["up_axis"] == "y" and s["room"]["tasks"][0]["action"] == "sit"
+    assert s["detected"]["detected"]["up_axis"] == "y" and s["detected"]["tasks"][0]["action"] == "sit"
     assert s["tasks"][0]["goal"][0]["source"] == "given"
-    assert s["request"]["task_goals"][0][:3] == pytest.approx(s["room"]["tasks"][0]["position"], abs=1e-3)
+    assert s["request"]["task_goals"][0][:3] == pytest.approx(s["detected"]["tasks"][0]["position"], abs=1e-3)
+
+
+@pytest.mark.parametrize("factor,units,source", [(100.0, "cm", "detected"), (1000.0, "mm", "detected")])
+def test_an_object_in_centimetres_or_millimetres_just_works(tmp_path, factor, units, source):
+    chair, _ = furniture.chair()
+    path = tmp_path / "chair.obj"
+    path.write_text(obj_text(chair.vertices * factor, chair.faces))
+    req = build_request({"object": str(path), "samples": 1})
+    np.testing.assert_allclose(req.scene.objects[0].mesh.vertices, chair.vertices, atol=1e-9)
+    d = req.scene.detected
+    assert (d["units"], d["units_source"]) == (units, source) and d["line"].startswith("chair.obj: ")
+    given = build_request({"object": str(path), "units": units, "samples": 1}).scene.detected
+    assert given["units_source"] == "given"
+    # in metres nothing is scaled nor said
+    path.write_text(obj_text(chair.vertices, chair.faces))
+    assert build_request({"object": str(path), "samples": 1}).scene.detected is None

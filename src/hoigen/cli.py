@@ -101,11 +101,9 @@ def _run_generation(args, mesh=None) -> None:
     check_out(args.out)
     body = _smplx_body(args.smplx_model)
     prepared = prepare(req)  # every check that needs no weights runs before they load
-    if req.scene.room is not None:  # what was detected in the room and what each task took
-        print(
-            "; ".join([req.scene.room["line"]] + [t["line"] for t in req.scene.room["tasks"]]),
-            file=sys.stderr,
-        )
+    if req.scene.detected is not None:  # what was detected (a room's: and what each task took)
+        d = req.scene.detected
+        print("; ".join([d["line"]] + [t["line"] for t in d.get("tasks", [])]), file=sys.stderr)
     weights = load_weights(args.weights, device=resolve_device(args.device))
     res = generate(req, weights, prepared)
     out = write_result(req, res, Path(args.out), smplx_body=body)
@@ -494,7 +492,11 @@ def _generate_parser(sub) -> None:
         "are found (`hoigen room show ROOM` numbers them); with --task sit, sit:N or lie@X,Z",
     )
     g.add_argument(
-        "--units", default=None, choices=["m", "cm", "mm"], help="with --room: its units (default: detected)"
+        "--units",
+        default=None,
+        choices=["m", "cm", "mm"],
+        help="the room's or the object's units (default: detected; an object in metres unless its size "
+        "says otherwise)",
     )
     g.add_argument(
         "--task",

@@ -283,3 +283,29 @@ def read_room(path: str | Path, up_axis: str | None = None, units: str | None = 
     m = frame.file_to_world
     world = np.round(vertices @ m[:3, :3].T + m[:3, 3], DECIMALS)
     return Room(path, world, faces, frame)
+
+
+def object_units(vertices, given: str | None = None) -> tuple[str, str]:
+    """The units of ONE piece of furniture's mesh (V, 3), +Y up, and whether "given" or "detected".
+
+    Detected only where metres are implausible (the box diagonal outside 0.2-12 m, the checks of
+    ``hoigen.pipeline.engine.scene.check_object_size``): then the unit among centimetres and
+    millimetres that puts the height nearest a piece of furniture's (OBJECT_HEIGHT) within its range
+    and the diagonal within 0.2-12 m, else metres (and the size check names the problem). A mesh
+    that is plausible in metres stays in metres: the detector's up-axis vote is not asked of single
+    objects, where it turned 21 of the data's 220 Y-up meshes.
+    """
+    if given is not None:
+        return given, "given"
+    v = np.asarray(vertices, dtype=np.float64)
+    size = v.max(axis=0) - v.min(axis=0)
+    diagonal = float(np.linalg.norm(size))
+    if 0.2 <= diagonal <= 12.0:
+        return "m", "detected"
+    typical, low, high = OBJECT_HEIGHT
+    fits = {
+        u: abs(np.log(size[1] * s / typical))
+        for u, s in UNITS.items()
+        if u != "m" and low <= size[1] * s <= high and 0.2 <= diagonal * s <= 12.0
+    }
+    return (min(fits, key=fits.get) if fits else "m"), "detected"

@@ -62,9 +62,9 @@ class SceneFile:
     # one mesh sensed alone (``hoigen generate --object``, the evaluation's clips): the single-object
     # chains, its field built fresh, every seat admissible; False: a room planned around its objects
     alone: bool = False
-    # a scene cut from one room mesh (``hoigen.pipeline.room``): what was detected and what each task
-    # took, for summary.json; None for a scene file
-    room: dict | None = None
+    # what was read from a file's geometry, for summary.json and the one line printed: a room's frame
+    # and the place each task took (``hoigen.pipeline.room``), an object's detected units; None: nothing
+    detected: dict | None = None
 
 
 def parse_task(text, where) -> tuple[str, str]:

@@ -88,7 +88,7 @@ def summary_dict(req: Request, res: Result) -> dict:
         "seconds": res.seconds,
         "plausibility": [{"passed": not c, "failed": c} for c in res.checks],
         "request": request_record(req),
-        **({} if req.scene.room is None else {"room": req.scene.room}),
+        **({} if req.scene.detected is None else {"detected": req.scene.detected}),
     }
 
 

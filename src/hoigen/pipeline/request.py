@@ -284,8 +284,6 @@ def build_request(
 
     if fields.get("room") is not None or room is not None:
         return _room_request(fields, where, base, limits, room)
-    if fields.get("units") is not None:
-        raise HoigenError("units apply to a room (--room ROOM)", where)
     options = request_options({k: v for k, v in fields.items() if k not in ("scene", "tasks")}, where, base)
     placement, action, up = options.pop("placement"), options.pop("action"), options.pop("up_axis")
     tasks = parse_tasks(fields.get("tasks"), where)
@@ -302,11 +300,17 @@ def build_request(
             mesh = (cache[path], str(path))
         if up != "y":  # turned into the mesh itself: the object's local frame stays +Y up
             mesh = (mesh[0].copy().apply_transform(UP_AXES[up]), mesh[1])
-        return new_request(one_object(mesh[0], placement, action, mesh[1]), None, limits, where, **options)
+        mesh, detected = _object_units(mesh, fields.get("units"), where)
+        sf = one_object(mesh[0], placement, action, mesh[1])
+        sf.detected = detected
+        return new_request(sf, None, limits, where, **options)
     if fields.get("object") is not None:
         raise HoigenError("give an object or a scene, not both", where)
-    if up != "y":
-        raise HoigenError("up_axis applies to an object; a scene file's meshes are +Y up", where)
+    if up != "y" or fields.get("units") is not None:
+        raise HoigenError(
+            "up_axis and units apply to an object or a room; a scene file's meshes are +Y up, in metres",
+            where,
+        )
     if scene is None:
         if not isinstance(fields["scene"], str | Path):
             raise HoigenError(f"the scene must be a file path, got {fields['scene']!r}", where)
@@ -315,6 +319,26 @@ def build_request(
         if fields.get(end) is None and getattr(scene, end) is not None:
             options[end] = getattr(scene, end)
     return new_request(scene, tasks or None, limits, where, **options)
+
+
+def _object_units(mesh: tuple, given: str | None, where) -> tuple[tuple, dict | None]:
+    """(mesh, name) scaled to metres where its units are given or detected as not metres
+    (``hoigen.io.room.object_units``), and what was detected (None: metres, as it was)."""
+    from hoigen.io.room import UNIT_NAMES, UNITS, object_units
+
+    if given is not None:
+        _choice(given, tuple(UNITS), "units", where)
+    units, source = object_units(mesh[0].vertices, given)
+    if units == "m" and given is None:
+        return mesh, None
+    height = float(np.ptp(np.asarray(mesh[0].vertices)[:, 1]))
+    line = (
+        f"{Path(mesh[1]).name}: {UNIT_NAMES[units]} ({source}; {height:.4g} {units} high), "
+        f"scaled to metres by {UNITS[units]:g}"
+    )
+    scaled = mesh[0].copy()
+    scaled.vertices = scaled.vertices * UNITS[units]
+    return (scaled, mesh[1]), {"line": line, "units": units, "units_source": source}
 
 
 def _room_request(fields: dict, where, base: Path | None, limits: Limits | None, room=None) -> Request:

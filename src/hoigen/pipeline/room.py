@@ -228,7 +228,7 @@ def room_scene(plan: RoomPlan) -> SceneFile:
     if rest is not None:
         objects.append(rest)
     tasks = [(a.action, _piece_name(a.piece)) for a in plan.chosen]
-    return SceneFile(str(plan.room.path), objects, tasks=tasks, room=plan.record())
+    return SceneFile(str(plan.room.path), objects, tasks=tasks, detected=plan.record())
 
 
 def task_goals(plan: RoomPlan) -> tuple[tuple[float, float, float, float], ...]:

@@ -567,6 +567,25 @@ def live_server():
         yield f"http://127.0.0.1:{port}/"
 
 
+@contextlib.contextmanager
+def chromium_page(url: str):
+    """The page at ``url`` in a headless Chromium with software WebGL: (page, the console errors and
+    page errors seen, a list that grows)."""
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright not installed (the test extra)")
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM,
+            args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
+        )
+        page = browser.new_page(viewport={"width": 1100, "height": 700})
+        problems = []
+        page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: problems.append(str(e)))
+        page.goto(url)
+        yield page, problems
+        browser.close()
+
+
 def canvas_signature(page) -> np.ndarray:
     """A coarse greyscale of the 3D view (the WebGL canvas) as numbers."""
     data = page.evaluate(
@@ -580,21 +599,11 @@ def canvas_signature(page) -> np.ndarray:
 @pytest.mark.slow  # a browser with software WebGL next to a generation: 15-30 s on 2 cores
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
 def test_page_in_chromium(live_server, tmp_path):
-    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright not installed (the test extra)")
     stool = trimesh.creation.cylinder(radius=0.2, height=0.5)
     stool.apply_translation([0, 0.25, 0])
     mesh_file = tmp_path / "stool.stl"
     stool.export(mesh_file)
-    with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=CHROMIUM,
-            args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
-        )
-        page = browser.new_page(viewport={"width": 1100, "height": 700})
-        problems = []
-        page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: problems.append(str(e)))
-        page.goto(live_server)
+    with chromium_page(live_server) as (page, problems):
         page.wait_for_function("document.querySelector('#object').options.length >= 5", timeout=20_000)
         page.set_input_files("#file", str(mesh_file))  # upload
         page.wait_for_function("document.querySelector('#object').value.length === 16", timeout=20_000)
@@ -631,7 +640,6 @@ def test_page_in_chromium(live_server, tmp_path):
         )
         assert page.locator("#downloads a").count() >= 7  # 2 x (BVH, GLB, npz) + the zip
         assert "stool.stl" in page.inner_text("#object")
-        browser.close()
     assert problems == [], problems
 
 
@@ -640,18 +648,9 @@ def test_page_in_chromium(live_server, tmp_path):
 def test_a_scene_in_chromium(live_server):
     """Two objects (the chair there at start, a bed added), two tasks, Generate: one motion through
     both, played over both objects; then the bundled room fills the page."""
-    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright not installed (the test extra)")
-    with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=CHROMIUM,
-            args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
-        )
-        page = browser.new_page(viewport={"width": 1100, "height": 700})
-        problems, sent = [], []
-        page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: problems.append(str(e)))
+    with chromium_page(live_server) as (page, problems):
+        sent = []  # the bodies the page posts to /generate (its requests come after the page loads)
         page.on("request", lambda r: sent.append(r.post_data_json) if r.url.endswith("/generate") else None)
-        page.goto(live_server)
         rows = "document.querySelectorAll('#objects .object').length"
         page.wait_for_function(f"{rows} === 1", timeout=20_000)
         page.select_option("#add", "bed")  # a second object, selected on the gizmo
@@ -701,7 +700,6 @@ def test_a_scene_in_chromium(live_server):
         names = [o["name"] for o in page.evaluate("hoigenPage.objects()")]
         assert names == ["desk", "chair", "bed", "sofa", "coffee_table", "stool"]
         assert page.locator("#tasks .task").count() == 3 and page.is_checked("#walls-on")
-        browser.close()
     assert problems == [], problems
 
 
@@ -776,7 +774,6 @@ def _walls_only():
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
 def test_a_room_in_chromium(live_server, tmp_path):
     """A room file chosen: its seats and beds listed and drawn, one clicked as a task, Generate."""
-    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright not installed (the test extra)")
     from hoigen.geometry.triangle_mesh import concatenate, obj_text
     from test_room_tasks import room_parts
 
@@ -784,16 +781,7 @@ def test_a_room_in_chromium(live_server, tmp_path):
     room_file = tmp_path / "my_room.obj"
     room_file.write_text(obj_text(m.vertices, m.faces))
     shot = os.environ.get("HOIGEN_ROOM_SHOT")  # where to keep a screenshot of the page, to look at
-    with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=CHROMIUM,
-            args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
-        )
-        page = browser.new_page(viewport={"width": 1100, "height": 700})
-        problems = []
-        page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: problems.append(str(e)))
-        page.goto(live_server)
+    with chromium_page(live_server) as (page, problems):
         page.wait_for_function("document.querySelector('#object').options.length >= 5", timeout=20_000)
         page.set_input_files("#room-file", str(room_file))
         page.wait_for_function("document.querySelectorAll('.affordance').length > 1", timeout=30_000)
@@ -808,5 +796,4 @@ def test_a_room_in_chromium(live_server, tmp_path):
         page.wait_for_function("document.querySelector('#status').textContent.includes('2 tasks')")
         if shot:
             page.screenshot(path=shot)
-        browser.close()
     assert problems == [], problems

@@ -524,18 +524,24 @@ def _object_routes(app: FastAPI) -> None:
         request: Request, name: str = Query(..., max_length=255, description="the file's name: its format")
     ):
         server: Server = request.app.state.server
-        suffix = upload_suffix(name)
-        uid, folder = server.store.upload_folder()
-        path = folder / f"mesh{suffix}"
-        try:
-            with path.open("wb") as f:
-                size = await _receive(request, server.limits.upload_bytes, f.write)
-            if size == 0:
-                raise HoigenError("the upload is empty", display_name(name))
-        except BaseException:
-            shutil.rmtree(folder, ignore_errors=True)
-            raise
+        path = await _stored_body(request, server, f"mesh{upload_suffix(name)}", name)
         return await server.files.run(server.upload, path, name)  # removes the folder when refused
+
+
+async def _stored_body(request: Request, server: Server, file_name: str, name: str) -> Path:
+    """An upload's body streamed into a new upload folder as ``file_name``; its path (the folder
+    removed when the body is refused: too large, empty, or the client gone)."""
+    uid, folder = server.store.upload_folder()
+    path = folder / file_name
+    try:
+        with path.open("wb") as f:
+            size = await _receive(request, server.limits.upload_bytes, f.write)
+        if size == 0:
+            raise HoigenError("the upload is empty", display_name(name))
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return path
 
 
 def _room_routes(app: FastAPI) -> None:
@@ -559,16 +565,7 @@ def _room_routes(app: FastAPI) -> None:
                 f"unsupported room format {suffix or '(none)'!r} (upload .ply, .obj or .glb)",
                 display_name(name),
             )
-        uid, folder = server.store.upload_folder()
-        path = folder / f"room{suffix}"
-        try:
-            with path.open("wb") as f:
-                size = await _receive(request, server.limits.upload_bytes, f.write)
-            if size == 0:
-                raise HoigenError("the upload is empty", display_name(name))
-        except BaseException:
-            shutil.rmtree(folder, ignore_errors=True)
-            raise
+        path = await _stored_body(request, server, f"room{suffix}", name)
         return await server.files.run(server.upload_room, path, name)  # removes the folder when refused
 
 

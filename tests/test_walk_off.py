@@ -77,6 +77,22 @@ def test_a_parked_walk_is_spread_to_one_pace():
     np.testing.assert_allclose(step, [2 / 3, 4 / 3, 4 / 3, 2 / 3], atol=1e-9)
 
 
+def test_a_stop_longer_than_the_parked_limit_is_spread_too():
+    """The leave of a merged room: 0.7, 1.9, 0.7, 1.1, 0.2, 0.16, 1.9, 0.16 m segments, each over the
+    0.15 m parked limit, but two of them under 15 % of the longest (a stop, then a dash): spread."""
+    seg = [0.7, 1.9, 0.7, 1.1, 0.2, 0.16, 1.9, 0.16]
+    xz = np.stack([np.concatenate([[0.0], np.cumsum(seg)]) - 3.5, np.full(len(seg) + 1, 2.0)], axis=1)
+    ms = _walk(xz, [IDLE] + [WALK] * len(seg))
+    out = even_pace(context(), ms, _leg([xz[-1, 0], 2.0, 1.0, 0.0], IDLE)).roots[0]
+    step = np.linalg.norm(np.diff(out[:, :2], axis=0), axis=1)
+    assert step[1:-1].max() - step[1:-1].min() < 1e-9 and step.max() < 1.2
+    even = [0.7, 0.9, 0.7, 1.0, 0.9, 0.8, 0.9, 0.6]  # no segment under 15 % of the longest: kept
+    xz = np.stack([np.concatenate([[0.0], np.cumsum(even)]) - 3.5, np.full(len(even) + 1, 2.0)], axis=1)
+    ms = _walk(xz, [IDLE] + [WALK] * len(even))
+    kept = even_pace(context(), ms, _leg([xz[-1, 0], 2.0, 1.0, 0.0], IDLE)).roots[0]
+    np.testing.assert_array_equal(kept, ms.roots[0])
+
+
 def test_a_walk_through_the_target_goes_round_it():
     """Milestones straight across the bed go round it on the floor map; a clear walk only evens out."""
     xz = np.array([[-2.0, 0.0], [-0.7, 0.0], [0.0, 0.0], [0.7, 0.0], [2.0, 0.0]])

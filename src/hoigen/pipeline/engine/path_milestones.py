@@ -309,11 +309,14 @@ def _crosses(floor, target: int, pts: np.ndarray) -> bool:
     return bool(floor.hits(floor.blocked(radius=0.0, only=target), dense).any())
 
 
+STOP_SHARE = 0.15  # an interior segment this share of the longest one is a stop, too
+
+
 def _uneven(pts: np.ndarray) -> bool:
     """Whether a walk's milestones (n + 1, 2) stop and rush: an interior segment shorter than
     ``PARKED`` in a walk of at least 1 m, or a segment longer than ``RUSHED``."""
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)  # (n,)
-    parked = len(seg) > 2 and seg[1:-1].min() < PARKED and seg.sum() > 1.0
+    parked = len(seg) > 2 and seg[1:-1].min() < max(PARKED, STOP_SHARE * seg.max()) and seg.sum() > 1.0
     return bool(parked or seg.max() > RUSHED)
 
 

@@ -11,8 +11,8 @@ its geometry (each part can be given instead):
   FLOOR_COVER of the footprint, with at most FLOOR_BELOW of the area below it), or the top of a slab
   up to SLAB metres above it; a lone object without one stands on its lowest point;
 - units, metres, centimetres or millimetres: the one that puts the height above the floor nearest
-  a typical room's (ROOM_HEIGHT) or, without a floor, a typical piece of furniture's, within the
-  plausible range (a chair 0.9 m = 90 cm = 900 mm).
+  a typical room's (ROOM_HEIGHT) or, without a floor (of MIN_FLOOR_AREA in those units), a typical
+  piece of furniture's, within the plausible range (a chair 0.9 m = 90 cm = 900 mm).
 
 ``file_to_world`` (4x4, column vectors) = scale(units) @ translate(0, -floor, 0) @ rotate(up axis);
 world vertices are rounded to 1 micrometre, so the same room in other axes, units or floor heights
@@ -39,6 +39,9 @@ UNIT_NAMES = {"m": "metres", "cm": "centimetres", "mm": "millimetres"}
 LEVEL = np.cos(np.deg2rad(10.0))  # a face this close to horizontal is level
 FLOOR_COVER = 0.25  # a floor layer covers at least this fraction of the footprint's bounding box
 FLOOR_BELOW = 0.05  # ... and has at most this fraction of the face area below it
+# square metres: a smaller layer is a piece of furniture's (a sofa's or a bed's base, a chair's back)
+MIN_FLOOR_AREA = 4.5
+LEVEL_WEIGHT = 6.0  # the up-axis vote of a piece of furniture: the level share's weight against a score
 SLAB = 0.3  # metres: a floor slab's top is at most this above its bottom
 # metres above the floor: (typical, lowest, highest) of a room (floor to ceiling or furniture top)
 # and of a lone piece of furniture
@@ -114,9 +117,9 @@ def _level_faces(normals: np.ndarray, centroids: np.ndarray, up: str) -> tuple[n
 
 
 def _floor_layers(v: np.ndarray, level, every) -> np.ndarray:
-    """(L,) heights of the large level layers of Y-up vertices (V, 3), lowest first (empty: none, or
-    the lowest has more than FLOOR_BELOW of the area under it: a lone chair's seat is no floor).
-    level, every: heights (K,) and areas (K,) of the level faces and of every face."""
+    """(L,) heights and (L,) areas of the large level layers of Y-up vertices (V, 3), lowest first
+    (empty: none, or the lowest has more than FLOOR_BELOW of the area under it: a lone chair's seat is
+    no floor). level, every: heights (K,) and areas (K,) of the level faces and of every face."""
     y, area = level
     lo, hi = v.min(axis=0), v.max(axis=0)
     width = max(hi[1] - lo[1], 1e-12) / LAYERS
@@ -125,33 +128,37 @@ def _floor_layers(v: np.ndarray, level, every) -> np.ndarray:
     near = hist + np.r_[0.0, hist[:-1]] + np.r_[hist[1:], 0.0]  # a layer on a bin edge
     cover = FLOOR_COVER * (hi[0] - lo[0]) * (hi[2] - lo[2])
     big = np.flatnonzero((near >= cover) & (near >= np.r_[0.0, near[:-1]]) & (near >= np.r_[near[1:], 0.0]))
-    heights = []
-    for k in big:  # the area-weighted mean height of each layer's faces
+    layers = {}
+    for k in big:  # the area-weighted mean height of each layer's faces, and their area
         m = np.abs(b - k) <= 1
-        heights.append(float(np.sum(y[m] * area[m]) / np.sum(area[m])))
-    heights = np.array(sorted(set(heights)))
+        layers[float(np.sum(y[m] * area[m]) / np.sum(area[m]))] = float(np.sum(area[m]))
+    heights = np.array(sorted(layers))
     ey, earea = every
     if len(heights) and np.sum(earea[ey < heights[0] - 2 * width]) > FLOOR_BELOW * np.sum(earea):
-        return heights[:0]
-    return heights
-
-
-def _units(height: float, has_floor: bool, given: str | None) -> str:
-    typical, low, high = ROOM_HEIGHT if has_floor else OBJECT_HEIGHT
-    if given is not None:
-        return given
-    fits = {u: abs(np.log(height * s / typical)) for u, s in UNITS.items() if low <= height * s <= high}
-    return min(fits, key=fits.get) if fits else "m"
+        return heights[:0], heights[:0]
+    return heights, np.array([layers[h] for h in heights])
 
 
 def _frame(v_file: np.ndarray, level, every, up: str, units: str | None):
-    """The frame under up axis ``up``: units, floor (file units), has_floor and the Y-up vertices."""
+    """The frame under up axis ``up``: units, floor (file units), has_floor and the Y-up vertices.
+
+    Per unit, the lowest large layer is a floor when it spans MIN_FLOOR_AREA (a chair's back, read as
+    a floor, does not in its true units); the unit whose height above it is nearest the typical one
+    of a room (with a floor) or of a piece of furniture, within the plausible range, wins.
+    """
     v = v_file @ UP_AXES[up][:3, :3].T
-    layers = _floor_layers(v, level, every)
+    layers, areas = _floor_layers(v, level, every)
     ymin, ymax = float(v[:, 1].min()), float(v[:, 1].max())
-    has_floor = len(layers) > 0
-    base = layers[0] if has_floor else ymin
-    unit = _units(ymax - base, has_floor, units)
+    fits = []
+    for rank, unit in enumerate([units] if units is not None else UNITS):
+        s = UNITS[unit]
+        has_floor = bool(len(layers)) and areas[0] * s * s >= MIN_FLOOR_AREA
+        base = float(layers[0]) if has_floor else ymin
+        typical, low, high = ROOM_HEIGHT if has_floor else OBJECT_HEIGHT
+        h = (ymax - base) * s
+        fit = abs(np.log(max(h, 1e-300) / typical)) if low <= h <= high else np.inf
+        fits.append((fit, rank, unit, has_floor, base))
+    _, _, unit, has_floor, base = min(fits)  # none plausible: the first (metres)
     floor = float(layers[layers <= base + SLAB / UNITS[unit]].max()) if has_floor else ymin
     return unit, floor, has_floor, v
 
@@ -170,27 +177,37 @@ def _seat_grid(v_world: np.ndarray, faces: np.ndarray, edge: float):
     return grid_from_samples(pts, pts.min(axis=0), 0.0) if len(pts) else None
 
 
-def _best_frame(frames: dict, v_file: np.ndarray, faces: np.ndarray) -> str:
+def _best_frame(frames: dict, v_file: np.ndarray, faces: np.ndarray, total_area: float) -> str:
     """The up axis of the frames (up -> (units, floor, has_floor, level area)) that offers more to sit on.
 
-    The surface to sit on (a coarse grid) decides when one frame has twice the other's: a room's seats
-    and beds against the sides of its furniture. Else the better seat (a fine grid): a lone chair on
-    its front is a bench as large as its seat, but one without a backrest. Then the level face area.
+    In a room (a frame with a floor), the surface to sit on (its share of the occupied columns of a
+    coarse grid) decides when one frame has twice the other's: the seats and beds against the sides of
+    the furniture. Else (a piece of furniture) goal_finder's best sit or lie score on a fine grid plus
+    LEVEL_WEIGHT times the level share of the face area: a chair on its front is a bench, but one
+    without a backrest. On the 154 annotated objects: Y up in metres 144 right, Z up in metres 148,
+    Z up in centimetres 149, Y up in millimetres 135 (low tables read as centimetres).
     """
     world = {}
     for up, (unit, floor, _, _) in frames.items():
         m = _to_world(up, unit, floor)
         world[up] = v_file @ m[:3, :3].T + m[:3, 3]
     grids = {up: _seat_grid(v, faces, 2 * RESOLUTION) for up, v in world.items()}
-    area = {up: surface_columns(g, "sit") if g is not None else 0 for up, g in grids.items()}
+    area = {  # the share of the occupied columns: the frames' units may differ, a share does not
+        up: surface_columns(g, "sit") / max(np.count_nonzero(g.occ.any(axis=1)), 1) if g is not None else 0.0
+        for up, g in grids.items()
+    }
     lo, hi = sorted(area.values())
-    if hi >= 2 * lo and hi > 0:
+    if any(f[2] for f in frames.values()) and hi >= 2 * lo and hi > 0:
         return max(area, key=area.get)
     votes = {}
     for up, v in world.items():
         grid = _seat_grid(v, faces, VERTEX_EDGE)
-        score = local_goals(grid, "sit", 1)[2] if grid is not None else []
-        votes[up] = (round(float(score[0]), 6) if len(score) else -np.inf, frames[up][3])
+        best = 0.0
+        for action in ("sit", "lie") if grid is not None else ():
+            with np.errstate(invalid="ignore"):  # a surface past the search's reach: inf - inf, dropped
+                score = local_goals(grid, action, 1)[2]
+            best = max(best, float(score[0])) if len(score) else best
+        votes[up] = round(best + LEVEL_WEIGHT * frames[up][3] / max(total_area, 1e-300), 9)
     return max(votes, key=votes.get)
 
 
@@ -239,7 +256,8 @@ def detect_frame(vertices, faces, up_axis: str | None = None, units: str | None 
             f"the room is {size} m (read as {UNIT_NAMES[unit]}); at most {MAX_ROOM_METRES:g} m a side", where
         )
     found = fits
-    up = _best_frame(found, v_file, faces) if len(found) > 1 else next(iter(found))
+    total_area = 0.5 * float(np.linalg.norm(normals, axis=1).sum())
+    up = _best_frame(found, v_file, faces, total_area) if len(found) > 1 else next(iter(found))
     unit, floor, has_floor, _ = found[up]
     return Frame(
         up_axis=up,

@@ -41,11 +41,16 @@ def room_mesh():
     return box_room()[0]
 
 
+@pytest.fixture(scope="module")
+def base_room(room_mesh, tmp_path_factory):
+    return read_room(_write(room_mesh, tmp_path_factory.mktemp("base") / "base.ply"))
+
+
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_axes_units_and_floor_detected(room_mesh, tmp_path, variant):
+def test_axes_units_and_floor_detected(room_mesh, base_room, tmp_path, variant):
     """Each variant reads back to the same world vertices (to 1 micrometre): the same affordances."""
     file_from_world, described = VARIANTS[variant]
-    base = read_room(_write(room_mesh, tmp_path / "base.ply"))
+    base = base_room
     room = read_room(_write(room_mesh, tmp_path / f"{variant}.ply", file_from_world))
     assert described in room.describe()
     assert room.describe().endswith(f"(detected), {len(room_mesh.faces):,} faces")

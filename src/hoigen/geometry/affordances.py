@@ -312,7 +312,7 @@ def find_affordances(vertices, faces) -> Affordances:
     by_label = np.argsort(face_label, kind="stable")
     face_start = np.searchsorted(face_label[by_label], np.arange(n + 2))
     sizes = np.bincount(labels.ravel(), minlength=n + 1)
-    # 6. the floor map; a 1 m tile index of the samples, for the crops
+    # the floor map (step 6); a 1 m tile index of the samples, for the crops
     floor = _floor_map(pts)
     keep = (pts[:, 1] >= FLOOR_SKIN) & (pts[:, 1] <= CROP_TOP)
     cpts = pts[keep]
@@ -334,7 +334,7 @@ def find_affordances(vertices, faces) -> Affordances:
         yaw = _piece_yaw(vertices, faces[pf]) if len(pf) else 0.0
         pieces.append(Piece(pf, yaw, p_lo, p_hi))
         k = len(pieces) - 1
-        if p_lo[1] > 0.85 or p_hi[1] < 0.18:  # no surface of the piece at a sitting height
+        if p_lo[1] > SPECS["sit"].max_height or p_hi[1] < SPECS["lie"].min_height:  # no usable height
             continue
         # 5. the crop around the piece, in its axes (local = R^T (p - c), floor at local y = 0)
         t0 = np.floor(p_lo[[0, 2]] - CROP - lo[[0, 2]]).astype(int)
@@ -360,7 +360,8 @@ def find_affordances(vertices, faces) -> Affordances:
         for action in ("sit", "lie"):
             if action == "lie" and max(extent[0], extent[2]) < LIE_MIN_LENGTH:
                 continue
-            pos, fwd, score, back, primary = local_goals(grid, action, MAX_GOALS, FILL_RADIUS, deep=True)
+            with np.errstate(invalid="ignore"):  # a surface past the search's reach: inf - inf, dropped
+                pos, fwd, score, back, primary = local_goals(grid, action, MAX_GOALS, FILL_RADIUS, deep=True)
             if not len(pos):
                 continue
             pos, fwd = pos @ rot.T + centre, fwd @ rot.T

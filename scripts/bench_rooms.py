@@ -3,8 +3,8 @@
     python scripts/bench_rooms.py [OBJECTS_DIR] [--seed 1] [--faces 1000000] [--runs 5] [--json FILE]
 
 The room is the detection benchmark's (``hoigen.eval.rooms.build_room``), subdivided until its
-triangles are small enough to make about ``--faces`` faces (a scan's density: 1.7 cm edges), written
-as a binary PLY without normals. Each run times ``read_room`` (parse + frame detection + the world
+triangles are small enough to make ``--faces`` faces within 10 % (a scan's density: 2-5 cm edges),
+written as a binary PLY without normals. Each run times ``read_room`` (parse + frame detection + the world
 transform) and ``find_affordances`` (the whole search); the table gives medians and the extremes.
 The bar of issue 29: finding the affordances of a 1,000,000-face room in at most 3 s on the 2-core CPU.
 """
@@ -50,11 +50,18 @@ def main() -> None:
 
     room = build_room(args.seed, catalogue(Path(args.objects)), {})
     mesh = trimesh.Trimesh(room.vertices, room.faces, process=False)
-    # subdividing to edge e gives about area / (0.4 e^2) faces; a second pass fixes the estimate
-    edge = float(np.sqrt(mesh.area / (0.4 * args.faces)))
-    for _ in range(2):
+    # the largest edge that gives --faces (within 10 %), by bisection on its logarithm: the count jumps
+    # with the halvings of the furniture's triangles
+    lo, hi = 0.2 * float(np.sqrt(mesh.area / args.faces)), 5.0 * float(np.sqrt(mesh.area / args.faces))
+    for _ in range(12):
+        edge = float(np.sqrt(lo * hi))
         v, f = trimesh.remesh.subdivide_to_size(room.vertices, room.faces, max_edge=edge)
-        edge *= float(np.sqrt(len(f) / args.faces))
+        if len(f) > 1.1 * args.faces:
+            lo = edge
+        elif len(f) < 0.9 * args.faces:
+            hi = edge
+        else:
+            break
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "room_1m.ply"
         dense = trimesh.Trimesh(v, f, process=False)

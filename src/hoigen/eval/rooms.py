@@ -19,11 +19,12 @@ with its own vertices, no normals).
 Measures (``find_affordances`` on each variant):
 - recall: the annotated goals matched by a found affordance of the same action within 15 cm
   (horizontal pelvis distance) and 30 degrees; by category and split; the matched ones' vertical error;
-- false positives: sits on the pushed-in chair or with the pelvis under the table top, anything above
-  1.2 m (the shelf) or on a wall; and the found affordances matching no annotation (the annotations
-  are not exhaustive: a sofa has more seats than its annotated ones);
-- invariance: the largest position (mm) and heading (degrees) differences of the z_up, cm, mm and
-  floor_1.3 variants' affordances from the base's, number by number;
+- false positives: the pelvis under the table top, anything above 1.2 m (the shelf) or on a wall; and
+  the sits on the part of the pushed-in chair that sticks out from under the table (reported); and
+  the found affordances matching no annotation (the annotations are not exhaustive: a sofa has more
+  seats than its annotated ones);
+- invariance: the share of the base's affordances that the z_up, cm, mm and floor_1.3 variants find
+  again within 1 mm and 0.1 degrees, and the rooms numbered the same;
 - seconds per room of read_room and of find_affordances.
 """
 
@@ -57,8 +58,9 @@ class BenchRoom:
     """One merged room in the world frame, its truth and its negatives.
 
     vertices (V, 3), faces (F, 3); truth: one dict per annotated goal (action, position (3,), forward
-    (3,), category, object, split); table: (2, 2) world xz box of the dining table's top; chair: (2, 2)
-    xz box of the pushed-in chair; interior: (2, 2) xz box inside the walls.
+    (3,), category, object, split); table: (4, 4) the dining table's placement (its 1.2 x 0.8 m top
+    centred on its origin); chair: (2, 2) xz box of the pushed-in chair; interior: (2, 2) xz box inside
+    the walls.
     """
 
     seed: int
@@ -163,6 +165,7 @@ def build_room(seed: int, furniture: list[dict], meshes: dict) -> BenchRoom:
         table_box = _footprint(top, m)
         if _in_box(table_box, interior, -0.9).all():
             break
+    table_m = m
     table = [_box((1.2, 0.04, 0.8), (0, TABLE_TOP - 0.02, 0))]
     leg = TABLE_TOP - 0.04
     table += [_box((0.05, leg, 0.05), (sx * 0.55, leg / 2, sz * 0.35)) for sx in (-1, 1) for sz in (-1, 1)]
@@ -216,7 +219,7 @@ def build_room(seed: int, furniture: list[dict], meshes: dict) -> BenchRoom:
         np.asarray(merged.vertices, float),
         np.asarray(merged.faces, np.int64),
         truth,
-        table_box,
+        table_m,
         chair_box,
         interior,
         [n[0] for n in names],
@@ -287,7 +290,8 @@ def score_room(room: BenchRoom, found) -> dict:
         })  # fmt: skip
     xz = pos[:, [0, 2]]
     sit = act == "sit"
-    under = sit & _in_box(xz, room.table, 0.05) & (pos[:, 1] < TABLE_TOP)
+    local = (pos - room.table[:3, 3]) @ room.table[:3, :3]  # in the table's frame
+    under = (np.abs(local[:, 0]) <= 0.6) & (np.abs(local[:, 2]) <= 0.4) & (pos[:, 1] < TABLE_TOP)
     on_chair = sit & _in_box(xz, room.chair, 0.0) & (pos[:, 1] < TABLE_TOP)
     shelf = pos[:, 1] > 1.2
     wall = ~_in_box(xz, room.interior, -0.05) | (pos[:, 1] > 2.0)
@@ -295,7 +299,8 @@ def score_room(room: BenchRoom, found) -> dict:
     return {
         "goals": rows,
         "found": len(items),
-        "fp_under_table": int(np.count_nonzero(under | on_chair)),
+        "fp_under_table": int(np.count_nonzero(under)),
+        "on_pushed_chair": int(np.count_nonzero(on_chair & ~under)),
         "fp_shelf": int(np.count_nonzero(shelf)),
         "fp_wall_top": int(np.count_nonzero(wall)),
         "unmatched": int(np.count_nonzero(~matched_found & ~negative)),
@@ -306,25 +311,32 @@ def score_room(room: BenchRoom, found) -> dict:
 
 
 def invariance(base, other) -> dict:
-    """Largest differences of ``other``'s affordances from ``base``'s, number by number."""
-    if len(base.items) != len(other.items) or any(
-        a.action != b.action for a, b in zip(base.items, other.items, strict=True)
-    ):
-        return {
-            "same_count": False,
-            "count": [len(base.items), len(other.items)],
-            "pos_mm": None,
-            "deg": None,
-        }
-    if not base.items:
-        return {"same_count": True, "pos_mm": 0.0, "deg": 0.0}
-    p = np.array([a.position for a in base.items]) - np.array([b.position for b in other.items])
-    f0 = np.array([a.forward for a in base.items])
-    f1 = np.array([b.forward for b in other.items])
-    deg = np.rad2deg(
-        np.abs(np.angle(np.exp(1j * (np.arctan2(f0[:, 0], f0[:, 2]) - np.arctan2(f1[:, 0], f1[:, 2])))))
+    """How ``other``'s affordances reproduce ``base``'s: whether the numbering is the same, and per base
+    affordance the nearest of the same action in ``other`` (position mm, heading degrees)."""
+    same = len(base.items) == len(other.items) and all(
+        a.action == b.action and np.abs(a.position - b.position).max() <= 1e-3
+        for a, b in zip(base.items, other.items, strict=False)
     )
-    return {"same_count": True, "pos_mm": 1000 * float(np.abs(p).max()), "deg": float(deg.max())}
+    pos_mm, deg = [], []
+    for a in base.items:
+        c = [b for b in other.items if b.action == a.action]
+        if not c:
+            pos_mm.append(np.inf)
+            deg.append(180.0)
+            continue
+        d = 1000 * np.array([np.abs(a.position - b.position).max() for b in c])  # mm
+        h = np.array([np.rad2deg(abs(np.angle(np.exp(1j * (a.yaw - b.yaw))))) for b in c])
+        i = int(np.argmin(d + 10.0 * h))  # 1 mm counts as 0.1 degrees: one seat has several headings
+        pos_mm.append(float(d[i]))
+        deg.append(float(h[i]))
+    pos_mm, deg = np.array(pos_mm), np.array(deg)
+    kept = (pos_mm <= 1.0) & (deg <= 0.1)
+    return {
+        "same_numbering": bool(same), "goals": len(base.items), "within_1mm_0.1deg": int(kept.sum()),
+        "extra": max(len(other.items) - int(kept.sum()), 0),
+        "max_pos_mm_kept": float(pos_mm[kept].max(initial=0.0)),
+        "max_deg_kept": float(deg[kept].max(initial=0.0)),
+    }  # fmt: skip
 
 
 def run_room(room: BenchRoom, folder: Path, variants=VARIANTS) -> dict:
@@ -383,7 +395,7 @@ def aggregate(per_room: list[dict]) -> dict:
             }
             for s in ("train", "validation")
         }
-        for k in ("fp_under_table", "fp_shelf", "fp_wall_top", "unmatched", "found"):
+        for k in ("fp_under_table", "on_pushed_chair", "fp_shelf", "fp_wall_top", "unmatched", "found"):
             v[k] = int(sum(r[k] for r in rows))
         v["unmatched_by_action"] = {
             a: int(sum(r["unmatched_by_action"][a] for r in rows)) for a in ("sit", "lie")
@@ -397,12 +409,14 @@ def aggregate(per_room: list[dict]) -> dict:
         }
         inv = [r["invariance"] for r in rows if "invariance" in r]
         if inv:
-            same = [i for i in inv if i["same_count"]]
             report["invariance"][variant] = {
                 "rooms": len(inv),
-                "same_affordances": len(same),
-                "max_pos_mm": max((i["pos_mm"] for i in same), default=None),
-                "max_deg": max((i["deg"] for i in same), default=None),
+                "same_numbering": sum(i["same_numbering"] for i in inv),
+                "goals": sum(i["goals"] for i in inv),
+                "within_1mm_0.1deg": sum(i["within_1mm_0.1deg"] for i in inv),
+                "extra": sum(i["extra"] for i in inv),
+                "max_pos_mm_kept": max(i["max_pos_mm_kept"] for i in inv),
+                "max_deg_kept": max(i["max_deg_kept"] for i in inv),
             }
     return report
 
@@ -424,14 +438,15 @@ def markdown(report: dict, header: str) -> str:
     lines += [
         "",
         "| variant | all | train rooms | validation rooms | sit | lie | horiz. cm (median / max) "
-        "| vert. cm (median / max) | under a table | shelf 1.5 m | wall top | unmatched (of all found) |",
-        "|---" * 12 + "|",
+        "| vert. cm (median / max) | under a table top | on the pushed-in chair, outside the top "
+        "| shelf 1.5 m | wall top | unmatched (of all found) |",
+        "|---" * 13 + "|",
     ]
     for name, v in report["variants"].items():
         a = v["all"]
         cells = [pct(a), pct(v["train"]), pct(v["validation"]), pct(v["sit"]), pct(v["lie"])]
         cells += [cm(a, "horizontal_cm"), cm(a, "vertical_cm")]
-        cells += [str(v[k]) for k in ("fp_under_table", "fp_shelf", "fp_wall_top")]
+        cells += [str(v[k]) for k in ("fp_under_table", "on_pushed_chair", "fp_shelf", "fp_wall_top")]
         cells.append(f"{v['unmatched']} ({v['found']})")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     base = report["variants"][next(iter(report["variants"]))]
@@ -440,15 +455,22 @@ def markdown(report: dict, header: str) -> str:
     for c in sorted(base["by_category"]):
         cells = [pct(base["by_split_category"][s].get(c, {"goals": 0})) for s in ("train", "validation")]
         lines.append(f"| {c} | {cells[0]} | {cells[1]} |")
-    lines += ["", "Invariance against the base variant (the same affordances, number by number):", ""]
+    lines += ["", "Invariance against the base variant: its affordances found again within 1 mm and 0.1 "
+              "degrees "
+              "(the nearest of the same action), the largest difference among those, and the rooms numbered "
+              "the same:", ""]  # fmt: skip
     lines += [
-        "| variant | rooms with the same affordances | max position diff. (mm) | max heading diff. (deg) |"
+        "| variant | goals found again | max diff. (mm / deg) | extra in the variant "
+        "| rooms numbered the same |"
     ]
-    lines.append("|---|---|---|---|")
+    lines.append("|---|---|---|---|---|")
     for name, inv in report["invariance"].items():
-        pos = "-" if inv["max_pos_mm"] is None else f"{inv['max_pos_mm']:.4f}"
-        deg = "-" if inv["max_deg"] is None else f"{inv['max_deg']:.4f}"
-        lines.append(f"| {name} | {inv['same_affordances']}/{inv['rooms']} | {pos} | {deg} |")
+        n, of = inv["within_1mm_0.1deg"], inv["goals"]
+        again = f"{100 * n / max(of, 1):.2f} % ({n}/{of})"
+        diff = f"{inv['max_pos_mm_kept']:.4f} / {inv['max_deg_kept']:.4f}"
+        lines.append(
+            f"| {name} | {again} | {diff} | {inv['extra']} | {inv['same_numbering']}/{inv['rooms']} |"
+        )
     lines += ["", "Seconds per room (medians; read_room includes the frame detection):", ""]
     lines += [
         "| variant | faces (median) | read_room | find_affordances (median / max) |",

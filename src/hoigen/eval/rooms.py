@@ -504,7 +504,7 @@ def evaluate_rooms(objects_dir: Path, out: Path, n: int, seed: int = 0, progress
             found = r.pop("found_base")
             if len(panels) < 2:
                 truth = tuple(np.array([g[k] for g in room.truth]) for k in ("position", "forward"))
-                title = f"room {room.seed} ({room.split} models): " + r["variants"]["base"]["frame"]
+                title = f"room {room.seed} ({room.split} models)\n" + r["variants"]["base"]["frame"]
                 panels.append((found, title, truth))
             per_room.append(r)
             if progress:

@@ -42,12 +42,14 @@ def draw_room(ax, affordances, title: str = "", truth=None) -> None:
                   scale=3.5, width=0.004, zorder=3)  # fmt: skip
     for a in affordances.items:
         c = COLOURS[a.action]
-        ax.plot(a.position[0], a.position[2], "o", color=c, ms=4, zorder=4)
+        small = not a.primary  # the seats between a piece's best ones: quieter, to keep those readable
+        ax.plot(a.position[0], a.position[2], "o", color=c, ms=2 if small else 4, zorder=4)
         ax.annotate("", xy=(a.position[0] + 0.35 * a.forward[0], a.position[2] + 0.35 * a.forward[2]),
                     xytext=(a.position[0], a.position[2]),
-                    arrowprops=dict(arrowstyle="->", color=c, lw=1.4), zorder=4)  # fmt: skip
+                    arrowprops=dict(arrowstyle="->", color=c, lw=0.6 if small else 1.4),
+                zorder=4)  # fmt: skip
         ax.text(a.position[0] - 0.15 * a.forward[0], a.position[2] - 0.15 * a.forward[2], str(a.number),
-                color=c, fontsize=7, ha="center", va="center", weight="bold", zorder=5,
+                color=c, fontsize=5 if small else 7, ha="center", va="center", weight="bold", zorder=5,
                 bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))  # fmt: skip
     # the view: the room's geometry and its floor, not the open margin around a lone object
     seen = np.argwhere(fl.obstacle | fl.walkable)
@@ -59,7 +61,7 @@ def draw_room(ax, affordances, title: str = "", truth=None) -> None:
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("z (m)")
-    ax.set_title(title, fontsize=8)
+    ax.set_title(title, fontsize=7)
 
 
 def _legend(fig, ax, truth: bool) -> None:

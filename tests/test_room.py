@@ -157,3 +157,16 @@ def test_room_show_cli(room_mesh, tmp_path, capsys):
     assert lines[0].startswith("room.glb: Y up (detected), centimetres (given)")
     assert lines[1].lstrip().startswith("1 ") and "facing" in lines[1]
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_room_benchmark_one_room(objects_dir, tmp_path):
+    """The detection benchmark end to end on one room: every variant read back, the report written."""
+    from hoigen.eval.rooms import VARIANTS as ROOM_VARIANTS
+    from hoigen.eval.rooms import evaluate_rooms
+
+    report = evaluate_rooms(objects_dir, tmp_path, 1, seed=3, progress=False)
+    assert set(report["variants"]) == set(ROOM_VARIANTS)
+    assert report["variants"]["base"]["fp_under_table"] == 0 and report["variants"]["base"]["fp_shelf"] == 0
+    assert report["invariance"]["z_up"]["within_1mm_0.1deg"] == report["invariance"]["z_up"]["goals"]
+    assert {p.name for p in tmp_path.iterdir()} == {"rooms.md", "summary.json", "rooms_top.png"}

@@ -15,8 +15,11 @@ its geometry (each part can be given instead):
   piece of furniture's, within the plausible range (a chair 0.9 m = 90 cm = 900 mm).
 
 ``file_to_world`` (4x4, column vectors) = scale(units) @ translate(0, -floor, 0) @ rotate(up axis);
-world vertices are rounded to 1 micrometre, so the same room in other axes, units or floor heights
-reads to the same numbers, bit for bit (and the same affordances).
+world vertices are rounded to 1 micrometre, so the same room in the other up axis or with its floor
+moved (exact in a file's float) reads to the same numbers, bit for bit, and the same affordances; in
+other units a file's precision (OBJ digits, PLY float32 millimetres: half a micrometre) can still
+tip a coordinate over a rounding edge, and now and then a voxel (docs/eval/rooms: 98.8-99.4 % of
+the affordances found again within 1 mm).
 """
 
 from __future__ import annotations

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from dataclasses import fields
@@ -706,5 +707,24 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+# commands after which the console script ends the process at once (os._exit, once stdout and
+# stderr are flushed): their files are written and closed by then, and the interpreter's teardown
+# (freeing torch and its modules: 0.7 s of a one-sample `hoigen generate` on the 2-core CPU, as much
+# as after a bare `import torch`) would only keep the user waiting. Training, serving, evaluating
+# and jobs files (worker processes, servers, distributed runs) exit the usual way.
+QUICK_EXIT = frozenset({"generate", "demo", "room", "render", "view"})
+
+
+def run() -> None:
+    """The console script ``hoigen``: ``main`` on the command line, then the exit."""
+    argv = sys.argv[1:]
+    code = main(argv)
+    if argv and argv[0] in QUICK_EXIT and "--jobs" not in argv:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -55,7 +55,7 @@ class Clip:
     mesh_path: Path
     object_to_world: np.ndarray | None
     category: str
-    mesh: object = None  # a trimesh.Trimesh already in memory (mirrored clips); None = read mesh_path
+    mesh: object = None  # a TriangleMesh already in memory (mirrored clips); None = read mesh_path
 
     @property
     def num_frames(self) -> int:

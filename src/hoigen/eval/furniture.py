@@ -68,7 +68,7 @@ class Piece:
     name: str
     category: str  # the folder's category, or "lie" for a sofa annotated for lying
     action: str
-    mesh: object  # trimesh.Trimesh, world frame (the placement applied)
+    mesh: object  # TriangleMesh, world frame (the placement applied)
     goals: Goals  # the annotated goals of ``action``, world frame
     scale: float
 

@@ -216,7 +216,7 @@ def write_glb(
         Destination ``.glb``; its folder must exist.
     sequences : MotionSequence or list of MotionSequence
         The samples, each with at least one frame.
-    mesh : trimesh.Trimesh, optional
+    mesh : TriangleMesh (or anything with vertices and faces), optional
         The object in world coordinates (metres), written with vertex normals and one material.
     names : list of str, optional
         One per sample (node and animation names); default ``sample_0``, ``sample_1``, ...

@@ -154,7 +154,7 @@ def write_smplx_glb(
     seq : MotionSequence
         At least one frame.
     body : SmplxBody
-    mesh : trimesh.Trimesh, optional
+    mesh : TriangleMesh (or anything with vertices and faces), optional
         The object in world coordinates, static.
     name : str
         Node and animation names.

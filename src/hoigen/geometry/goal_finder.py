@@ -480,7 +480,7 @@ def find_goals(
 
     Parameters
     ----------
-    mesh : trimesh.Trimesh
+    mesh : TriangleMesh (or anything with vertices and faces)
         The object in the world frame (as for ``ObjectField``); may be None when ``field`` is given.
     action : "sit" or "lie"
     object_to_world : np.ndarray or None

@@ -120,7 +120,7 @@ class ObjectField:
 
     Parameters
     ----------
-    mesh : trimesh.Trimesh
+    mesh : TriangleMesh (or anything with vertices and faces)
         The object in the world frame (anything with ``vertices`` (V, 3) and ``faces`` (F, 3)).
     object_to_world : np.ndarray or None
         (4, 4); only its rigid part defines the local frame. None = identity (mesh in its own frame).

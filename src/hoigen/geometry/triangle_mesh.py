@@ -1,7 +1,8 @@
-"""A triangle mesh as two arrays, for the bundled furniture: what the chain and the exports read of a
-mesh (vertices, faces, bounds, vertex normals, placement) without importing trimesh (0.6-0.8 s of a
-cold ``hoigen demo`` on the 2-core CPU). Meshes read from files stay ``trimesh.Trimesh``; both kinds
-go wherever a mesh is taken, since the code reads only ``vertices`` and ``faces`` and the members here.
+"""A triangle mesh as two arrays: what the chain and the exports read of a mesh (vertices, faces,
+bounds, vertex normals, placement) without importing trimesh (0.6-0.8 s of a cold ``hoigen demo`` on
+the 2-core CPU). The bundled furniture is built as one and ``hoigen.io.mesh.load_mesh`` gives one for
+every file; code that needs trimesh's own members (sampling, export to other formats) asks
+``to_trimesh``.
 
 Conventions: right-handed, +Y up, metres; faces wind counter-clockwise seen from outside.
 """

@@ -62,7 +62,7 @@ def render_gif(
     path : str or path-like
         Destination ``.gif``; its folder must exist.
     sequences : MotionSequence or list of MotionSequence
-    mesh : trimesh.Trimesh, optional
+    mesh : TriangleMesh (or anything with vertices and faces), optional
         The object in world coordinates (metres).
     fps : float
         GIF frame rate; the samples are sampled at this rate in time (not every frame is shown).

@@ -213,7 +213,7 @@ def write_viewer(
     path : str or path-like
         Destination ``.html``; its folder must exist.
     sequences : MotionSequence or list of MotionSequence
-    mesh : trimesh.Trimesh, optional
+    mesh : TriangleMesh (or anything with vertices and faces), optional
         The object in world coordinates (metres).
     title : str
         Page title and heading.

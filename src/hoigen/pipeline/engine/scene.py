@@ -37,7 +37,7 @@ def field_cache_dir() -> Path:
 class Scene:
     path: str
     names: list[str]
-    meshes: list  # trimesh.Trimesh per object, world frame (walls last)
+    meshes: list  # a TriangleMesh per object, world frame (walls last)
     mesh_paths: list[str]
     walls: list[str]  # the names that are walls
     field: SceneField  # targeting the first object until told otherwise

@@ -99,7 +99,7 @@ def test_sit_takes_the_chair_and_the_rest_of_the_room_is_one_obstacle(sit):
     # the default start is on the free floor, facing the seat
     sx, sz, syaw = req.start
     assert 2.0 < np.hypot(sx - x, sz - z) < 4.0 and -2.5 < sx < 2.5 and -2.0 < sz < 2.0
-    record = req.scene.detected
+    record = json.loads(json.dumps(req.scene.detected))  # plain JSON values, as summary.json takes them
     assert record["tasks"][0]["number"] >= 1 and "Y up (detected), metres (detected)" in record["line"]
 
 

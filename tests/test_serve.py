@@ -747,6 +747,8 @@ def test_an_uploaded_room_shows_its_seats_and_generates_on_one(client, tmp_path)
     assert g.status_code == 200, g.text
     goal = g.json()["tasks"][0]["goals"][0]
     assert goal["source"] == "given" and goal["position"] == pytest.approx(chair["position"], abs=1e-3)
+    files = client.get(f"/results/{g.json()['id']}")  # summary.json's room record is plain JSON
+    assert files.status_code == 200, files.text
     # a room is no object, an object no room, and a bad room upload leaves nothing
     one_line_error(client.post("/generate", json={**QUICK, "object": up["id"]}), 400, "neither")
     one_line_error(

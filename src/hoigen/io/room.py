@@ -80,13 +80,14 @@ class Frame:
         )
 
     def as_dict(self) -> dict:
+        """Plain JSON values (summary.json)."""
         return {
             "up_axis": self.up_axis,
             "up_source": self.up_source,
             "units": self.units,
             "units_source": self.units_source,
-            "floor": self.floor,
-            "has_floor": self.has_floor,
+            "floor": float(self.floor),
+            "has_floor": bool(self.has_floor),
             "file_to_world": self.file_to_world.tolist(),
         }
 

@@ -89,12 +89,12 @@ def task_line(task: RoomTask, a: Affordance) -> str:
 
 def affordance_record(a: Affordance) -> dict:
     return {
-        "number": a.number,
+        "number": int(a.number),
         "action": a.action,
         "position": np.round(a.position, 4).tolist(),
         "forward": np.round(a.forward, 4).tolist(),
         "yaw_degrees": round(float(np.degrees(a.yaw)), 1),
-        "backrest": a.backrest,
+        "backrest": bool(a.backrest),
     }
 
 

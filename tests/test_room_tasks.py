@@ -188,3 +188,18 @@ def test_an_object_in_centimetres_or_millimetres_just_works(tmp_path, factor, un
     # in metres nothing is scaled nor said
     path.write_text(obj_text(chair.vertices, chair.faces))
     assert build_request({"object": str(path), "samples": 1}).scene.detected is None
+
+
+def test_jobs_lines_take_a_room(room, tmp_path):
+    from hoigen.pipeline.jobs import parse_job
+
+    job = parse_job(json.dumps({"room": str(room), "tasks": ["sit:2", "lie@-1.3,0.2"]}), 1, tmp_path, "j:1")
+    req = build_request(job.fields, job.where, base=tmp_path)
+    assert [a for a, _ in req.tasks] == ["sit", "lie"] and req.scene.detected["tasks"][0]["number"] == 2
+    for line, words in (
+        ({"room": str(room)}, "a room job needs tasks"),
+        ({"room": str(room), "tasks": ["sit:x"]}, "a room task is"),
+        ({"room": str(room), "object": str(room), "tasks": ["sit"]}, "not object and room"),
+    ):
+        with pytest.raises(HoigenError, match=words):
+            parse_job(json.dumps(line), 1, tmp_path, "j:1")

@@ -57,9 +57,12 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     unknown = sorted(set(d) - KEYS)
     if unknown:
         raise HoigenError(f"unknown keys {', '.join(unknown)} (known: {', '.join(sorted(KEYS))})", where)
-    scene = d.get("scene") is not None
-    if not scene and ("object" not in d or not isinstance(d["object"], str)):
-        raise HoigenError("a job needs an object mesh path (or a scene file)", where)
+    given = [k for k in ("object", "scene", "room") if d.get(k) is not None]
+    if not given or not isinstance(d[given[0]], str):
+        raise HoigenError("a job needs an object mesh path (or a scene file, or a room mesh)", where)
+    if len(given) > 1:
+        raise HoigenError(f"give one of an object, a scene or a room, not {' and '.join(given)}", where)
+    kind = given[0]
     job_id = d.pop("id", f"job_{number:05d}")
     if isinstance(job_id, int) and not isinstance(job_id, bool):
         job_id = str(job_id)  # "id": 7 names the folder 7
@@ -67,11 +70,19 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
     if "/" in job_id or "\\" in job_id or job_id.startswith("."):
         raise HoigenError(f"id {job_id!r} is not a plain folder name", where)
     fields = {"samples": 1, "seed": number, **d}
-    if scene and d.get("object") is not None:
-        raise HoigenError("give an object or a scene, not both", where)
-    check_path(d["scene"] if scene else d["object"], "scene" if scene else "object", where)
-    parse_tasks(d.get("tasks"), where)
-    request_options({k: v for k, v in fields.items() if k not in ("object", "scene", "tasks")}, where, folder)
+    check_path(d[kind], kind, where)
+    if kind == "room":  # sit, sit:N, lie@X,Z: which affordance is the room's to say, when it is read
+        from hoigen.pipeline.room import parse_room_task
+
+        tasks = d.get("tasks")
+        if not isinstance(tasks, list) or not tasks:
+            raise HoigenError("a room job needs tasks: [\"sit\"], [\"sit:3\"] or [\"lie@X,Z\"]", where)
+        for t in tasks:
+            parse_room_task(t, where)
+    else:
+        parse_tasks(d.get("tasks"), where)
+    plain = ("object", "scene", "room", "tasks", "units")
+    request_options({k: v for k, v in fields.items() if k not in plain}, where, folder)
     return Job(job_id, fields, where)
 
 

@@ -367,7 +367,7 @@ def _room_request(fields: dict, where, base: Path | None, limits: Limits | None,
         plan = plan_room(room[0], tasks, start, where, found=room[1])
     else:
         path = _path(fields["room"], base, "room", where)
-        plan = _naming(where, lambda p: read_plan(p, tasks, start, up, units, where), path)
+        plan = _naming(where, lambda p: read_plan(p, tasks, start, up, units), path)
     if start is None:
         options["start"] = default_start(plan.found, plan.chosen[0])
     return new_request(room_scene(plan), None, limits, where, task_goals=task_goals(plan), **options)

@@ -444,7 +444,7 @@ def evaluate_furniture(
     progress: bool = True,
 ) -> dict:  # fmt: skip
     """Run the benchmark and write its report into ``out`` (module docstring)."""
-    from hoigen.io.atomic import atomic_write
+    from hoigen.io.atomic import write_texts
 
     sampling = sampling or SamplingOptions()
     out.mkdir(parents=True, exist_ok=True)
@@ -463,10 +463,9 @@ def evaluate_furniture(
         f"# Unseen furniture: {len(pieces)} objects x {len(BEARINGS)} bearings x {len(distances)} distances "
         f"x {samples} samples, seed {sampling.seed}"
     )
-    texts = {"furniture.json": json.dumps(_finite(report), indent=1)}
-    texts["furniture.md"] = markdown(report, header)
-    for name, text in texts.items():
-        with atomic_write(out / name, "w") as f:
-            f.write(text)
+    write_texts(
+        out,
+        {"furniture.json": json.dumps(_finite(report), indent=1), "furniture.md": markdown(report, header)},
+    )
     plot_measures(rows, ranges, out / "furniture.png")
     return report

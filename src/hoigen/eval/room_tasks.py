@@ -101,18 +101,15 @@ def _measures(req, weights, prepared, others) -> dict:
 def segmented_scene(room, meshes: dict, objects_dir: Path, target: str):
     """The room as a scene of its annotated pieces (their faces, the last of the merged mesh, in
     order) and one obstacle of the rest; the name of the piece holding ``target`` (a furniture name)."""
-    from hoigen.geometry.affordances import FLOOR_SKIN, TOP
-    from hoigen.geometry.triangle_mesh import TriangleMesh
+    from hoigen.geometry.triangle_mesh import submesh
     from hoigen.io.scene import SceneFile, SceneObject
+    from hoigen.pipeline.room import obstacle_faces
 
     counts = [len(meshes[str(objects_dir / n.split("_", 1)[1] / "object.obj")].faces) for n in room.objects]
     first = len(room.faces) - sum(counts)
 
     def piece(name, faces, wall=False):  # noqa: E306
-        used, inverse = np.unique(faces, return_inverse=True)
-        return SceneObject(
-            name, TriangleMesh(room.vertices[used], inverse.reshape(-1, 3)), np.eye(4), name, wall
-        )
+        return SceneObject(name, submesh(room.vertices, faces), np.eye(4), name, wall)
 
     objects, name = [], None
     for n, c in zip(room.objects, counts, strict=True):
@@ -121,8 +118,7 @@ def segmented_scene(room, meshes: dict, objects_dir: Path, target: str):
             name = n
         first += c
     rest = room.faces[: len(room.faces) - sum(counts)]
-    y = room.vertices[rest][..., 1]
-    objects.append(piece("room", rest[(y.max(axis=1) >= FLOOR_SKIN) & (y.min(axis=1) <= TOP)], wall=True))
+    objects.append(piece("room", rest[obstacle_faces(room.vertices, rest)], wall=True))
     return SceneFile("segmented", objects), name
 
 
@@ -135,14 +131,14 @@ def run_room(room, path: Path, meshes: dict, objects_dir: Path, weights, samples
     truth = room.truth[0]
     x, z = truth["position"][[0, 2]]
     task = f"{truth['action']}@{x:.3f},{z:.3f}"
-    plan = read_plan(path, [task])  # once for the ends (the request reads it again, as a user's would)
+    plan = read_plan(path, [task])  # read and searched once: for the ends, and for the request
     goal = plan.chosen[0]
     start, end = _ends(plan.found, goal.position[[0, 2]], np.random.default_rng(seed))
     fields = {"room": str(path), "tasks": [task], "start": list(start), "end": list(end)}
     scene, target = segmented_scene(room, meshes, objects_dir, truth["object"])
     seg_req = new_request(scene, ((truth["action"], target),), start=start, end=end, samples=samples,
                           sampling=SamplingOptions(seed=seed), task_goals=task_goals(plan))  # fmt: skip
-    req = build_request({**fields, "samples": samples, "seed": seed})
+    req = build_request({**fields, "samples": samples, "seed": seed}, room=(plan.room, plan.found))
     prepared = prepare(req)
     try:
         seg_prepared = prepare(seg_req)
@@ -163,7 +159,7 @@ def evaluate_room_tasks(objects_dir: Path, out: Path, n: int, weights, samples: 
     """``n`` rooms (seeds seed .. seed + n - 1), one task each, merged and segmented; writes
     ``out``/room_tasks.md and summary.json."""
     from hoigen.eval.rooms import build_room, catalogue, variant_file
-    from hoigen.io.atomic import atomic_write
+    from hoigen.io.atomic import write_texts
 
     if n < 1:
         raise HoigenError(f"--room-tasks must be at least 1, got {n}")
@@ -199,10 +195,7 @@ def evaluate_room_tasks(objects_dir: Path, out: Path, n: int, weights, samples: 
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores",
         "per_room": per_room,
     }
-    with atomic_write(out / "summary.json", "w") as f:
-        f.write(json.dumps(report, indent=1))
-    with atomic_write(out / "room_tasks.md", "w") as f:
-        f.write(markdown(report))
+    write_texts(out, {"summary.json": json.dumps(report, indent=1), "room_tasks.md": markdown(report)})
     return report
 
 

@@ -487,7 +487,7 @@ def evaluate_rooms(objects_dir: Path, out: Path, n: int, seed: int = 0, progress
     import os
     import platform
 
-    from hoigen.io.atomic import atomic_write
+    from hoigen.io.atomic import write_texts
     from hoigen.viz.room import write_top_view
 
     if n < 1:
@@ -518,11 +518,6 @@ def evaluate_rooms(objects_dir: Path, out: Path, n: int, seed: int = 0, progress
         per_room=per_room,
     )  # fmt: skip
     header = f"# Room detection benchmark: {n} merged rooms, seeds {seed}-{seed + n - 1}"
-    for name, text in (
-        ("summary.json", json.dumps(report, indent=1)),
-        ("rooms.md", markdown(report, header)),
-    ):
-        with atomic_write(out / name, "w") as f:
-            f.write(text)
+    write_texts(out, {"summary.json": json.dumps(report, indent=1), "rooms.md": markdown(report, header)})
     write_top_view(out / "rooms_top.png", panels)
     return report

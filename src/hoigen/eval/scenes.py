@@ -303,7 +303,7 @@ def evaluate_scenes(
     objects_dir: Path, weights, methods, out: Path, n: int, seed: int, samples: int = 1, progress: bool = True
 ) -> dict:
     """Draw ``n`` rooms, run every method, write ``out``/scenes.{json,md} and scenes_paths.png."""
-    from hoigen.io.atomic import atomic_write
+    from hoigen.io.atomic import write_texts
 
     unknown = sorted(set(methods) - set(SCENE_METHODS))
     if unknown:
@@ -322,11 +322,8 @@ def evaluate_scenes(
         objects=str(objects_dir), per_room=per_room, tasks=tasks,
     )  # fmt: skip
     header = f"# Scenes benchmark: {n} rooms, seed {seed}, {samples} sample(s) per room and method"
-    for name, text in (
-        ("scenes.json", json.dumps(report, indent=1)),
-        ("scenes.md", markdown_scenes(report, header)),
-    ):
-        with atomic_write(out / name, "w") as f:
-            f.write(text)
+    write_texts(
+        out, {"scenes.json": json.dumps(report, indent=1), "scenes.md": markdown_scenes(report, header)}
+    )
     plot_rooms(drawn, kept, out / "scenes_paths.png")
     return report

@@ -108,6 +108,13 @@ def box(extents, centre=(0.0, 0.0, 0.0)) -> TriangleMesh:
     return TriangleMesh(corners, BOX_FACES.copy())
 
 
+def submesh(vertices: np.ndarray, faces: np.ndarray) -> TriangleMesh:
+    """The mesh of some faces (K, 3) of a larger one's vertices (V, 3): only the vertices they use,
+    renumbered, in index order."""
+    used, inverse = np.unique(faces, return_inverse=True)
+    return TriangleMesh(np.asarray(vertices)[used], inverse.reshape(-1, 3))
+
+
 def concatenate(meshes) -> TriangleMesh:
     """One mesh of several (anything with ``vertices`` and ``faces``), in order, vertices not merged."""
     vertices, faces, start = [], [], 0

@@ -29,3 +29,10 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[io.IOBas
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_texts(folder: str | os.PathLike, texts: dict[str, str]) -> None:
+    """Each ``name -> text`` of ``texts`` written atomically into ``folder`` (a report's files)."""
+    for name, text in texts.items():
+        with atomic_write(Path(folder) / name, "w") as f:
+            f.write(text)

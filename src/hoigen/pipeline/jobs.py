@@ -76,7 +76,7 @@ def parse_job(line: str, number: int, folder: Path, where: str) -> Job:
 
         tasks = d.get("tasks")
         if not isinstance(tasks, list) or not tasks:
-            raise HoigenError("a room job needs tasks: [\"sit\"], [\"sit:3\"] or [\"lie@X,Z\"]", where)
+            raise HoigenError('a room job needs tasks: ["sit"], ["sit:3"] or ["lie@X,Z"]', where)
         for t in tasks:
             parse_room_task(t, where)
     else:

@@ -118,11 +118,13 @@ class Limits:
     redraws: int | None = None
 
 
-def one_object(mesh, placement: np.ndarray, action: str, mesh_path: str | None) -> SceneFile:
-    """The scene of a single mesh (trimesh in its own frame) placed by ``placement`` (4, 4): one
-    unnamed object, sensed alone, with one task."""
+def one_object(
+    mesh, placement: np.ndarray, action: str, mesh_path: str | None, detected: dict | None = None
+) -> SceneFile:
+    """The scene of a single mesh (in its own frame) placed by ``placement`` (4, 4): one unnamed
+    object, sensed alone, with one task; ``detected``: what was read from its geometry (its units)."""
     obj = SceneObject(None, mesh, np.asarray(placement), mesh_path)
-    return SceneFile(mesh_path, [obj], tasks=[(action, None)], alone=True)
+    return SceneFile(mesh_path, [obj], tasks=[(action, None)], alone=True, detected=detected)
 
 
 def new_request(scene: SceneFile, tasks=None, limits: Limits | None = None, where=None, **options) -> Request:
@@ -301,9 +303,9 @@ def build_request(
         if up != "y":  # turned into the mesh itself: the object's local frame stays +Y up
             mesh = (mesh[0].copy().apply_transform(UP_AXES[up]), mesh[1])
         mesh, detected = _object_units(mesh, fields.get("units"), where)
-        sf = one_object(mesh[0], placement, action, mesh[1])
-        sf.detected = detected
-        return new_request(sf, None, limits, where, **options)
+        return new_request(
+            one_object(mesh[0], placement, action, mesh[1], detected), None, limits, where, **options
+        )
     if fields.get("object") is not None:
         raise HoigenError("give an object or a scene, not both", where)
     if up != "y" or fields.get("units") is not None:
@@ -345,6 +347,8 @@ def _room_request(fields: dict, where, base: Path | None, limits: Limits | None,
     """A request on a room mesh: its affordances found, each task's piece the target, the rest of the
     room the obstacle (``hoigen.pipeline.room``); the start, if not given, on its free floor.
     ``room``: the (Room, Affordances) of the ``room`` field, read before."""
+    from hoigen.io.mesh import UP_AXES
+    from hoigen.io.room import UNITS
     from hoigen.pipeline.room import default_start, plan_room, read_plan, room_scene, task_goals
 
     for other in ("object", "scene", "goal"):
@@ -352,9 +356,9 @@ def _room_request(fields: dict, where, base: Path | None, limits: Limits | None,
             raise HoigenError(f"give a room or the {other}, not both", where)
     up, units = fields.get("up_axis"), fields.get("units")
     if up is not None:
-        _choice(up, ("y", "z"), "up_axis", where)
+        _choice(up, tuple(UP_AXES), "up_axis", where)
     if units is not None:
-        _choice(units, ("m", "cm", "mm"), "units", where)
+        _choice(units, tuple(UNITS), "units", where)
     tasks = fields.get("tasks") or []
     if isinstance(tasks, str) or not isinstance(tasks, list | tuple):
         raise HoigenError(f"tasks must be a list (sit, sit:N, lie@X,Z), got {shown(tasks)}", where)

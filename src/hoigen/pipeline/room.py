@@ -28,7 +28,7 @@ import numpy as np
 
 from hoigen.errors import HoigenError
 from hoigen.geometry.affordances import FLOOR_SKIN, TOP, Affordance, Affordances, find_affordances
-from hoigen.geometry.triangle_mesh import TriangleMesh
+from hoigen.geometry.triangle_mesh import TriangleMesh, submesh
 from hoigen.io.room import Room, read_room
 from hoigen.io.scene import SceneFile, SceneObject
 from hoigen.io.untrusted import shown
@@ -170,14 +170,12 @@ def _piece_object(room: Room, found: Affordances, a: Affordance) -> SceneObject:
     """The piece under ``a`` as an object in its own axes: placement T(centre) R_y(yaw), its mesh in
     that frame."""
     piece = found.pieces[a.piece]
-    faces = room.faces[piece.faces]
-    used, inverse = np.unique(faces, return_inverse=True)
     c, s = np.cos(piece.yaw), np.sin(piece.yaw)
     placement = np.eye(4)
     placement[:3, :3] = [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]
     placement[[0, 2], 3] = 0.5 * (piece.lo + piece.hi)[[0, 2]]
-    local = (room.vertices[used] - placement[:3, 3]) @ placement[:3, :3]  # R^T (v - t)
-    mesh = TriangleMesh(local, inverse.reshape(-1, 3))
+    world = submesh(room.vertices, room.faces[piece.faces])
+    mesh = TriangleMesh((world.vertices - placement[:3, 3]) @ placement[:3, :3], world.faces)  # R^T (v - t)
     return SceneObject(_piece_name(a.piece), mesh, placement, f"{room.path} (piece {a.piece + 1})")
 
 
@@ -185,17 +183,21 @@ def _piece_name(index: int) -> str:
     return f"piece{index + 1}"
 
 
+def obstacle_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) bool: the faces that can be in a body's way, neither the floor (all within ``FLOOR_SKIN``
+    of y = 0: the chain's floor is y = 0 already) nor above ``TOP`` (ceilings, lamps)."""
+    y = vertices[faces][..., 1]  # (F, 3)
+    return (y.max(axis=1) >= FLOOR_SKIN) & (y.min(axis=1) <= TOP)
+
+
 def _rest(room: Room, found: Affordances, taken: set[int]) -> SceneObject | None:
     """Everything above the floor skin and under ``TOP`` that no task's piece holds, as one obstacle."""
-    keep = np.ones(len(room.faces), bool)
+    keep = obstacle_faces(room.vertices, room.faces)
     for k in taken:
         keep[found.pieces[k].faces] = False
-    y = room.vertices[room.faces][..., 1]  # (F, 3)
-    keep &= (y.max(axis=1) >= FLOOR_SKIN) & (y.min(axis=1) <= TOP)
     if not keep.any():
         return None
-    used, inverse = np.unique(room.faces[keep], return_inverse=True)
-    mesh = TriangleMesh(room.vertices[used], inverse.reshape(-1, 3))
+    mesh = submesh(room.vertices, room.faces[keep])
     return SceneObject(ROOM_OBSTACLE, mesh, np.eye(4), f"{room.path} (the rest)", wall=True)
 
 

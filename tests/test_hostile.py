@@ -85,6 +85,7 @@ def test_a_scene_nested_100000_deep(capsys, tmp_path):
     scene_error(capsys, tmp_path, '{"objects": ' + DEEP + "}", "100,001 levels deep")
 
 
+@pytest.mark.slow  # 2 s: a fresh interpreter (the fast set is kept under a minute)
 def test_a_jobs_line_nested_100000_deep_through_the_executable(tmp_path):
     jobs = tmp_path / "jobs.jsonl"
     jobs.write_text('{"object": "chair.obj", "start": ' + DEEP + "}\n")
@@ -185,6 +186,7 @@ def test_the_largest_seed_torch_takes_is_taken():
 # -------------------------------------------------------------------------------------- BVH numbers
 
 
+@pytest.mark.slow  # 1.5 s: a fresh interpreter (the fast set is kept under a minute)
 def test_a_bvh_frame_time_of_1e_minus_320_through_the_executable(tmp_path):
     pose = tiny_bvh(tmp_path / "pose.bvh")
     pose.write_text(re.sub(r"Frame Time: .*", "Frame Time: 1e-320", pose.read_text()))

@@ -101,6 +101,7 @@ def test_variants_give_the_same_affordances(room_mesh, tmp_path):
             assert abs(np.degrees(a.yaw - b.yaw) + 180) % 360 - 180 == pytest.approx(0.0, abs=0.1)
 
 
+@pytest.mark.slow  # 1-2 s: a subdivided room (the fast set is kept under a minute)
 def test_scan_like_room_still_works(room_mesh, tmp_path):
     """Holes (5 % of the faces dropped), every face with its own vertices, no normals, subdivided."""
     v, f = trimesh.remesh.subdivide_to_size(room_mesh.vertices, room_mesh.faces, max_edge=0.3)
@@ -149,6 +150,7 @@ def test_bad_inputs_one_line_errors(tmp_path, capsys, monkeypatch):
     assert "unsupported room format" in _one_line_error(capsys, stl, [])
 
 
+@pytest.mark.slow  # 1-2 s: the command draws its picture (the fast set is kept under a minute)
 def test_room_show_cli(room_mesh, tmp_path, capsys):
     path = _write(room_mesh, tmp_path / "room.glb", VARIANTS["cm"][0])
     out = tmp_path / "top.png"

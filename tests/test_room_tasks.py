@@ -144,6 +144,7 @@ def test_a_task_on_an_affordance_of_the_other_action(plan):
         plan_room(plan.room, [f"sit:{bed}"], found=plan.found)
 
 
+@pytest.mark.slow  # 1 s: five runs of the CLI (the fast set is kept under a minute)
 def test_bad_room_requests_exit_2_with_nothing_written(room, tmp_path, capsys):
     empty = _write(tmp_path, _walls() + [box((1.2, 0.05, 0.8), (0.0, 1.5, 0.0))], "no_seat.obj")  # a shelf
     out = tmp_path / "out"

@@ -58,6 +58,7 @@ def test_obj_export_reads_back_and_concatenate_keeps_every_part(tmp_path):
     np.testing.assert_allclose(load_mesh(ply).vertices, chair.vertices, atol=1e-6)
 
 
+@pytest.mark.slow  # 2 s: a fresh interpreter (the fast set is kept under a minute)
 def test_the_demo_imports_no_trimesh():
     """A cold ``hoigen demo`` builds its chair without trimesh (0.6-0.8 s of the cold start)."""
     import subprocess

@@ -149,3 +149,30 @@ def test_nothing_above_the_floor_is_an_error():
     slab = box((3.0, 0.1, 3.0), (0.0, -0.05, 0.0))
     with pytest.raises(HoigenError, match="nothing stands above the floor"):
         find_affordances(slab.vertices, slab.faces)
+
+
+def test_samples_cover_every_face_within_the_promised_distance_and_slivers_stay_cheap():
+    from scipy.spatial import cKDTree
+
+    from hoigen.geometry.affordances import VERTEX_EDGE, room_samples
+
+    rng = np.random.default_rng(0)
+    # fat and thin triangles, 1 cm to 3 m sides, 0.3-1.5 m up (off the floor's coarser spacing)
+    v = rng.uniform([-1.5, 0.3, -1.5], [1.5, 1.5, 1.5], (60, 3))
+    sliver = np.array([[0.0, 1.0, 0.0], [3.0, 1.0, 0.0], [1.0, 1.0, 0.01]])  # 3 m long, 1 cm wide
+    v = np.concatenate([v, sliver])
+    f = np.concatenate([rng.integers(0, 60, (40, 3)), [[60, 61, 62]]])
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    pts, face = room_samples(v, f)
+    assert face.min() >= 0 and face.max() < len(f)
+    # points on the faces: uniform barycentrics
+    r1, r2 = rng.random((2, len(f), 200))
+    s = np.sqrt(r1)
+    tri = v[f]
+    q = ((1 - s)[..., None] * tri[:, None, 0] + (s * (1 - r2))[..., None] * tri[:, None, 1]
+         + (s * r2)[..., None] * tri[:, None, 2]).reshape(-1, 3)  # fmt: skip
+    dist, _ = cKDTree(pts).query(q)
+    assert dist.max() <= VERTEX_EDGE / np.sqrt(3) + 1e-9
+    # the sliver alone: about its length over the spacing, not its length squared
+    alone, _ = room_samples(sliver, np.array([[0, 1, 2]]))
+    assert len(alone) < 4 * 3.0 / VERTEX_EDGE

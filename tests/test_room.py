@@ -82,6 +82,32 @@ def test_single_chair_frame(units, scale):
     assert (upright.up_axis, upright.units) == ("y", "m")
 
 
+def test_single_object_up_axis_from_its_ground_plane():
+    from hoigen.io.room import object_up_axis
+
+    chair = box_chair()  # standing on y = 0
+    z_up = chair.vertices @ np.linalg.inv(UP_AXES["z"])[:3, :3].T  # standing on z = 0
+    assert object_up_axis(chair.vertices) == ("y", "detected")
+    assert object_up_axis(z_up) == ("z", "detected")
+    assert object_up_axis(z_up * 100.0) == ("z", "detected")  # in centimetres too
+    assert object_up_axis(z_up, "y") == ("y", "given")
+    centred = chair.vertices - chair.vertices.mean(axis=0)  # on no plane: +Y, the convention
+    assert object_up_axis(centred) == ("y", "detected")
+
+
+def test_single_object_up_axis_on_every_furniture_mesh(objects_dir):
+    from hoigen.io.mesh import load_mesh
+    from hoigen.io.room import object_up_axis
+
+    to_file = np.linalg.inv(UP_AXES["z"])[:3, :3]
+    paths = sorted(objects_dir.glob("*/object.obj"))
+    assert len(paths) > 100
+    for path in paths:
+        v = np.asarray(load_mesh(path).vertices)
+        assert object_up_axis(v)[0] == "y", path.parent.name
+        assert object_up_axis(v @ to_file.T)[0] == "z", path.parent.name
+
+
 def test_given_frame_wins():
     chair = box_chair()
     frame = detect_frame(chair.vertices, chair.faces, up_axis="z", units="mm")

@@ -92,9 +92,9 @@ def test_an_absurd_size_is_shown_with_enough_digits(tmp_path, capsys, pose, word
 
 
 @pytest.mark.parametrize("piece, action", [("bed", "lie"), ("stool", "sit")])
-def test_a_z_up_mesh_is_named_as_such_and_the_up_axis_seats_it(tmp_path, piece, action):
-    # a chair on its back still offers a seat (its backrest), so the up axis of a chair is
-    # issue 29's geometry-based detection; a bed or stool on its side offers nothing
+def test_a_z_up_mesh_is_detected_and_seated_and_named_when_read_y_up(tmp_path, piece, action):
+    # the mesh stands on z = 0, so +Z is its up axis (``object_up_axis``); read +Y up on purpose it lies
+    # on its side, offers nothing, and the error names the up axis
     from hoigen.geometry.object_field import ObjectField
     from hoigen.pipeline.engine.goal import geometric_goals
     from hoigen.pipeline.request import build_request, placed
@@ -102,8 +102,10 @@ def test_a_z_up_mesh_is_named_as_such_and_the_up_axis_seats_it(tmp_path, piece, 
     z_up = getattr(furniture, piece)()[0]
     z_up.apply_transform(np.linalg.inv(UP_AXES["z"]))  # as a Z-up tool writes it: y -> z
     write_mesh(z_up, tmp_path / "z.obj")
-    for up, works in (("y", False), ("z", True)):
+    for up, works in ((None, True), ("y", False), ("z", True)):
         req = build_request({"object": str(tmp_path / "z.obj"), "up_axis": up, "start": "0,3,180"})
+        if up is None:
+            assert req.scene.detected["line"].startswith("z.obj: Z up (detected), metres (detected")
         (obj,) = req.scene.objects
         mesh = placed(obj)
         field = ObjectField(mesh, obj.placement)

@@ -479,7 +479,10 @@ def _generate_parser(sub) -> None:
     )
     g.add_argument("--object-pose", default="0,0,0", help="x,z,yaw[,scale] placement of the mesh")
     g.add_argument(
-        "--up-axis", default=None, choices=["y", "z"], help="the mesh's up axis (default y; z: a Z-up mesh)"
+        "--up-axis",
+        default=None,
+        choices=["y", "z"],
+        help="the mesh's up axis (default: detected; z where the mesh stands on z = 0, else y)",
     )
     g.add_argument(
         "--scene",

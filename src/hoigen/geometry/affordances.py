@@ -6,9 +6,9 @@ yaw about +Y counter-clockwise seen from above, 0 = facing +Z. Arrays: vertices 
 horizontal unit forward (sit: the way the person faces; lie: along the surface, head end -> feet).
 
 Algorithm
-1. Surface samples (``room_samples``): the corners of each face split into similar triangles with
-   sides of at most ``VERTEX_EDGE`` (a scan's small triangles: their vertices); samples under
-   ``FLOOR_SKIN`` (the floor slab) and over ``TOP`` (the ceiling) are left out of the furniture.
+1. Surface samples (``room_samples``): every surface point within VERTEX_EDGE / sqrt(3) of one (a
+   scan's small triangles: their vertices; a big face: rows of points along its longest edge); samples
+   under ``FLOOR_SKIN`` (the floor slab) and over ``TOP`` (the ceiling) are left out of the furniture.
 2. One occupancy grid of the room in world axes (RESOLUTION voxels). Wall columns: (x, z) columns
    occupied over ``WALL_FILL`` of the heights up to ``TOP`` (walls, the sides of tall cupboards); they
    stay obstacles but are cut out of the furniture, so a sofa pushed against a wall is a piece of its own.
@@ -174,6 +174,36 @@ def _subdivision(tri: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return p0 + a * (tri[face, 1] - p0) + b * (tri[face, 2] - p0), face
 
 
+def _rows(tri: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points on rows parallel to each triangle's longest edge, but its corners (for slivers).
+
+    tri : (F, 3, 3) corners, step : (F,) the spacing on a row; the rows are half as far apart. Row t
+    of m + 1 runs from a + u (c - a) to b + u (c - b), u = t / m, for the longest edge ab and the apex
+    c. A point of the triangle is within step / 2 along of a point on the row below it, and a row away
+    at most: within step / sqrt(2) of a sample. A sliver (a long trim, a blind's slat) costs its length
+    over ``step``, not its length squared as in ``_subdivision``. Returns (P, 3) points and (P,) the
+    triangle of each.
+    """
+    edge = np.linalg.norm(tri[:, [1, 2, 0]] - tri[:, [0, 1, 2]], axis=-1)  # (F, 3): corner i -> i + 1
+    first = np.argmax(edge, axis=1)  # the longest edge starts at this corner
+    turn = (first[:, None] + np.arange(3)[None]) % 3
+    tri = np.take_along_axis(tri, turn[:, :, None], axis=1)
+    a, ab, ac = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    length = np.take_along_axis(edge, first[:, None], axis=1)[:, 0]
+    height = np.linalg.norm(np.cross(ab, ac), axis=1) / np.maximum(length, 1e-300)
+    m = np.maximum(1, np.ceil(2.0 * height / step - 1e-9)).astype(np.int64)
+    row_face = np.repeat(np.arange(len(tri)), m + 1)
+    t = _ragged_arange(m + 1)
+    u = t / m[row_face]
+    k = np.ceil(length[row_face] * (1.0 - u) / step[row_face] - 1e-9).clip(0).astype(np.int64)
+    pt_row = np.repeat(np.arange(len(t)), k + 1)
+    j = _ragged_arange(k + 1)
+    face, t, u, k = row_face[pt_row], t[pt_row], u[pt_row], k[pt_row]
+    corner = ((t == 0) & ((j == 0) | (j == k))) | (t == m[face])
+    face, u, w = face[~corner], u[~corner], (j / np.maximum(k, 1))[~corner]
+    return a[face] + u[:, None] * ac[face] + (w * (1.0 - u))[:, None] * ab[face], face
+
+
 def _ragged_arange(counts: np.ndarray) -> np.ndarray:
     """[0..c0-1, 0..c1-1, ...] for integer counts (K,)."""
     starts = np.cumsum(counts) - counts
@@ -183,16 +213,18 @@ def _ragged_arange(counts: np.ndarray) -> np.ndarray:
 def room_samples(vertices: np.ndarray, faces: np.ndarray, edge: float = VERTEX_EDGE):
     """(P, 3) surface samples and (P,) int64 the face of each (a vertex: one face using it).
 
-    Every face is split uniformly into similar triangles with sides of at most ``edge``, whose corners
-    are the samples: every surface point lies within edge / sqrt(3) of one (1.4 cm by default, inside
-    goal_finder's 2/3 of a voxel). A scan's small triangles cost their shared vertices only, a big face
-    about one sample per 2.7 square centimetres. The floor (faces within FLOOR_SKIN of y = 0) only feeds
-    the floor map, at FLOOR_CELL; what lies under it gives nothing.
+    Every surface point lies within edge / sqrt(3) of a sample (1.4 cm by default, inside goal_finder's
+    2/3 of a voxel). A face with sides up to ``edge`` gives its vertices, one up to 2 ``edge`` its edge
+    midpoints too (a scan's small triangles: their shared vertices); a larger one the corners of its
+    split into similar triangles with sides of at most ``edge`` (about one sample per 2.7 square
+    centimetres), or rows along its longest edge where they are fewer (``_rows``: slivers). The floor
+    (faces within FLOOR_SKIN of y = 0) only feeds the floor map, at FLOOR_CELL; what lies under it, or
+    wholly above TOP (a ceiling), gives nothing.
     """
     tri = vertices[faces]  # (F, 3, 3)
     longest = np.linalg.norm(tri[:, [1, 2, 0]] - tri[:, [2, 0, 1]], axis=-1).max(axis=1)
     y1 = tri[..., 1].max(axis=1)
-    keep = y1 >= -FLOOR_SKIN
+    keep = (y1 >= -FLOOR_SKIN) & (tri[..., 1].min(axis=1) <= TOP)
     vface = np.full(len(vertices), -1, np.int64)
     vface[faces[keep].ravel()] = np.repeat(np.flatnonzero(keep), 3)  # one of the faces using each
     used = np.flatnonzero(vface >= 0)
@@ -201,11 +233,18 @@ def room_samples(vertices: np.ndarray, faces: np.ndarray, edge: float = VERTEX_E
     # n = 2 (most of a dense mesh's faces): the edge midpoints, without the general path's bookkeeping
     two = np.flatnonzero(keep & (n == 2))
     mids = 0.5 * (tri[two] + tri[two][:, [1, 2, 0]])  # (K, 3, 3)
-    rows = np.flatnonzero(keep & (n > 2))
-    pts, face = _subdivision(tri[rows], n[rows])
+    # larger faces: the finer of n^2 similar triangles and rows along the longest edge (slivers)
+    big = keep & (n > 2)
+    along = np.sqrt(2.0) * step / np.sqrt(3.0)  # the rows' spacing for the same farthest point
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    n_rows = (2.0 * area2 / (np.maximum(longest, 1e-300) * along) + 2.0) * (0.5 * longest / along + 1.0)
+    thin = np.flatnonzero(big & (n_rows < 0.5 * (n + 1) * (n + 2)))
+    fat = np.flatnonzero(big & (n_rows >= 0.5 * (n + 1) * (n + 2)))
+    p_fat, f_fat = _subdivision(tri[fat], n[fat])
+    p_thin, f_thin = _rows(tri[thin], along[thin])
     return (
-        np.concatenate([vertices[used], mids.reshape(-1, 3), pts]),
-        np.concatenate([vface[used], np.repeat(two, 3), rows[face]]),
+        np.concatenate([vertices[used], mids.reshape(-1, 3), p_fat, p_thin]),
+        np.concatenate([vface[used], np.repeat(two, 3), fat[f_fat], thin[f_thin]]),
     )
 
 
@@ -355,7 +394,12 @@ def find_affordances(vertices, faces) -> Affordances:
         voxels = np.argwhere(labels[sl] == lab) * RESOLUTION + p_lo  # the piece's voxel corners
         piece_local = (voxels - centre) @ rot
         extent = piece_local.max(axis=0) - piece_local.min(axis=0) + RESOLUTION
-        g_lo = local.min(axis=0) - GRID_OFFSET * RESOLUTION
+        # the grid's corner from the crop's box (its corners in the piece's axes) and the floor, not from
+        # the samples: a sample on the crop's edge comes and goes with a file's last digit and would
+        # shift every voxel of the grid
+        xs, zs = (p_lo[0] - CROP, p_hi[0] + CROP), (p_lo[2] - CROP, p_hi[2] + CROP)
+        box = np.array([[x, 0.0, z] for x in xs for z in zs])  # (4, 3) world
+        g_lo = ((box - centre) @ rot).min(axis=0) - GRID_OFFSET * RESOLUTION
         grid = grid_from_samples(local, g_lo, 0.0)
         for action in ("sit", "lie"):
             if action == "lie" and max(extent[0], extent[2]) < LIE_MIN_LENGTH:

@@ -61,6 +61,7 @@ RESOLUTION = 0.025  # voxel edge of the occupancy built from a mesh, metres
 CLOSING = 5  # cells of the grey closing of the seat height map
 NMS_RADIUS = 0.4  # goals closer than this (and with headings < NMS_ANGLE apart) are duplicates
 NMS_ANGLE = np.deg2rad(45.0) - 1e-6
+NEAREST_BLOCK = 2048  # rows of a nearest-point search at a time (2048 x K distances)
 SETBACK = 0.3  # pelvis distance from the seat's front edge, at most ...
 MAX_SETBACK = 0.42  # ... except on a small backless top (table, stool): its centre, up to this
 SMALL_TOP = 0.9  # seat depth of a small top, at most
@@ -375,10 +376,15 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
     main = (b >= 0.5) & (score >= score.max(initial=0.0) - 0.5)
     if main.any() and not main.all():
         front = p[main] + 0.6 * d[main]  # (K, 2)
-        to_front = front[None] - p[:, None]  # (M, K, 2)
-        dist = np.linalg.norm(to_front, axis=-1)
-        j = np.argmin(dist, axis=1)
-        toward = to_front[np.arange(len(p)), j] / np.maximum(dist[np.arange(len(p)), j], 1e-9)[:, None]
+        # the nearest front of each seat, in row blocks: (M, K) at once is gigabytes on a room's sofa
+        j = np.concatenate(
+            [
+                np.argmin(np.sum((front[None] - p[r : r + NEAREST_BLOCK, None]) ** 2, axis=-1), axis=1)
+                for r in range(0, len(p), NEAREST_BLOCK)
+            ]
+        )
+        to_front = front[j] - p  # (M, 2)
+        toward = to_front / np.maximum(np.linalg.norm(to_front, axis=1), 1e-9)[:, None]
         score = score + ROOM_BONUS * ((b < 0.5) & (np.sum(toward * d, axis=1) > 0.5))
     return p, h, d, score, b
 
@@ -453,19 +459,22 @@ def _nms(
     with a heading less than NMS_ANGLE away. ``kept``: goals kept already (they count, are not returned
     and are not counted in ``max_goals``)."""
     order = np.lexsort((p[:, 1], p[:, 0], -score))  # deterministic ties
-    given = len(kept)
-    kept = list(kept)
+    p, d = p[order], d[order]
     cos_lim = np.cos(NMS_ANGLE)
-    for i in order:
-        if len(kept) - given >= max_goals:
-            break
-        if kept:
-            near = np.linalg.norm(p[kept] - p[i], axis=1) < radius
-            same = d[kept] @ d[i] > cos_lim
-            if np.any(near & same):
-                continue
-        kept.append(int(i))
-    return kept[given:]
+    alive = np.ones(len(order), bool)  # not suppressed by a kept goal, in score order
+
+    def suppress(q: np.ndarray, e: np.ndarray) -> None:
+        alive[(np.sqrt(np.sum((p - q) ** 2, axis=1)) < radius) & (d @ e > cos_lim)] = False
+
+    for j in kept:  # greedy suppression, one kept goal at a time: the same as a pass in score order
+        q = np.flatnonzero(order == j)[0]
+        suppress(p[q], d[q])
+    new = []
+    while len(new) < max_goals and alive.any():
+        first = int(np.argmax(alive))
+        new.append(int(order[first]))
+        suppress(p[first], d[first])
+    return new
 
 
 def find_goals(

@@ -80,7 +80,7 @@ def _validate(mesh, path: Path) -> None:
         raise HoigenError(
             f"vertex coordinates are not finite or absurdly large (beyond {MAX_COORDINATE:,.0f} m)", path
         )
-    used = vertices[np.unique(faces)]
+    used = vertices[np.bincount(faces.ravel(), minlength=len(vertices)) > 0]  # np.unique: 0.6 s on 1M faces
     extent = used.max(axis=0) - used.min(axis=0)
     if np.any(extent <= 1e-9):
         raise HoigenError(

@@ -52,6 +52,7 @@ ROOM_HEIGHT = (2.6, 0.4, 8.0)
 OBJECT_HEIGHT = (0.8, 0.1, 4.0)
 LAYERS = 500  # height bins of the floor search over the mesh's height
 DECIMALS = 6  # world vertices are rounded to micrometres
+GROUNDED = 0.05  # a single object starting within this share of its extent of 0 along an axis stands on it
 
 
 @dataclass(frozen=True)
@@ -250,7 +251,7 @@ def detect_frame(vertices, faces, up_axis: str | None = None, units: str | None 
     if all(f[3] <= 0.0 for f in found.values()):
         raise HoigenError("no floor found (no level face: nothing to stand on, sit on or lie on)", where)
     # a frame that makes the mesh wider or taller than a room can be is out (before any grid is made)
-    used = v_file[np.unique(faces)]
+    used = v_file[np.bincount(faces.ravel(), minlength=len(v_file)) > 0]
     extent = {up: (used.max(axis=0) - used.min(axis=0)) * UNITS[f[0]] for up, f in found.items()}
     fits = {up: f for up, f in found.items() if np.all(extent[up] <= MAX_ROOM_METRES)}
     if not fits:
@@ -307,6 +308,23 @@ def read_room(path: str | Path, up_axis: str | None = None, units: str | None = 
     return Room(path, world, faces, frame)
 
 
+def object_up_axis(vertices, given: str | None = None) -> tuple[str, str]:
+    """The up axis of ONE piece of furniture's mesh (V, 3) in its file's axes, and "given" or "detected".
+
+    A modelled piece of furniture stands on its ground plane: its lowest point along the up axis is at
+    0. So +Z is up where the mesh starts at z = 0 and not at y = 0 (within GROUNDED of its extent), and
+    +Y otherwise (glTF's convention, and what the rest of hoigen assumes). All 220 meshes of the data
+    start at y = 0 and none at z = 0; turned Z up, each starts at z = 0 only. A mesh centred on its
+    origin keeps +Y (``--up-axis z`` turns it).
+    """
+    if given is not None:
+        return given, "given"
+    v = np.asarray(vertices, dtype=np.float64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    grounded = np.abs(lo) <= GROUNDED * np.maximum(hi - lo, 1e-12)
+    return ("z" if grounded[2] and not grounded[1] else "y"), "detected"
+
+
 def object_units(vertices, given: str | None = None) -> tuple[str, str]:
     """The units of ONE piece of furniture's mesh (V, 3), +Y up, and whether "given" or "detected".
 
@@ -314,8 +332,8 @@ def object_units(vertices, given: str | None = None) -> tuple[str, str]:
     ``hoigen.pipeline.engine.scene.check_object_size``): then the unit among centimetres and
     millimetres that puts the height nearest a piece of furniture's (OBJECT_HEIGHT) within its range
     and the diagonal within 0.2-12 m, else metres (and the size check names the problem). A mesh
-    that is plausible in metres stays in metres: the detector's up-axis vote is not asked of single
-    objects, where it turned 21 of the data's 220 Y-up meshes.
+    that is plausible in metres stays in metres. The up axis is ``object_up_axis``'s: the room
+    detector's up-axis vote turned 21 of the data's 220 Y-up meshes.
     """
     if given is not None:
         return given, "given"

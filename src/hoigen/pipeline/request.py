@@ -21,8 +21,8 @@ goal               explicit pelvis goal x, y, z, yaw    found on the object
 goal_source        auto, goalnet or geometric           auto
 samples            1 ... 1000                           3
 hold_seconds       0 ... 60 (``HOLD_HELP``)             3
-up_axis            y or z: the mesh's up axis           y (a room: detected)
-units              m, cm or mm: a room's units          detected
+up_axis            y or z: the mesh's up axis           detected (an object: z where it stands on z = 0)
+units              m, cm or mm: the mesh's units        detected
 foot_cleanup       true / false                         true
 redraws            0 ... 10: batches drawn again for    0
                    samples failing a plausibility check
@@ -281,7 +281,7 @@ def build_request(
     ``limits``: ``check``'s (``hoigen serve``'s own); ``room``: a (``Room``, ``Affordances``) read and
     searched before, instead of the ``room`` field's file (``hoigen serve``'s uploaded rooms).
     """
-    from hoigen.io.mesh import UP_AXES, load_mesh
+    from hoigen.io.mesh import load_mesh
     from hoigen.io.scene import read_scene
 
     if fields.get("room") is not None or room is not None:
@@ -300,9 +300,7 @@ def build_request(
             if path not in cache:
                 cache[path] = _naming(where, load_mesh, path)
             mesh = (cache[path], str(path))
-        if up != "y":  # turned into the mesh itself: the object's local frame stays +Y up
-            mesh = (mesh[0].copy().apply_transform(UP_AXES[up]), mesh[1])
-        mesh, detected = _object_units(mesh, fields.get("units"), where)
+        mesh, detected = _object_frame(mesh, fields.get("up_axis"), fields.get("units"), where)
         return new_request(
             one_object(mesh[0], placement, action, mesh[1], detected), None, limits, where, **options
         )
@@ -323,24 +321,31 @@ def build_request(
     return new_request(scene, tasks or None, limits, where, **options)
 
 
-def _object_units(mesh: tuple, given: str | None, where) -> tuple[tuple, dict | None]:
-    """(mesh, name) scaled to metres where its units are given or detected as not metres
-    (``hoigen.io.room.object_units``), and what was detected (None: metres, as it was)."""
-    from hoigen.io.room import UNIT_NAMES, UNITS, object_units
+def _object_frame(mesh: tuple, up: str | None, units: str | None, where) -> tuple[tuple, dict | None]:
+    """(mesh, name) turned +Y up and scaled to metres where its up axis or units are given or detected
+    as others (``hoigen.io.room.object_up_axis``, ``object_units``), and what was detected (None:
+    +Y up in metres, as it was)."""
+    from hoigen.io.mesh import UP_AXES
+    from hoigen.io.room import UNIT_NAMES, UNITS, object_units, object_up_axis
 
-    if given is not None:
-        _choice(given, tuple(UNITS), "units", where)
-    units, source = object_units(mesh[0].vertices, given)
-    if units == "m" and given is None:
+    if units is not None:
+        _choice(units, tuple(UNITS), "units", where)
+    up, up_source = object_up_axis(mesh[0].vertices, up)
+    turned = mesh[0].copy().apply_transform(UP_AXES[up]) if up != "y" else mesh[0]
+    units, source = object_units(turned.vertices, units)
+    if units == "m" and source == "detected" and (up, up_source) == ("y", "detected"):
         return mesh, None
-    height = float(np.ptp(np.asarray(mesh[0].vertices)[:, 1]))
-    line = (
-        f"{Path(mesh[1]).name}: {UNIT_NAMES[units]} ({source}; {height:.4g} {units} high), "
-        f"scaled to metres by {UNITS[units]:g}"
-    )
-    scaled = mesh[0].copy()
-    scaled.vertices = scaled.vertices * UNITS[units]
-    return (scaled, mesh[1]), {"line": line, "units": units, "units_source": source}
+    height = float(np.ptp(np.asarray(turned.vertices)[:, 1]))
+    parts = [f"{up.upper()} up ({up_source})", f"{UNIT_NAMES[units]} ({source}; {height:.4g} {units} high)"]
+    if up != "y":
+        parts.append("turned +Y up")
+    if units != "m":
+        turned = turned.copy() if turned is mesh[0] else turned
+        turned.vertices = turned.vertices * UNITS[units]
+        parts.append(f"scaled to metres by {UNITS[units]:g}")
+    line = f"{Path(mesh[1]).name}: {', '.join(parts)}"
+    detected = {"line": line, "up_axis": up, "up_source": up_source, "units": units, "units_source": source}
+    return (turned, mesh[1]), detected
 
 
 def _room_request(fields: dict, where, base: Path | None, limits: Limits | None, room=None) -> Request:

@@ -50,9 +50,9 @@ def test_white_room_seats_face_the_coffee_table(white_room):
         assert 0.4 <= best.position[1] <= 0.7, f"the {name}'s pelvis at {best.position[1]:.2f} m"
     # the three best seats of the room are those three pieces of furniture
     top = found.of("sit")[:3]
-    assert {min(WHITE_SEATS, key=lambda n: np.hypot(*(a.position[[0, 2]] - WHITE_SEATS[n]))) for a in top} == set(
-        WHITE_SEATS
-    )
+    assert {
+        min(WHITE_SEATS, key=lambda n: np.hypot(*(a.position[[0, 2]] - WHITE_SEATS[n]))) for a in top
+    } == set(WHITE_SEATS)
 
 
 def test_bedroom_lie_along_the_bed():

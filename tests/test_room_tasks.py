@@ -204,3 +204,27 @@ def test_jobs_lines_take_a_room(room, tmp_path):
     ):
         with pytest.raises(HoigenError, match=words):
             parse_job(json.dumps(line), 1, tmp_path, "j:1")
+
+
+def test_the_nearest_seat_is_the_nearest_to_walk_to_not_through_a_wall(tmp_path):
+    """A partition across the room at z = 0, open only at its +x end (x 1.5 to 2.5). From the start
+    (-1.5, -0.6), the chair just behind the partition (-1.5, 0.9, facing +z, away from it) is the
+    nearest in a straight line but a long walk round the partition's end; the chair in the start's own
+    half (1.0, -1.4) is the one to walk to."""
+    from hoigen.io.room import read_room
+    from hoigen.pipeline.room import plan_room
+
+    chair, _ = furniture.chair()
+    behind = _placed(chair, -1.5, 0.9, 0.0)  # faces +z, away from the partition
+    near = _placed(chair, 1.0, -1.4, 0.0)  # faces +z, into the start's half
+    partition = box((4.0, 2.5, 0.1), (-0.5, 1.25, 0.0))  # x from -2.5 to 1.5: the gap is x 1.5 to 2.5
+    path = _write(tmp_path, [*_walls(), partition, behind, near])
+    # (+Y given: the frame vote reads this bare box of a room, a wall as long as its floor, as Z up)
+    found_plan = plan_room(read_room(path, up_axis="y"), ["sit"], start=(-1.5, -0.6, 0.0))
+    (a,) = found_plan.chosen
+    assert abs(a.position[0] - 1.0) < 0.5 and a.position[2] < 0.0, a.position  # the chair on the start's side
+    # straight-line nearest would have been the other chair
+    straight = min(
+        found_plan.found.of("sit"), key=lambda b: np.hypot(b.position[0] + 1.5, b.position[2] + 0.6)
+    )
+    assert straight.position[2] > 0.0

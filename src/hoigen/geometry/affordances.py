@@ -130,12 +130,51 @@ class FloorMap:
     obstacle: np.ndarray
     walkable: np.ndarray
 
-    def at(self, xz: np.ndarray) -> np.ndarray:
-        """``walkable`` at (..., 2) world xz points (False outside the map)."""
+    def _cells(self, xz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cell indices (i, k) of (..., 2) world xz points, and whether each is on the map."""
         i = np.rint((xz[..., 0] - self.origin[0]) / self.cell).astype(np.int64)
         k = np.rint((xz[..., 1] - self.origin[1]) / self.cell).astype(np.int64)
         ok = (i >= 0) & (i < self.walkable.shape[0]) & (k >= 0) & (k < self.walkable.shape[1])
-        return ok & self.walkable[np.where(ok, i, 0), np.where(ok, k, 0)]
+        return np.where(ok, i, 0), np.where(ok, k, 0), ok
+
+    def at(self, xz: np.ndarray) -> np.ndarray:
+        """``walkable`` at (..., 2) world xz points (False outside the map)."""
+        i, k, ok = self._cells(xz)
+        return ok & self.walkable[i, k]
+
+    def walk_distance(self, xz: np.ndarray, to: np.ndarray) -> np.ndarray:
+        """Metres walked on the walkable floor from the world point ``xz`` (2,) to (..., 2) points:
+        from ``xz`` straight to the nearest walkable cell, along the floor (8-connected cells,
+        Dijkstra), then straight on to each point from the walkable cell it is in (inf: not on one,
+        or not joined to the start)."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        cells = np.argwhere(self.walkable)  # (N, 2)
+        if not len(cells):
+            return np.full(np.shape(to)[:-1], np.inf)
+        index = np.full(self.walkable.shape, -1, np.int64)
+        index[cells[:, 0], cells[:, 1]] = np.arange(len(cells))
+        rows, cols, length = [], [], []
+        for di, dk in ((1, 0), (0, 1), (1, 1), (1, -1)):  # each edge once; the graph is undirected
+            i, k = cells[:, 0] + di, cells[:, 1] + dk
+            ok = (i >= 0) & (i < index.shape[0]) & (k >= 0) & (k < index.shape[1])
+            j = np.where(ok, index[np.where(ok, i, 0), np.where(ok, k, 0)], -1)
+            rows.append(np.flatnonzero(j >= 0))
+            cols.append(j[j >= 0])
+            length.append(np.full(len(cols[-1]), self.cell * np.hypot(di, dk)))
+        n = len(cells)
+        graph = coo_matrix((np.concatenate(length), (np.concatenate(rows), np.concatenate(cols))), (n, n))
+        centres = self.origin + cells * self.cell  # (N, 2)
+        first = int(np.argmin(np.linalg.norm(centres - xz, axis=1)))
+        along = dijkstra(graph.tocsr(), directed=False, indices=first)  # (N,)
+        along += float(np.linalg.norm(centres[first] - xz))
+        i, k, ok = self._cells(np.asarray(to, float))
+        j = np.where(ok, index[i, k], -1)
+        out = np.where(j >= 0, along[np.maximum(j, 0)], np.inf)
+        return out + np.where(
+            j >= 0, np.linalg.norm(to - self.origin - np.stack([i, k], -1) * self.cell, axis=-1), 0.0
+        )
 
 
 @dataclass(frozen=True)
@@ -290,17 +329,21 @@ def _floor_map(pts: np.ndarray) -> FloorMap:
     return FloorMap(lo.astype(np.float64), FLOOR_CELL, obstacle, walkable)
 
 
-def _reachable(floor: FloorMap, pos: np.ndarray, fwd: np.ndarray, action: str) -> np.ndarray:
-    """(K,) whether each goal's approach (ahead for sit, to a side for lie) is on the walkable floor."""
+def approach_points(pos: np.ndarray, fwd: np.ndarray, action: str) -> np.ndarray:
+    """(K, T, 2) world xz points a person stands on before sitting (SIT_AHEAD ahead of each of the (K, 3)
+    pelvis goals) or lying (LIE_SIDE to either side)."""
     xz, d = pos[:, [0, 2]], fwd[:, [0, 2]]
     if action == "sit":
         t = np.linspace(*SIT_AHEAD, 10)
-        q = xz[:, None] + t[None, :, None] * d[:, None]  # (K, T, 2)
-    else:
-        t = np.linspace(*LIE_SIDE, 8)
-        n = np.stack([-d[:, 1], d[:, 0]], axis=-1)
-        q = xz[:, None] + np.concatenate([t, -t])[None, :, None] * n[:, None]
-    return floor.at(q).any(axis=1)
+        return xz[:, None] + t[None, :, None] * d[:, None]
+    t = np.linspace(*LIE_SIDE, 8)
+    n = np.stack([-d[:, 1], d[:, 0]], axis=-1)
+    return xz[:, None] + np.concatenate([t, -t])[None, :, None] * n[:, None]
+
+
+def _reachable(floor: FloorMap, pos: np.ndarray, fwd: np.ndarray, action: str) -> np.ndarray:
+    """(K,) whether each goal's approach (ahead for sit, to a side for lie) is on the walkable floor."""
+    return floor.at(approach_points(pos, fwd, action)).any(axis=1)
 
 
 # ---------------------------------------------------------------------------------------------- search

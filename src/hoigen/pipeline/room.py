@@ -5,7 +5,8 @@ A room (``hoigen.io.room.read_room``: +Y up, metres, floor at y = 0) is cut by
 A task names an affordance in one of three ways:
 
 - ``sit`` / ``lie``: the nearest of that action to where the person is (the start point, then the
-  previous task's seat; the best of those within ``NEAR_SLACK`` of the nearest);
+  previous task's seat), walking on the room's walkable floor to its approach; the best of those
+  within ``NEAR_SLACK`` of the nearest;
 - ``sit:3``: affordance number 3 (``hoigen room show`` draws the numbers);
 - ``lie@x,z``: the lie affordance nearest the floor point (x, z), metres.
 
@@ -27,7 +28,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from hoigen.errors import HoigenError
-from hoigen.geometry.affordances import FLOOR_SKIN, TOP, Affordance, Affordances, find_affordances
+from hoigen.geometry.affordances import (
+    FLOOR_SKIN,
+    TOP,
+    Affordance,
+    Affordances,
+    FloorMap,
+    approach_points,
+    find_affordances,
+)
 from hoigen.geometry.triangle_mesh import TriangleMesh, submesh
 from hoigen.io.room import Room, read_room
 from hoigen.io.scene import SceneFile, SceneObject
@@ -119,13 +128,25 @@ def parse_room_task(text, where=None) -> RoomTask:
     return RoomTask(action)
 
 
-def _nearest(candidates: list[Affordance], xz: np.ndarray) -> Affordance:
-    """The best (lowest-numbered) of the candidates within ``NEAR_SLACK`` of the nearest one: a
-    chair's seat facing out of it, not its sideways perches at the same distance."""
-    d = np.array([float(np.linalg.norm(a.position[[0, 2]] - xz)) for a in candidates])
-    return min(
-        (a for a, di in zip(candidates, d, strict=True) if di <= d.min() + NEAR_SLACK), key=lambda a: a.number
-    )
+def _nearest(candidates: list[Affordance], xz: np.ndarray, floor: FloorMap | None = None) -> Affordance:
+    """The best (lowest-numbered) of the candidates on the pieces within ``NEAR_SLACK`` of the
+    nearest one: a chair's seat facing out of it, not its sideways perches. Near: straight from
+    ``xz`` (2,) to the pelvis, or, given the ``floor``, walked on it to the place's approach and on to
+    the pelvis (a seat behind a wall is far); a piece is as near as its nearest place."""
+    if floor is None:
+        d = np.array([float(np.linalg.norm(a.position[[0, 2]] - xz)) for a in candidates])
+    else:
+        pos = np.stack([a.position for a in candidates])
+        q = approach_points(pos, np.stack([a.forward for a in candidates]), candidates[0].action)  # (K, T, 2)
+        walked = floor.walk_distance(xz, q) + np.linalg.norm(q - pos[:, None, [0, 2]], axis=-1)
+        d = walked.min(axis=1)
+        if not np.isfinite(d).any():  # no approach joined to where the person is: straight
+            return _nearest(candidates, xz)
+    piece = {}
+    for a, di in zip(candidates, d, strict=True):
+        piece[a.piece] = min(piece.get(a.piece, np.inf), di)
+    near = min(piece.values()) + NEAR_SLACK
+    return min((a for a in candidates if piece[a.piece] <= near), key=lambda a: a.number)
 
 
 def choose(found: Affordances, task: RoomTask, here_xz: np.ndarray, path) -> Affordance:
@@ -148,7 +169,9 @@ def choose(found: Affordances, task: RoomTask, here_xz: np.ndarray, path) -> Aff
         raise HoigenError(
             f"no reachable {what} found in the room (`hoigen room show` draws what was found)", path
         )
-    return _nearest(candidates, np.asarray(task.near if task.near is not None else here_xz, float))
+    if task.near is not None:  # the one nearest a point the user gave: straight from it
+        return _nearest(candidates, np.asarray(task.near, float))
+    return _nearest(candidates, np.asarray(here_xz, float), found.floor)
 
 
 def default_start(found: Affordances, first: Affordance) -> tuple[float, float, float]:

@@ -79,3 +79,23 @@ def test_sit_in_the_white_room_runs_through_the_chain(tmp_path):
     seq = np.load(out / "sample_0.npz")
     pelvis = seq["positions"][-1, 0]
     assert np.hypot(*(pelvis[[0, 2]] - np.array(task["position"])[[0, 2]])) < 0.25
+
+
+def test_white_room_z_up_in_centimetres_gives_the_same_places(white_room, tmp_path):
+    """The room written Z up in centimetres (a float32 PLY, as a DCC tool's export): the frame is
+    detected and every place is found again within 1 mm and 0.1 degrees, numbered the same."""
+    trimesh = pytest.importorskip("trimesh")
+    from hoigen.io.mesh import UP_AXES
+
+    room, found = white_room
+    to_file = np.diag([100.0, 100.0, 100.0, 1.0]) @ np.linalg.inv(UP_AXES["z"])
+    path = tmp_path / "white_room_z_cm.ply"
+    mesh = trimesh.Trimesh(room.vertices @ to_file[:3, :3].T, room.faces, process=False)
+    path.write_bytes(trimesh.exchange.ply.export_ply(mesh, encoding="binary", include_attributes=False))
+    turned = read_room(path)
+    assert (turned.frame.up_axis, turned.frame.units) == ("z", "cm")
+    again = find_affordances(turned.vertices, turned.faces)
+    assert len(again.items) == len(found.items)
+    for a, b in zip(found.items, again.items, strict=True):
+        assert a.action == b.action and np.abs(a.position - b.position).max() <= 1e-3
+        assert abs(np.degrees(np.angle(np.exp(1j * (a.yaw - b.yaw))))) <= 0.1

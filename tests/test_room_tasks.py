@@ -219,8 +219,11 @@ def test_the_nearest_seat_is_the_nearest_to_walk_to_not_through_a_wall(tmp_path)
     near = _placed(chair, 1.0, -1.4, 0.0)  # faces +z, into the start's half
     partition = box((4.0, 2.5, 0.1), (-0.5, 1.25, 0.0))  # x from -2.5 to 1.5: the gap is x 1.5 to 2.5
     path = _write(tmp_path, [*_walls(), partition, behind, near])
-    # (+Y given: the frame vote reads this bare box of a room, a wall as long as its floor, as Z up)
-    found_plan = plan_room(read_room(path, up_axis="y"), ["sit"], start=(-1.5, -0.6, 0.0))
+    room = read_room(path)
+    # seats do not tell this bare room's up axis (a wall and the partition are as level as its floor
+    # read Z up); its 2.5 m height does, against 4.2 m read Z up
+    assert room.frame.up_axis == "y"
+    found_plan = plan_room(room, ["sit"], start=(-1.5, -0.6, 0.0))
     (a,) = found_plan.chosen
     assert abs(a.position[0] - 1.0) < 0.5 and a.position[2] < 0.0, a.position  # the chair on the start's side
     # straight-line nearest would have been the other chair

@@ -49,6 +49,9 @@ SLAB = 0.3  # metres: a floor slab's top is at most this above its bottom
 # metres above the floor: (typical, lowest, highest) of a room (floor to ceiling or furniture top)
 # and of a lone piece of furniture
 ROOM_HEIGHT = (2.6, 0.4, 8.0)
+# a room whose seats do not tell its up axis: the frame whose height is nearer a room's by this much of
+# log-ratio (a factor 1.35) wins; a 5 x 4 m room with 2.5 m walls read Z up is 4 m high
+ROOM_FIT_MARGIN = 0.3
 OBJECT_HEIGHT = (0.8, 0.1, 4.0)
 LAYERS = 500  # height bins of the floor search over the mesh's height
 DECIMALS = 6  # world vertices are rounded to micrometres
@@ -187,10 +190,11 @@ def _best_frame(frames: dict, v_file: np.ndarray, faces: np.ndarray, total_area:
 
     In a room (a frame with a floor), the surface to sit on (its share of the occupied columns of a
     coarse grid) decides when one frame has twice the other's: the seats and beds against the sides of
-    the furniture. Else (a piece of furniture) goal_finder's best sit or lie score on a fine grid plus
-    LEVEL_WEIGHT times the level share of the face area: a chair on its front is a bench, but one
-    without a backrest. On the 154 annotated objects: Y up in metres 144 right, Z up in metres 148,
-    Z up in centimetres 149, Y up in millimetres 135 (low tables read as centimetres).
+    the furniture. Else, with a floor either way, the frame whose height above its floor is clearly
+    nearer a room's (ROOM_FIT_MARGIN). Else (a piece of furniture) goal_finder's best sit or lie score
+    on a fine grid plus LEVEL_WEIGHT times the level share of the face area: a chair on its front is a
+    bench, but one without a backrest. On the 154 annotated objects: Y up in metres 144 right, Z up in
+    metres 148, Z up in centimetres 149, Y up in millimetres 135 (low tables read as centimetres).
     """
     world = {}
     for up, (unit, floor, _, _) in frames.items():
@@ -204,6 +208,11 @@ def _best_frame(frames: dict, v_file: np.ndarray, faces: np.ndarray, total_area:
     lo, hi = sorted(area.values())
     if any(f[2] for f in frames.values()) and hi >= 2 * lo and hi > 0:
         return max(area, key=area.get)
+    if all(f[2] for f in frames.values()):  # a floor either way: the height that is a room's, if clearly
+        fit = {up: abs(np.log(max(float(v[:, 1].max()), 1e-9) / ROOM_HEIGHT[0])) for up, v in world.items()}
+        (a, fa), (_, fb) = sorted(fit.items(), key=lambda kv: kv[1])
+        if fb - fa >= ROOM_FIT_MARGIN:
+            return a
     votes = {}
     for up, v in world.items():
         grid = _seat_grid(v, faces, VERTEX_EDGE)

@@ -85,9 +85,11 @@ def test_single_stage_baseline(tiny_weights):
 
 def test_milestone_guidance_changes_the_paths(tiny_weights):
     w = load_weights(tiny_weights)
-    plain = generate(chair_request(end=None, milestones=(4, 4), milestone_guidance=None), w).sequences[0]
-    guided = generate(chair_request(end=None, milestones=(4, 4), milestone_guidance=0.5), w).sequences[0]
-    one = generate(chair_request(end=None, milestones=(4, 4), milestone_guidance=1.0), w).sequences[0]
+    # without the retime: it stretches the tiny model's flailing limbs by amounts that differ per path
+    kw = dict(end=None, milestones=(4, 4), method="no-retime")
+    plain = generate(chair_request(**kw, milestone_guidance=None), w).sequences[0]
+    guided = generate(chair_request(**kw, milestone_guidance=0.5), w).sequences[0]
+    one = generate(chair_request(**kw, milestone_guidance=1.0), w).sequences[0]
     np.testing.assert_array_equal(one.root, plain.root)  # guidance 1 is no guidance
     assert plain.num_frames == guided.num_frames and not np.allclose(plain.root, guided.root)
     np.testing.assert_allclose(guided.root[-1], plain.root[-1], atol=1e-6)  # the same goal
@@ -272,7 +274,9 @@ def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance)
     from hoigen.pipeline.engine.path_milestones import SPEED
 
     w = load_weights(tiny_weights)
-    req = chair_request(end=None, samples=4, walk_speeds=(0.6, 1.0), start=(0.0, distance, 180.0))
+    # without the retime, which slows the tiny model's flailing limbs and so lengthens the walk
+    req = chair_request(end=None, samples=4, walk_speeds=(0.6, 1.0), start=(0.0, distance, 180.0),
+                        method="no-retime")  # fmt: skip
     start = np.array(req.start[:2])
     for s in generate(req, w).sequences:
         a0, a1 = s.phases["approach"]

@@ -1,10 +1,10 @@
-"""Sitting down and getting up at a person's pace: a too fast rise is stretched in time, the rest of
-the sample copied frame for frame, later by whole frames, the phases moved with it."""
+"""Moving at a person's pace: a too fast rise or step is stretched in time, the rest of the sample
+copied frame for frame, later by whole frames, the phases moved with it."""
 
 import numpy as np
 
 from hoigen.data.windows import FPS
-from hoigen.pipeline.engine.retime import PELVIS_SPEED, durations, slow_rises
+from hoigen.pipeline.engine.retime import JOINT_STEP, PELVIS_SPEED, durations, slow_fast_steps
 
 
 def sample(height: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -23,9 +23,10 @@ def test_a_leap_up_is_slowed_to_a_persons_pace_and_the_rest_kept():
     height = np.concatenate([np.full(40, 0.5), np.linspace(0.5, 0.95, 7)[1:], np.full(40, 0.95)])
     roots, poses, states = sample(height)
     phases = {"interaction": (0, 39), "leave": (39, len(height) - 1)}  # the leap starts after 39
-    r, p, st, moved = slow_rises(roots, poses, states, phases)
+    r, p, st, moved = slow_fast_steps(roots, poses, states, phases)
     added = len(r) - len(roots)
-    assert added == round(durations(height).sum() - (len(height) - 1)) and added >= 6
+    steps = np.hypot(np.diff(height), 0.03)  # every joint: up with the pelvis, along with the root
+    assert added == round(durations(height, steps).sum() - (len(height) - 1)) and added >= 6
     y = p.reshape(len(r), 22, 12)[:, 0, 1]
     assert np.abs(np.diff(y)).max() * FPS <= 2.25 / 2.0  # the leap at least halved in speed
     np.testing.assert_array_equal(r[:36], roots[:36])  # before it: the same frames
@@ -39,5 +40,21 @@ def test_a_calm_sample_is_left_alone():
     height = np.concatenate([np.full(30, 0.95), np.linspace(0.95, 0.5, 40), np.full(30, 0.5)])  # 0.34 m/s
     assert 0.45 / 39 * FPS < PELVIS_SPEED
     roots, poses, states = sample(height)
-    out = slow_rises(roots, poses, states, {"approach": (0, 99)})
+    out = slow_fast_steps(roots, poses, states, {"approach": (0, 99)})
     assert out[0] is roots and out[1] is poses and out[3] == {"approach": (0, 99)}
+
+
+def test_a_quick_swing_of_one_foot_is_slowed_and_the_walk_kept():
+    # walking at 0.02 m a frame; one joint (a foot) swings 0.5 m forward in 4 frames (0.125 a frame)
+    t_len = 80
+    roots = np.stack([np.zeros(t_len), 0.02 * np.arange(t_len), np.zeros(t_len), np.ones(t_len)], 1)
+    poses = np.zeros((t_len, 22, 12))
+    poses[:, :, 1] = 0.9
+    poses[40:, 10, 2] = 0.5  # the foot ahead of the root from frame 40 on ...
+    poses[36:40, 10, 2] = np.linspace(0.0, 0.5, 6)[1:5]  # ... swung there over frames 35-40
+    states = np.zeros((t_len, 122))
+    r, p, _, moved = slow_fast_steps(roots, poses.reshape(t_len, -1), states, {"approach": (0, t_len - 1)})
+    world = r[:, 1, None] + p.reshape(len(r), 22, 12)[:, 10, 2]  # the foot's z (the root walks along z)
+    assert np.abs(np.diff(world)).max() <= JOINT_STEP + 0.02  # was 0.125 + 0.02
+    assert len(r) - t_len >= 2 and moved["approach"] == (0, len(r) - 1)
+    np.testing.assert_array_equal(r[:34], roots[:34])  # before the swing: the same frames

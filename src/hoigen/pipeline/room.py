@@ -129,19 +129,24 @@ def parse_room_task(text, where=None) -> RoomTask:
 
 
 def _nearest(candidates: list[Affordance], xz: np.ndarray, floor: FloorMap | None = None) -> Affordance:
-    """The best (lowest-numbered) of the candidates on the pieces within ``NEAR_SLACK`` of the
-    nearest one: a chair's seat facing out of it, not its sideways perches. Near: straight from
-    ``xz`` (2,) to the pelvis, or, given the ``floor``, walked on it to the place's approach and on to
-    the pelvis (a seat behind a wall is far); a piece is as near as its nearest place."""
+    """The best (lowest-numbered) of the candidates near ``xz`` (2,): a chair's seat facing out of it,
+    not its sideways perches.
+
+    Without ``floor`` (a point the user gave): those within ``NEAR_SLACK`` of the nearest, straight
+    to the pelvis. With it (where the person is): the places on the pieces within ``NEAR_SLACK`` of
+    the nearest piece, walking on the floor to a place's approach and on to its pelvis (a seat behind
+    a wall is far; a piece is as near as its nearest place, as a person walks up to a sofa and then
+    takes its best seat).
+    """
     if floor is None:
         d = np.array([float(np.linalg.norm(a.position[[0, 2]] - xz)) for a in candidates])
-    else:
-        pos = np.stack([a.position for a in candidates])
-        q = approach_points(pos, np.stack([a.forward for a in candidates]), candidates[0].action)  # (K, T, 2)
-        walked = floor.walk_distance(xz, q) + np.linalg.norm(q - pos[:, None, [0, 2]], axis=-1)
-        d = walked.min(axis=1)
-        if not np.isfinite(d).any():  # no approach joined to where the person is: straight
-            return _nearest(candidates, xz)
+        return min((a for a, di in zip(candidates, d, strict=True) if di <= d.min() + NEAR_SLACK),
+                   key=lambda a: a.number)  # fmt: skip
+    pos = np.stack([a.position for a in candidates])
+    q = approach_points(pos, np.stack([a.forward for a in candidates]), candidates[0].action)  # (K, T, 2)
+    d = (floor.walk_distance(xz, q) + np.linalg.norm(q - pos[:, None, [0, 2]], axis=-1)).min(axis=1)
+    if not np.isfinite(d).any():  # no approach joined to where the person is: straight
+        return _nearest(candidates, xz)
     piece = {}
     for a, di in zip(candidates, d, strict=True):
         piece[a.piece] = min(piece.get(a.piece, np.inf), di)

@@ -3,8 +3,8 @@
 ``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.engine.chain.Chain``) with the milestones of
 long legs walked in their far part, stray interaction labels walked and walking milestones moved off the
 object (``clean_milestones``), the walk given an alternating gait's ankle contacts (``gait_stage``),
-the seated body at its goal's height (``settle_on_goal``), its too fast sit-downs and get-ups
-slowed (``slow_rises``), the body pushed out of the object
+the seated body at its goal's height (``settle_on_goal``), its too fast sit-downs, get-ups and
+steps slowed (``slow_fast_steps``), the body pushed out of the object
 (``fit_clear``) and planted feet held (``lock_and_fit``).
 The others replace a stage by a stand-in of the same signature:
 
@@ -19,7 +19,7 @@ The others replace a stage by a stand-in of the same signature:
 - ``still-hold``: the pose at the end of the approach held still, the reference's hold;
 - ``no-seat-height``: the seated body left at the motion stage's height
   (``hoigen.pipeline.engine.seat_height``);
-- ``no-retime``: sit-downs and get-ups at the motion stage's pace (``hoigen.pipeline.engine.retime``);
+- ``no-retime``: sit-downs, get-ups and steps at the motion stage's pace (``hoigen.pipeline.engine.retime``);
 - ``no-push-out``: joints left where the motion stage put them, inside the object or not;
 - ``no-foot-lock``: the toes left to creep where the motion stage plants them;
 - ``no-gait``: the walk's ankle contacts left as the trajectory stage blurs them (no alternating gait);
@@ -63,7 +63,7 @@ from hoigen.pipeline.engine.path_milestones import (
     path_milestones,
     walk_off_object,
 )
-from hoigen.pipeline.engine.retime import slow_rises
+from hoigen.pipeline.engine.retime import slow_fast_steps
 from hoigen.pipeline.engine.scene_paths import paced_scene_milestones, scene_trajectory
 from hoigen.pipeline.engine.seat_height import keep_height, settle_on_goal
 from hoigen.pipeline.engine.single_stage import single_stage_leg
@@ -127,7 +127,7 @@ HGHOI = Chain(  # ours
     milestones=clean_milestones,
     gait=gait_stage,
     settle=settle_on_goal,
-    retime=slow_rises,
+    retime=slow_fast_steps,
     refine=fit_clear,
     feet=lock_and_fit,
 )

@@ -1,18 +1,21 @@
-"""Sitting down and getting up at a person's pace: frames where the pelvis rises or sinks faster than
-``PELVIS_SPEED`` are stretched in time.
+"""Moving at a person's pace: steps in which the pelvis rises or sinks faster than ``PELVIS_SPEED``,
+or any joint moves farther than ``JOINT_STEP``, are stretched in time.
 
 The motion stage infills a leg between keyframes 2 s apart, and between the seated pose and the
 first walking milestone it stands up in 0.3-0.4 s: on unseen furniture the pelvis rose at up to
 1.2-1.9 m/s (the SAMP clips: at most 0.74 m/s up, 0.65 down), the toes swinging 0.13-0.2 m a frame
-as the body walked off (the clips' largest step: 0.111 m). Here every step from one frame to the
-next lasts ``max(1, speed / PELVIS_SPEED)`` frames (at most ``MAX_STRETCH``; speed: the pelvis
-height's change over the step), each run of stretched steps rounded to a whole number of added
-frames, and the sample is resampled on the new time axis: roots (positions linear,
-headings renormalised), poses and states interpolated linearly, the pose velocities divided by the
-stretch. Frames outside the runs are copied as they are, only later; the phases move with them;
-the holds (the ``interaction`` phases) are never stretched, so that they last what was asked.
-Conventions: 30 fps, pose features (T, 22 x 12) with the pelvis height at element 1 (features
-``hoigen.data.features``), roots planar (x, z, fx, fz).
+as the body walked off. Its steps are quick too: a swing foot covered up to 0.14 m a frame while
+the pelvis walked at 0.7 m/s, in 52 of the 96 development samples more than 0.10 m (the clips' largest
+step: 0.111 m, the real range's top per category 0.10-0.11). Here every step from one frame to the
+next lasts ``max(1, speed / PELVIS_SPEED, step / JOINT_STEP)`` frames (at most ``MAX_STRETCH``;
+speed: the pelvis height's change over the step; step: the largest world displacement of a joint,
+from the pose features' root-frame positions and the roots), each run of stretched steps rounded to
+a whole number of added frames, and the sample is resampled on the new time axis: roots (positions
+linear, headings renormalised), poses and states interpolated linearly, the pose velocities divided
+by the stretch. Frames outside the runs are copied as they are, only later; the phases move with
+them; the holds (the ``interaction`` phases) are never stretched, so that they last what was asked.
+Conventions: 30 fps, pose features (T, 22 x 12) with a joint's root-frame position at elements 0-2
+and the pelvis height at element 1 (features ``hoigen.data.features``), roots planar (x, z, fx, fz).
 """
 
 from __future__ import annotations
@@ -25,15 +28,20 @@ from hoigen.pipeline.body.foot_cleanup import contact_runs
 
 PELVIS_SPEED = 0.7  # m/s: the clips' fastest rise is 0.74, their fastest drop 0.65
 MAX_STRETCH = 3.0  # a step lasts at most this many frames
+# m: a joint moving farther in one frame (2.4 m/s) is slowed; the final skeleton (fit, feet held) moves up to
+# 0.02 m farther than its features (0.09 left 30 of the 96 samples over 0.10 m, this 16)
+JOINT_STEP = 0.08
 VELOCITY = slice(9, 12)  # a joint's velocity inside its 12 pose features
 
 
-def durations(pelvis_height: np.ndarray) -> np.ndarray:
+def durations(pelvis_height: np.ndarray, joint_step: np.ndarray | None = None) -> np.ndarray:
     """(T - 1,) the new duration, in frames, of each step between consecutive frames of a pelvis
-    height track (T,) (see the module docstring); each run of stretched steps adds a whole number of
-    frames."""
+    height track (T,) and, given, the largest world joint displacement (T - 1,) metres of each step
+    (see the module docstring); each run of stretched steps adds a whole number of frames."""
     speed = np.abs(np.diff(np.asarray(pelvis_height, np.float64))) * FPS  # (T - 1,) m/s
     d = np.clip(speed / PELVIS_SPEED, 1.0, MAX_STRETCH)
+    if joint_step is not None:
+        d = np.maximum(d, np.clip(np.asarray(joint_step) / JOINT_STEP, 1.0, MAX_STRETCH))
     excess = d - 1.0
     for a, b in contact_runs(excess > 0):  # inclusive
         total = excess[a : b + 1].sum()
@@ -41,13 +49,16 @@ def durations(pelvis_height: np.ndarray) -> np.ndarray:
     return 1.0 + excess
 
 
-def slow_rises(
+def slow_fast_steps(
     roots: np.ndarray, poses: np.ndarray, states: np.ndarray, phases: dict[str, tuple[int, int]]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, tuple[int, int]]]:
     """One sample's roots (T, 4), poses (T, 264) and states (T, 122) on the stretched time axis (see
     the module docstring), and its phases (name -> (first, last), inclusive) moved with them."""
     t_len = len(roots)
-    d = durations(poses.reshape(t_len, 22, 12)[:, 0, 1])
+    joints = poses.reshape(t_len, 22, 12)
+    world = planar.root_to_world(joints[:, :, :3], roots)  # (T, 22, 3)
+    step = np.linalg.norm(np.diff(world, axis=0), axis=-1).max(axis=1)  # (T - 1,)
+    d = durations(joints[:, 0, 1], step)
     for name, (a, b) in phases.items():  # a hold lasts what was asked (``hold_seconds``)
         if name.startswith("interaction"):
             d[a:b] = 1.0

@@ -228,7 +228,7 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
     method, k, tasks = job.method, req.samples, job.tasks
     if method.retime is not None:
         for i in range(k):
-            *features[i], phases[i] = method.retime(*features[i], phases[i])
+            *features[i], phases[i] = method.retime(*features[i], phases[i], w.offsets)
     fit = None if method.refine is None else (lambda p, r, o: method.refine(p, r, o, prepared.field))
     feet = method.feet if req.foot_cleanup else None
     with timer("skeleton"), ThreadPoolExecutor(min(k, os.cpu_count() or 1)) as pool:

@@ -497,8 +497,9 @@ class Chain:
     ``whole_leg(ctx, leg) -> list of (roots, poses, states)``, where set, replaces the four leg stages
     by one model (the single-stage baseline). ``settle(poses, states, first, hold, goal_height,
     action) -> poses``, where set, adjusts a finished sample's heights to each task's goal
-    (``hoigen.pipeline.engine.seat_height``); ``retime(roots, poses, states, phases) -> (roots,
-    poses, states, phases)``, where set, then stretches its too fast sit-downs and get-ups in time
+    (``hoigen.pipeline.engine.seat_height``); ``retime(roots, poses, states, phases, offsets)
+    -> (roots, poses, states, phases)``, where set, then stretches its too fast sit-downs, get-ups and
+    steps in time
     (``hoigen.pipeline.engine.retime``); ``refine(positions, rotations, offsets, field) -> (positions,
     rotations)``, where set, fits the skeleton of a finished sample with its joints kept out of the
     objects (``hoigen.pipeline.body.push_out``); ``feet(positions, rotations, offsets, fps) -> (positions,

@@ -8,8 +8,9 @@ as the body walked off. Its steps are quick too: a swing foot covered up to 0.14
 the pelvis walked at 0.7 m/s, in 52 of the 96 development samples more than 0.10 m (the clips' largest
 step: 0.111 m, the real range's top per category 0.10-0.11). Here every step from one frame to the
 next lasts ``max(1, speed / PELVIS_SPEED, step / JOINT_STEP)`` frames (at most ``MAX_STRETCH``;
-speed: the pelvis height's change over the step; step: the largest world displacement of a joint,
-from the pose features' root-frame positions and the roots), each run of stretched steps rounded to
+speed: the pelvis height's change over the step; step: the largest world displacement of a joint;
+both of the body as it will be shown: the rigid skeleton fitted to the features, raised where its
+feet go under the floor, ``lift_above_floor``), each run of stretched steps rounded to
 a whole number of added frames, and the sample is resampled on the new time axis: roots (positions
 linear, headings renormalised), poses and states interpolated linearly, the pose velocities divided
 by the stretch. Frames outside the runs are copied as they are, only later; the phases move with
@@ -25,8 +26,9 @@ import numpy as np
 from hoigen.data.windows import FPS
 from hoigen.geometry import planar
 from hoigen.pipeline.body.foot_cleanup import contact_runs
+from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 
-PELVIS_SPEED = 0.7  # m/s: the clips' fastest rise is 0.74, their fastest drop 0.65
+PELVIS_SPEED = 0.6  # m/s: the clips' fastest rise is 0.74, their fastest drop 0.65
 MAX_STRETCH = 3.0  # a step lasts at most this many frames
 # m: a joint moving farther in one frame (2.4 m/s) is slowed; the final skeleton (fit, feet held) moves up to
 # 0.02 m farther than its features (0.09 left 30 of the 96 samples over 0.10 m, this 16)
@@ -34,15 +36,20 @@ JOINT_STEP = 0.08
 VELOCITY = slice(9, 12)  # a joint's velocity inside its 12 pose features
 
 
-def durations(pelvis_height: np.ndarray, joint_step: np.ndarray | None = None) -> np.ndarray:
+def durations(
+    pelvis_height: np.ndarray, joint_step: np.ndarray | None = None, kept: np.ndarray | None = None
+) -> np.ndarray:
     """(T - 1,) the new duration, in frames, of each step between consecutive frames of a pelvis
     height track (T,) and, given, the largest world joint displacement (T - 1,) metres of each step
-    (see the module docstring); each run of stretched steps adds a whole number of frames."""
+    (see the module docstring); each run of stretched steps adds a whole number of frames. ``kept``:
+    (T - 1,) bool, steps that keep their one frame (a hold's)."""
     speed = np.abs(np.diff(np.asarray(pelvis_height, np.float64))) * FPS  # (T - 1,) m/s
     d = np.clip(speed / PELVIS_SPEED, 1.0, MAX_STRETCH)
     if joint_step is not None:
         d = np.maximum(d, np.clip(np.asarray(joint_step) / JOINT_STEP, 1.0, MAX_STRETCH))
     excess = d - 1.0
+    if kept is not None:  # before the rounding: the runs then still add whole frames
+        excess[kept] = 0.0
     for a, b in contact_runs(excess > 0):  # inclusive
         total = excess[a : b + 1].sum()
         excess[a : b + 1] *= round(total) / total
@@ -50,18 +57,28 @@ def durations(pelvis_height: np.ndarray, joint_step: np.ndarray | None = None) -
 
 
 def slow_fast_steps(
-    roots: np.ndarray, poses: np.ndarray, states: np.ndarray, phases: dict[str, tuple[int, int]]
+    roots: np.ndarray,
+    poses: np.ndarray,
+    states: np.ndarray,
+    phases: dict[str, tuple[int, int]],
+    offsets: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, tuple[int, int]]]:
     """One sample's roots (T, 4), poses (T, 264) and states (T, 122) on the stretched time axis (see
-    the module docstring), and its phases (name -> (first, last), inclusive) moved with them."""
+    the module docstring), and its phases (name -> (first, last), inclusive) moved with them.
+    ``offsets`` (22, 3): the skeleton's bones, to measure the body as it will be shown (None: the
+    features' joints as they are, raised where they go under the floor)."""
     t_len = len(roots)
-    joints = poses.reshape(t_len, 22, 12)
-    world = planar.root_to_world(joints[:, :, :3], roots)  # (T, 22, 3)
+    # the body as it will be shown: the rigid skeleton (its feet lower than the features' as the legs
+    # straighten), raised where its feet go under the floor (``lift_above_floor``): standing up from a
+    # sofa the lift made the pelvis rise at 1.5 m/s where its features rose at 0.6
+    pos, rot, _ = unpack_pose(poses, roots)
+    world = lift_above_floor(pos if offsets is None else fit_skeleton(pos, rot, offsets)[0])  # (T, 22, 3)
     step = np.linalg.norm(np.diff(world, axis=0), axis=-1).max(axis=1)  # (T - 1,)
-    d = durations(joints[:, 0, 1], step)
+    kept = np.zeros(t_len - 1, bool)
     for name, (a, b) in phases.items():  # a hold lasts what was asked (``hold_seconds``)
         if name.startswith("interaction"):
-            d[a:b] = 1.0
+            kept[a:b] = True
+    d = durations(world[:, 0, 1], step, kept)
     if np.all(d == 1.0):
         return roots, poses, states, phases
     # frame t comes at new time at[t]; between two frames the old time runs linearly

@@ -112,3 +112,27 @@ def test_the_last_step_before_sitting_goes_in_front_of_the_seat():
     out = even_pace(context(), ms, _leg(goal)).roots[0]
     np.testing.assert_allclose(out[2, :2], goal[:2] + APPROACH * goal[2:], atol=1e-9)
     np.testing.assert_array_equal(out[[0, -1]], ms.roots[0][[0, -1]])
+
+
+def test_a_leave_from_lying_sits_on_the_edge_first():
+    """From lying at the bed's middle to a walking milestone beside it (+x): a seated milestone is put
+    before the walking one, on the bed EDGE_INSET in from its +x side, facing out; other legs and
+    fields without a floor map are left alone."""
+    from hoigen.pipeline.engine.path_milestones import EDGE_INSET, sit_up_on_the_edge
+
+    ctx = context()
+    ms = walk_off_object(ctx, leave_from_the_bed())
+    lying = Leg(np.zeros((1, 4)), np.zeros((1, 264)), one_hot(LIEDOWN)[None], np.zeros((1, 4)),
+                np.zeros((1, 264)), WALK)  # fmt: skip
+    out = sit_up_on_the_edge(ctx, ms, lying)
+    r, st = out.roots[0], out.states[0]
+    assert len(r) == len(ms.roots[0]) + 1
+    j = 2  # the first walking milestone was 2; the seated one comes before it
+    assert st[j, STYLE_PIVOT].argmax() == SIT and st[j + 1, STYLE_PIVOT].argmax() == WALK
+    assert abs(r[j, 0] - (0.5 - EDGE_INSET)) <= ctx.field.floor.cell + 1e-9 and abs(r[j, 1]) < 1e-9
+    np.testing.assert_allclose(r[j, 2:], [1.0, 0.0], atol=1e-9)  # facing out, toward the walk
+    np.testing.assert_array_equal(np.delete(r, j, axis=0), ms.roots[0])  # the rest as it was
+    walking = Leg(np.zeros((1, 4)), np.zeros((1, 264)), one_hot(WALK)[None], np.zeros((1, 4)),
+                  np.zeros((1, 264)), SIT)  # fmt: skip
+    assert len(sit_up_on_the_edge(ctx, ms, walking).roots[0]) == len(ms.roots[0])
+    assert sit_up_on_the_edge(Context(weights=None, field=BED, sampling=None), ms, lying) is ms

@@ -22,12 +22,14 @@ import heapq
 
 import numpy as np
 
+from hoigen.data import features as F
 from hoigen.data import windows as W
 from hoigen.data.clips import IDLE, SIT, WALK
 from hoigen.geometry.object_field import ObjectField
 from hoigen.pipeline.body.foot_cleanup import contact_runs
 from hoigen.pipeline.engine import traj_ops
 from hoigen.pipeline.engine.chain import (
+    STYLE_ALL,
     STYLE_PIVOT,
     Context,
     Leg,
@@ -43,6 +45,7 @@ APPROACH = 0.6
 SPEED = 0.9  # m/s: the SAMP clips' root peaks at 0.80 m/s (median) to 0.99 (their fastest)
 NEAR_METRES = 3.5  # the last part of a leg that the milestone DDPM samples (its data: <= ~4 m)
 WALK_CLEARANCE = 0.2  # m between a walking milestone's root and any object's solid footprint
+EDGE_INSET = 0.15  # m: a person sitting on a bed's edge has the pelvis this far in from it
 # a walk's 2-s segment shorter than PARKED between moving ones is a stop, longer than RUSHED a rush
 # (1.1 m/s; the SAMP clips' approaches: 0.14-0.60 m/s on average); only such walks are re-paced
 PARKED, RUSHED = 0.15, 2.2
@@ -288,6 +291,46 @@ def walk_off_object(ctx: Context, ms: Milestones) -> Milestones:
     return Milestones(roots, ms.states)
 
 
+def sit_up_on_the_edge(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
+    """Milestones of a leave from lying with a seated one on the bed's edge before the first walking
+    one: the root ``EDGE_INSET`` inside the target's footprint on the way from the bed's centre to
+    that walking milestone, facing it, labelled Sit. The motion stage stood up within half a second
+    of the hold, still over the bed, and walked out through its side (knees 11-16 cm in the
+    mattress; docs/eval/motion_quality.md section 32). Legs not from lying, samples at
+    ``W.MAX_MILESTONES`` already, and fields without a floor map are returned as they are."""
+    from hoigen.data.clips import LIEDOWN
+
+    floor = getattr(ctx.field, "floor", None)
+    if floor is None:
+        return ms
+    over = floor.blocked(radius=0.0, only=ctx.field.target)
+    roots, states = [], []
+    for i, (r, st) in enumerate(zip(ms.roots, ms.states, strict=True)):
+        walking = np.flatnonzero(np.isin(st[:, STYLE_PIVOT].argmax(1), (IDLE, WALK)))
+        walking = walking[walking > 0]
+        if int(np.argmax(leg.start_action[i])) != LIEDOWN or not len(walking) or len(r) >= W.MAX_MILESTONES:
+            roots.append(r)
+            states.append(st)
+            continue
+        j = int(walking[0])
+        a, b = r[0, :2], r[j, :2]
+        t = np.linspace(0.0, 1.0, 101)
+        line = a[None] + t[:, None] * (b - a)[None]  # (101, 2) from the bed's centre out
+        inside = floor.hits(over, line)
+        if not inside[0] or inside[-1]:
+            roots.append(r)
+            states.append(st)
+            continue
+        edge = int(np.argmin(inside))  # the first point off the bed
+        out = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
+        root = np.concatenate([line[edge] - EDGE_INSET * out, out])
+        state = st[0].copy()  # at rest, as the lying start: its windows stand still in the root's frame
+        state[STYLE_ALL] = np.tile(one_hot(SIT), F.NUM_TRAJ_SAMPLES)
+        roots.append(np.concatenate([r[:j], root[None], r[j:]]))
+        states.append(np.concatenate([st[:j], state[None], st[j:]]))
+    return Milestones(roots, states)
+
+
 def _route(floor, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     """An A* polyline (P, 2) on ``floor`` (a ``FloorMap``) from floor point a (2,) to b (2,) around
     every object grown by ``BODY_RADIUS`` (ends on blocked cells move to the nearest free one);
@@ -381,5 +424,7 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
 
 def clean_milestones(ctx: Context, leg: Leg) -> Milestones:
     """Ours: ``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``), its
-    walk at one pace (``even_pace``) and its walking milestones off the object (``walk_off_object``)."""
-    return walk_off_object(ctx, even_pace(ctx, clean_labels(far_walk_milestones(ctx, leg), leg), leg))
+    walk at one pace (``even_pace``), its walking milestones off the object (``walk_off_object``) and
+    a leave from lying seated on the edge first (``sit_up_on_the_edge``)."""
+    ms = walk_off_object(ctx, even_pace(ctx, clean_labels(far_walk_milestones(ctx, leg), leg), leg))
+    return sit_up_on_the_edge(ctx, ms, leg)

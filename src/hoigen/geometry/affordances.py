@@ -273,14 +273,15 @@ def room_samples(vertices: np.ndarray, faces: np.ndarray, edge: float = VERTEX_E
     two = np.flatnonzero(keep & (n == 2))
     mids = 0.5 * (tri[two] + tri[two][:, [1, 2, 0]])  # (K, 3, 3)
     # larger faces: the finer of n^2 similar triangles and rows along the longest edge (slivers)
-    big = keep & (n > 2)
-    along = np.sqrt(2.0) * step / np.sqrt(3.0)  # the rows' spacing for the same farthest point
-    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    n_rows = (2.0 * area2 / (np.maximum(longest, 1e-300) * along) + 2.0) * (0.5 * longest / along + 1.0)
-    thin = np.flatnonzero(big & (n_rows < 0.5 * (n + 1) * (n + 2)))
-    fat = np.flatnonzero(big & (n_rows >= 0.5 * (n + 1) * (n + 2)))
+    big = np.flatnonzero(keep & (n > 2))
+    along = np.sqrt(2.0) * step[big] / np.sqrt(3.0)  # the rows' spacing for the same farthest point
+    tb, lb, nb = tri[big], longest[big], n[big]
+    area2 = np.linalg.norm(np.cross(tb[:, 1] - tb[:, 0], tb[:, 2] - tb[:, 0]), axis=1)
+    n_rows = (2.0 * area2 / (np.maximum(lb, 1e-300) * along) + 2.0) * (0.5 * lb / along + 1.0)  # about
+    sliver = n_rows < 0.5 * (nb + 1) * (nb + 2)  # fewer points in rows than in the similar triangles
+    thin, fat = big[sliver], big[~sliver]
     p_fat, f_fat = _subdivision(tri[fat], n[fat])
-    p_thin, f_thin = _rows(tri[thin], along[thin])
+    p_thin, f_thin = _rows(tri[thin], along[sliver])
     return (
         np.concatenate([vertices[used], mids.reshape(-1, 3), p_fat, p_thin]),
         np.concatenate([vface[used], np.repeat(two, 3), fat[f_fat], thin[f_thin]]),

@@ -27,7 +27,7 @@ The others replace a stage by a stand-in of the same signature:
 - ``no-label-cleaning``: the milestones' stray Sit / Lie labels kept (``uncleaned_milestones``);
 - ``no-walk-off``: walking milestones left where sampled, over the object or not;
 - ``no-edge-sit``: a leave from lying without its seated milestone on the bed's edge
-  (``standing_up_on_the_bed``);
+  (``path_milestones.walked_milestones``);
 - ``trajectory-milestone-states``: the trajectory DDPM's roots with the milestones' states
   interpolated between them instead of its own per-frame states;
 - ``hoigen-paths``: ``SCENE``, the chain of scenes (``hoigen.pipeline.engine.scene_paths``), on one object.
@@ -61,10 +61,10 @@ from hoigen.pipeline.engine.gait import gait_stage
 from hoigen.pipeline.engine.path_milestones import (
     clean_labels,
     clean_milestones,
-    even_pace,
     far_walk_milestones,
     path_milestones,
     walk_off_object,
+    walked_milestones,
 )
 from hoigen.pipeline.engine.retime import slow_fast_steps
 from hoigen.pipeline.engine.scene_paths import paced_scene_milestones, scene_trajectory
@@ -92,11 +92,6 @@ def astar_milestones(ctx: Context, leg: Leg) -> Milestones:
 def milestones_over_object(ctx: Context, leg: Leg) -> Milestones:
     """Ours without ``walk_off_object``: walking milestones may stand over the object."""
     return clean_labels(far_walk_milestones(ctx, leg), leg)
-
-
-def standing_up_on_the_bed(ctx: Context, leg: Leg) -> Milestones:
-    """Ours without ``sit_up_on_the_edge``: a leave from lying stands up where the body lay."""
-    return walk_off_object(ctx, even_pace(ctx, clean_labels(far_walk_milestones(ctx, leg), leg), leg))
 
 
 def uncleaned_milestones(ctx: Context, leg: Leg) -> Milestones:
@@ -159,7 +154,7 @@ CHAINS: dict[str, Chain] = {
     "trajectory-milestone-states": replace(HGHOI, trajectory=trajectory_milestone_states),
     "no-label-cleaning": replace(HGHOI, milestones=uncleaned_milestones),
     "no-walk-off": replace(HGHOI, milestones=milestones_over_object),
-    "no-edge-sit": replace(HGHOI, milestones=standing_up_on_the_bed),
+    "no-edge-sit": replace(HGHOI, milestones=walked_milestones),
     "hoigen-paths": SCENE,  # the scene chain on one object: no path across it, beds from the side
 }
 # the methods of a room (hoigen.eval.scenes): ours keeps clear of the other objects; no-obstacles

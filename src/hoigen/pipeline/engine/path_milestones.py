@@ -308,27 +308,32 @@ def sit_up_on_the_edge(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     for i, (r, st) in enumerate(zip(ms.roots, ms.states, strict=True)):
         walking = np.flatnonzero(np.isin(st[:, STYLE_PIVOT].argmax(1), (IDLE, WALK)))
         walking = walking[walking > 0]
-        if int(np.argmax(leg.start_action[i])) != LIEDOWN or not len(walking) or len(r) >= W.MAX_MILESTONES:
+        seat = None
+        if int(np.argmax(leg.start_action[i])) == LIEDOWN and len(walking) and len(r) < W.MAX_MILESTONES:
+            seat = _edge_seat(floor, over, r[0, :2], r[walking[0], :2])
+        if seat is None:
             roots.append(r)
             states.append(st)
             continue
         j = int(walking[0])
-        a, b = r[0, :2], r[j, :2]
-        t = np.linspace(0.0, 1.0, 101)
-        line = a[None] + t[:, None] * (b - a)[None]  # (101, 2) from the bed's centre out
-        inside = floor.hits(over, line)
-        if not inside[0] or inside[-1]:
-            roots.append(r)
-            states.append(st)
-            continue
-        edge = int(np.argmin(inside))  # the first point off the bed
-        out = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
-        root = np.concatenate([line[edge] - EDGE_INSET * out, out])
         state = st[0].copy()  # at rest, as the lying start: its windows stand still in the root's frame
         state[STYLE_ALL] = np.tile(one_hot(SIT), F.NUM_TRAJ_SAMPLES)
-        roots.append(np.concatenate([r[:j], root[None], r[j:]]))
+        roots.append(np.concatenate([r[:j], seat[None], r[j:]]))
         states.append(np.concatenate([st[:j], state[None], st[j:]]))
     return Milestones(roots, states)
+
+
+def _edge_seat(floor, over: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """The root (4,) ``EDGE_INSET`` inside the ``over`` footprint's edge on the line from floor point
+    a (2,), on it, to b (2,), off it, facing b; None where a is off it or b on it."""
+    t = np.linspace(0.0, 1.0, 101)
+    line = a[None] + t[:, None] * (b - a)[None]  # (101, 2) from the bed's centre out
+    inside = floor.hits(over, line)
+    if not inside[0] or inside[-1]:
+        return None
+    edge = int(np.argmin(inside))  # the first point off the bed
+    out = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
+    return np.concatenate([line[edge] - EDGE_INSET * out, out])
 
 
 def _route(floor, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
@@ -422,9 +427,12 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     return Milestones(roots, ms.states)
 
 
+def walked_milestones(ctx: Context, leg: Leg) -> Milestones:
+    """``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``), its walk at
+    one pace (``even_pace``) and its walking milestones off the object (``walk_off_object``)."""
+    return walk_off_object(ctx, even_pace(ctx, clean_labels(far_walk_milestones(ctx, leg), leg), leg))
+
+
 def clean_milestones(ctx: Context, leg: Leg) -> Milestones:
-    """Ours: ``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``), its
-    walk at one pace (``even_pace``), its walking milestones off the object (``walk_off_object``) and
-    a leave from lying seated on the edge first (``sit_up_on_the_edge``)."""
-    ms = walk_off_object(ctx, even_pace(ctx, clean_labels(far_walk_milestones(ctx, leg), leg), leg))
-    return sit_up_on_the_edge(ctx, ms, leg)
+    """Ours: ``walked_milestones``, a leave from lying seated on the edge first (``sit_up_on_the_edge``)."""
+    return sit_up_on_the_edge(ctx, walked_milestones(ctx, leg), leg)

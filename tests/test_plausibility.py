@@ -70,16 +70,26 @@ def test_a_hold_is_measured_against_the_nearest_goal():
     xs = np.concatenate([np.linspace(0.5, 1.8, 60), np.full(T - 60, 1.8)])
     labels = np.concatenate([np.full(60, WALK), np.full(T - 60, SIT)])
     seq = walk(xs, labels)
-    seq.positions[60:, :, 1] += 0.1  # the held body 10 cm higher than it stood
-    m = P.measures(seq, FIELD, GOALS)
+    standing_pelvis = rest_body()[PELVIS, 1]
+    seq.positions[60:, :, 1] += 0.55 - standing_pelvis  # the held pelvis 10 cm above the stool's top
+    m = P.measures(seq, FIELD, GOALS, mesh=BOX)
     assert m["reached"] == 1.0
     held = P.held_frames(seq, SIT)
     assert held[0] == 60 + 15 and held[-1] == T - 1 - 15  # less the settling half seconds
-    standing_pelvis = rest_body()[PELVIS, 1]
-    assert m["seat_height_cm"] == pytest.approx(100 * (standing_pelvis + 0.1 - 0.5))
+    assert m["seat_height_cm"] == pytest.approx(5.0)  # against the goal's 0.5 m
+    assert m["seat_clearance_cm"] == pytest.approx(10.0)  # the stool's top straight below
+    assert np.isnan(P.measures(seq, FIELD, GOALS)["seat_clearance_cm"])  # no mesh given
     assert m["facing_deg"] == pytest.approx(0.0) and m["torso_pitch_deg"] == pytest.approx(0.0, abs=5)
     assert m["time_to_interaction_s"] == pytest.approx(2.0)
     assert m["approach_speed_mps"] == pytest.approx(1.3 / 2.0)
+
+
+def test_the_surface_below_is_the_highest_one_under_the_point():
+    """The stool's top under a pelvis over it, sunk into it (up to 15 cm) or beside it (none)."""
+    assert P.surface_below(BOX, np.array([2.1, 0.60, 0.05])) == pytest.approx(0.45)
+    assert P.surface_below(BOX, np.array([2.1, 0.40, 0.05])) == pytest.approx(0.45)
+    assert P.surface_below(BOX, np.array([2.1, 0.25, 0.05])) == pytest.approx(0.0)  # sunk 20 cm: the bottom
+    assert np.isnan(P.surface_below(BOX, np.array([0.0, 0.5, 0.0])))
 
 
 def test_a_seat_annotated_facing_several_ways_is_faced_by_the_best_of_them():
@@ -104,6 +114,10 @@ def test_standing_still_while_labelled_walk_is_timed():
     labels = np.full(120, WALK)
     labels[30:90] = IDLE  # standing, and saying so
     assert P.measures(walk(xs, labels), FIELD, GOALS)["still_walk_s"] == 0.0
+    turning = walk(xs, np.full(120, WALK))  # on the spot, but turning 90 degrees in the 2 s (45 / s)
+    yaw = np.radians(np.concatenate([np.zeros(30), np.linspace(0.0, 90.0, 60), np.full(30, 90.0)]))
+    turning.root[:, 2], turning.root[:, 3] = np.cos(yaw), np.sin(yaw)  # (fx, fz): from +x towards +z
+    assert P.measures(turning, FIELD, GOALS)["still_walk_s"] <= 0.2  # only where the turn fades
 
 
 @pytest.fixture(scope="module")

@@ -271,12 +271,17 @@ def _evaluate_furniture(args) -> None:
     samples = 2 if args.samples is None else args.samples
     if samples < 1:
         raise HoigenError(f"--samples must be at least 1, got {samples}")
+    from hoigen.pipeline.engine.ablations import CHAINS
+
+    method = args.method or "hoigen"
+    if method not in CHAINS:
+        raise HoigenError(f"--method with --furniture: one of {', '.join(CHAINS)}, got {method!r}")
     weights = load_weights(args.weights, device=resolve_device("auto"))
     report = evaluate_furniture(
         Path(args.furniture), Path(args.data[0]) if args.data else Path("../shared/data/samp"), weights,
         Path(args.out), samples, sampling_options(vars(args)),
         [n for n in args.furniture_objects.split(",") if n] if args.furniture_objects else None,
-        progress=not args.quiet,
+        progress=not args.quiet, method=method,
     )  # fmt: skip
     print(markdown(report, f"# unseen furniture, seed {args.seed}"))
 
@@ -608,7 +613,7 @@ def _evaluate_parser(sub) -> None:
         "--method",
         default=None,
         help="comma-separated: hoigen, gt, no-goalpose, ... (default hoigen,gt); with --scenes: hoigen, "
-        "astar, no-obstacles (default all three)",
+        "astar, no-obstacles (default all three); with --furniture: one chain (default hoigen)",
     )
     e.add_argument("--out", required=True)
     e.add_argument("--seed", type=int, default=0)

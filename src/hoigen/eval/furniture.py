@@ -52,13 +52,18 @@ AT_MOST = (
     "max_step_m", "walk_through_pct", "still_walk_s", "facing_deg", "hold_penetration_pct", "lie_axis_deg",
     "pelvis_rise_mps",
 )  # fmt: skip
-SIT_MEASURES = ("seat_height_cm", "facing_deg", "torso_pitch_deg")
+SIT_MEASURES = ("seat_clearance_cm", "facing_deg", "torso_pitch_deg")
+# reported, not counted: a clip's goal is its own pelvis at its goal frame (meta.json), so the real
+# range of the height against it is the hold's wobble (4.7 cm wide), while an object's annotated sit
+# goals lie 2.5-10.6 cm above its surface on one category (L-sofas, 10th-90th percentile; the
+# clearance of the real clips: 3.8-19.2 cm), so no seat can be met within that wobble of them all
+SIT_REPORTED = ("seat_height_cm",)
 LIE_MEASURES = ("lie_torso_deg", "lie_axis_deg")
 COMMON = (
     "max_step_m", "walk_through_pct", "hold_penetration_pct", "approach_speed_mps", "still_walk_s",
     "pelvis_rise_mps",
 )  # fmt: skip
-REAL_VERSION = 2
+REAL_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -74,7 +79,13 @@ class Piece:
 
 
 def _measures_of(action: str) -> tuple[str, ...]:
+    """The measures a sample of ``action`` must have in range to pass."""
     return COMMON + (SIT_MEASURES if action == "sit" else LIE_MEASURES)
+
+
+def _reported_of(action: str) -> tuple[str, ...]:
+    """Those and the measures only reported."""
+    return _measures_of(action) + (SIT_REPORTED if action == "sit" else ())
 
 
 def load_piece(folder: Path) -> Piece:
@@ -163,7 +174,7 @@ def real_rows(data_dir: Path, cache: Path | None = None) -> list[dict]:
         mesh.apply_transform(case.placement)
         field = ObjectField(mesh, case.placement)
         fwd = _length_axis(mesh) if case.action == "lie" else case.goal_forward
-        m = measures(case.gt, field, Goals(case.goal_position[None], fwd[None], case.action))
+        m = measures(case.gt, field, Goals(case.goal_position[None], fwd[None], case.action), mesh=mesh)
         category = json.loads((folder / "meta.json").read_text()).get("category", "")
         rows.append({"clip": folder.name, "category": category, "action": case.action, **m})
     if cache is not None:
@@ -183,7 +194,7 @@ def real_ranges(rows: list[dict]) -> dict[str, dict[str, list[float]]]:
             action = "lie" if cat in ("bed", "lie") else "sit"
             own = [r for r in rows if cat in REAL_CATEGORY.get(r["category"], ())]
             ranges = {}
-            for k in _measures_of(action):
+            for k in _reported_of(action):
                 pool = own if k in PER_CATEGORY else by_action[action]
                 v = np.array([r[k] for r in pool], float)
                 v = v[np.isfinite(v)]
@@ -196,10 +207,10 @@ def real_ranges(rows: list[dict]) -> dict[str, dict[str, list[float]]]:
 # ------------------------------------------------------------------------------------------ the runs
 def run_benchmark(
     pieces: list[Piece], weights, samples: int, sampling: SamplingOptions, distances=DISTANCES,
-    progress: bool = True, sheets: Path | None = None,
+    progress: bool = True, sheets: Path | None = None, method: str = "hoigen",
 ) -> list[dict]:  # fmt: skip
-    """Every run of every piece (run r seeded ``sampling.seed + r``); per sample a row of measures and
-    failures."""
+    """Every run of every piece (run r seeded ``sampling.seed + r``) by the chain ``method``
+    (``hoigen.pipeline.engine.ablations.CHAINS``); per sample a row of measures and failures."""
     from hoigen.pipeline.generate import generate, prepare
     from hoigen.pipeline.request import new_request, one_object
 
@@ -209,7 +220,7 @@ def run_benchmark(
         for run in runs_of(piece, sampling.seed, first, distances):
             req = new_request(
                 one_object(piece.mesh, np.eye(4), piece.action, piece.name), start=run.start, end=run.end,
-                samples=samples, sampling=replace(sampling, seed=run.seed),
+                samples=samples, sampling=replace(sampling, seed=run.seed), method=method,
             )  # fmt: skip
             prepared = prepare(req, field)
             field = prepared.field
@@ -217,7 +228,7 @@ def run_benchmark(
             res = generate(req, weights, prepared)
             seconds = (time.perf_counter() - t0) / samples
             for k, seq in enumerate(res.sequences):
-                m = measures(seq, field, piece.goals, seq.phases.get("interaction"))
+                m = measures(seq, field, piece.goals, seq.phases.get("interaction"), piece.mesh)
                 chosen = res.task_goals[0][k]
                 rows.append({
                     "object": piece.name, "category": piece.category, "action": piece.action,
@@ -253,15 +264,16 @@ def aggregate(rows: list[dict], ranges: dict, real: list[dict]) -> dict:
     for cat in cats + ["all"]:
         mine = rows if cat == "all" else [r for r in rows if r["category"] == cat]
         entry = {"samples": len(mine), "measures": {}}
-        keys = sorted({k for r in mine for k in _measures_of(r["action"])}, key=_order)
+        keys = sorted({k for r in mine for k in _reported_of(r["action"])}, key=_order)
         for k in keys:
-            have = [r for r in mine if k in _measures_of(r["action"])]
+            have = [r for r in mine if k in _reported_of(r["action"])]
             v = np.array([r[k] for r in have], float)
             ok = [within(r[k], ranges[r["category"]][k]) for r in have]
             entry["measures"][k] = {
                 "median": float(np.nanmedian(v)) if np.isfinite(v).any() else float("nan"),
                 "pass_pct": 100.0 * float(np.mean(ok)),
                 "real": ranges[cat][k] if cat in ranges else None,
+                "counted": k not in SIT_REPORTED,
             }
         entry["all_pass_pct"] = 100.0 * float(np.mean([sample_passes(r, ranges) for r in mine]))
         entry["flagged_pct"] = 100.0 * float(np.mean([bool(r["failures"]) for r in mine]))
@@ -283,7 +295,7 @@ def sample_passes(row: dict, ranges: dict) -> bool:
 
 
 def _order(k: str) -> int:
-    order = COMMON + SIT_MEASURES + LIE_MEASURES
+    order = COMMON + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES
     return order.index(k) if k in order else len(order)
 
 
@@ -302,12 +314,16 @@ def markdown(report: dict, header: str) -> str:
             f"| {cat} | {e['samples']} | {e['reached_pct']:.0f} % | {e['all_pass_pct']:.0f} % | "
             f"{e['flagged_pct']:.0f} % |"
         )
-    lines += ["", "Per measure: hoigen's median, the share of samples in the real range [the range]:", ""]
+    lines += [
+        "", "Per measure: hoigen's median, the share of samples in the real range [the range]; "
+        "(reported) is not counted in \"every measure\" (``SIT_REPORTED``):", "",
+    ]  # fmt: skip
     for cat, e in a["categories"].items():
         if cat == "all":
             continue
         cells = [
-            f"{k}: {v['median']:.2f}, {v['pass_pct']:.0f} % [{v['real'][0]:.2f}, {v['real'][1]:.2f}]"
+            f"{k}{'' if v['counted'] else ' (reported)'}: {v['median']:.2f}, {v['pass_pct']:.0f} % "
+            f"[{v['real'][0]:.2f}, {v['real'][1]:.2f}]"
             for k, v in e["measures"].items()
         ]
         lines.append(f"- **{cat}**: " + "; ".join(cells))
@@ -390,7 +406,7 @@ def plot_measures(rows: list[dict], ranges: dict, png: Path) -> None:
 
     from hoigen.eval.plots import _save
 
-    keys = COMMON + SIT_MEASURES + LIE_MEASURES
+    keys = COMMON + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES
     cats = sorted({r["category"] for r in rows})
     fig, axes = plt.subplots(2, -(-len(keys) // 2), figsize=(3.2 * -(-len(keys) // 2), 6.4), squeeze=False)
     for ax in axes.ravel()[len(keys) :]:
@@ -398,7 +414,7 @@ def plot_measures(rows: list[dict], ranges: dict, png: Path) -> None:
     rng = np.random.default_rng(0)
     for ax, k in zip(axes.ravel(), keys, strict=False):
         for i, cat in enumerate(cats):
-            mine = [r for r in rows if r["category"] == cat and k in _measures_of(r["action"])]
+            mine = [r for r in rows if r["category"] == cat and k in _reported_of(r["action"])]
             v = np.array([r[k] for r in mine], float)
             v = v[np.isfinite(v)]
             if len(v) == 0:
@@ -441,9 +457,9 @@ def validation_pieces(objects_dir: Path, names: list[str] | None = None) -> list
 def evaluate_furniture(
     objects_dir: Path, real_dir: Path, weights, out: Path, samples: int = 2,
     sampling: SamplingOptions | None = None, names: list[str] | None = None, distances=DISTANCES,
-    progress: bool = True,
+    progress: bool = True, method: str = "hoigen",
 ) -> dict:  # fmt: skip
-    """Run the benchmark and write its report into ``out`` (module docstring)."""
+    """Run the benchmark (by the chain ``method``) and write its report into ``out`` (module docstring)."""
     from hoigen.io.atomic import write_texts
 
     sampling = sampling or SamplingOptions()
@@ -452,16 +468,17 @@ def evaluate_furniture(
     pieces = validation_pieces(objects_dir, names)
     real = real_rows(real_dir, out / "real_clips.json")
     ranges = real_ranges(real)
-    rows = run_benchmark(pieces, weights, samples, sampling, distances, progress, out / "sheets")
+    rows = run_benchmark(pieces, weights, samples, sampling, distances, progress, out / "sheets", method)
     report = {
-        "objects": [p.name for p in pieces], "samples": samples, "distances": list(distances),
+        "objects": [p.name for p in pieces], "method": method, "samples": samples,
+        "distances": list(distances),
         "bearings": BEARINGS, "sampling": asdict(sampling), "seconds": round(time.perf_counter() - t0, 1),
         "ranges": ranges,
         "aggregate": aggregate(rows, ranges, real), "rows": rows, "real": real,
     }  # fmt: skip
     header = (
-        f"# Unseen furniture: {len(pieces)} objects x {len(BEARINGS)} bearings x {len(distances)} distances "
-        f"x {samples} samples, seed {sampling.seed}"
+        f"# Unseen furniture ({method}): {len(pieces)} objects x {len(BEARINGS)} bearings x "
+        f"{len(distances)} distances x {samples} samples, seed {sampling.seed}"
     )
     write_texts(
         out,

@@ -27,7 +27,8 @@ from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.models.weights import ChainWeights
 from hoigen.pipeline import plausibility
-from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
+from hoigen.pipeline.body.floor import onto_floor
+from hoigen.pipeline.body.skeleton_fit import fit_skeleton, unpack_pose
 from hoigen.pipeline.engine import chain
 from hoigen.pipeline.engine.ablations import chains_for
 from hoigen.pipeline.engine.goal import ChosenGoal, align_lying, choose_goals
@@ -155,8 +156,7 @@ def to_sequence(
     rotations)`` in place of ``fit_skeleton``; ``feet(positions, rotations, offsets, fps) -> (positions,
     rotations)``, where given, then holds the planted feet (``Chain.feet``)."""
     pos, rot, _ = unpack_pose(poses, roots)
-    pos, rot = (fit or fit_skeleton)(pos, rot, w.offsets)
-    pos = lift_above_floor(pos)
+    pos, rot = onto_floor(*(fit or fit_skeleton)(pos, rot, w.offsets), w.offsets)
     if feet is not None:
         pos, rot = feet(pos, rot, w.offsets, FPS)
     return MotionSequence(
@@ -338,7 +338,7 @@ def _walks(job: _Job, task_goals, goal_poses) -> tuple[list[list], list[list[Tas
 
 def _features(job: _Job, parts, spans, task_goals) -> list[tuple[np.ndarray, ...]]:
     """Per sample (roots (T, 4), poses (T, 264), states (T, 122)), its parts joined, each task's
-    seated frames at its goal's height (``Chain.settle``)."""
+    seated frames at its goal's height (``Chain.settle``), leaning on their support (``Chain.lean``)."""
     features = []
     for i in range(job.req.samples):
         roots, poses, states = (np.concatenate([x[c] for x in parts[i]]) for c in range(3))
@@ -347,6 +347,10 @@ def _features(job: _Job, parts, spans, task_goals) -> list[tuple[np.ndarray, ...
                 height = float(goals[i].position[1])
                 poses = job.method.settle(
                     poses, states, span.approach[0], span.interaction, height, ACTION_INDEX[t.action]
+                )
+            if job.method.lean is not None:
+                poses = job.method.lean(
+                    roots, poses, states, span.approach[0], span.interaction, ACTION_INDEX[t.action], t.field
                 )
         features.append((roots, poses, states))
     return features

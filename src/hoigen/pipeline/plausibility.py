@@ -11,7 +11,9 @@ Per sample and target (``measures``):
 - ``max_step_m``: the largest one-frame move of any joint (pops);
 - the hold: the longest run of frames labelled with the target's action (within its phase where one
   is given), less its first and last half second (sitting down and getting up):
-  - sit: ``seat_height_cm`` (median pelvis height minus the nearest goal's), ``facing_deg`` (the
+  - sit: ``seat_clearance_cm`` (the median pelvis's height above the target's surface straight below
+    it, exact on its mesh: perched high, sunk in, or over no seat), ``seat_height_cm`` (median
+    pelvis height minus the nearest goal's), ``facing_deg`` (the
     root's heading against that goal's forward; where one seat is annotated facing several ways,
     the one faced most alike), ``torso_pitch_deg`` (pelvis -> neck from vertical,
     positive leaning forward along the facing);
@@ -22,7 +24,8 @@ Per sample and target (``measures``):
   vertical) with a body point more than 5 cm inside the target;
 - ``time_to_interaction_s`` and ``approach_speed_mps`` (the start's distance to where the pelvis is
   held, over that time);
-- ``still_walk_s``: the longest stretch labelled Walk with the root slower than 0.1 m/s;
+- ``still_walk_s``: the longest stretch labelled Walk with the root slower than 0.1 m/s and turning
+  slower than 15 degrees/s (standing still; turning on the spot to sit down is not);
 - ``pelvis_rise_mps``: the fastest vertical pelvis move, up or down, over ``RISE_WINDOW`` frames
   (sitting down and getting up; the real clips: at most 0.74 m/s).
 """
@@ -45,10 +48,12 @@ INSIDE_METRES = 0.05  # deeper than this inside the target on an upright frame: 
 HOLD_INSIDE_METRES = 0.02  # the penetration benchmark's tolerance (hoigen.eval.body.penetration)
 UPRIGHT_DEGREES = 30.0
 STILL_SPEED = 0.1  # m/s
+STILL_TURN = 15.0  # degrees/s
 SPEED_WINDOW = 5  # frames each side of the root speed's moving average
 SETTLE_SECONDS = 0.5  # the hold's first and last half second are the sit-down and the get-up
 RISE_WINDOW = 5  # frames of the pelvis's vertical speed
 SAME_SEAT = 0.15  # m: goals this much farther than the nearest are the same seat facing another way
+CLEARANCE_ABOVE = 0.15  # m: a seat surface this far above a held pelvis is one it sank into
 # a sample fails loudly when more of its upright frames than this are inside the target
 WALK_THROUGH_PCT = 1.0
 
@@ -126,6 +131,25 @@ def _nearest_goal(goals: Goals, pelvis: np.ndarray, heading: np.ndarray) -> int:
     return int(near[int(np.argmin(off))])
 
 
+def surface_below(mesh, point: np.ndarray, above: float = CLEARANCE_ABOVE) -> float:
+    """The height of the highest surface of ``mesh`` (vertices, faces) straight below a point (3,),
+    or at most ``above`` over it; NaN where the vertical line meets none. Exact: the triangles whose
+    floor projection holds the point, their planes' heights there."""
+    v = np.asarray(mesh.vertices, float)
+    tri = v[np.asarray(mesh.faces)]  # (F, 3, 3)
+    a, b, c = tri[:, 0, [0, 2]], tri[:, 1, [0, 2]], tri[:, 2, [0, 2]]
+    q = np.asarray(point, float)[[0, 2]]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])  # (F,)
+    ok = np.abs(det) > 1e-12  # vertical faces have no height of their own here
+    det = np.where(ok, det, 1.0)
+    u = ((q[0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (q[1] - a[:, 1])) / det
+    w = ((b[:, 0] - a[:, 0]) * (q[1] - a[:, 1]) - (q[0] - a[:, 0]) * (b[:, 1] - a[:, 1])) / det
+    hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1)
+    y = (1 - u - w) * tri[:, 0, 1] + u * tri[:, 1, 1] + w * tri[:, 2, 1]  # (F,)
+    y = y[hit & (y <= point[1] + above)]
+    return float(y.max()) if len(y) else float("nan")
+
+
 def pelvis_rise(height: np.ndarray, fps: float) -> float:
     """The fastest vertical move (m/s, up or down) of a pelvis height track (T,) over ``RISE_WINDOW``
     frames."""
@@ -134,28 +158,41 @@ def pelvis_rise(height: np.ndarray, fps: float) -> float:
     return float(np.abs(height[RISE_WINDOW:] - height[:-RISE_WINDOW]).max() / RISE_WINDOW * fps)
 
 
-def root_speed(seq: MotionSequence) -> np.ndarray:
-    """(T,) m/s of the root on the floor, averaged over +-SPEED_WINDOW frames."""
-    if seq.num_frames < 2:
-        return np.zeros(seq.num_frames)
-    v = np.linalg.norm(np.diff(seq.root[:, :2], axis=0), axis=1) * seq.fps
+def _window_mean(v: np.ndarray) -> np.ndarray:
+    """(T,) a per-frame rate (T - 1,) between frames, averaged over +-SPEED_WINDOW frames."""
     v = np.concatenate([v[:1], v])
     k = np.ones(2 * SPEED_WINDOW + 1) / (2 * SPEED_WINDOW + 1)
     return np.convolve(np.pad(v, SPEED_WINDOW, mode="edge"), k, mode="valid")
 
 
+def root_speed(seq: MotionSequence) -> np.ndarray:
+    """(T,) m/s of the root on the floor, averaged over +-SPEED_WINDOW frames."""
+    if seq.num_frames < 2:
+        return np.zeros(seq.num_frames)
+    return _window_mean(np.linalg.norm(np.diff(seq.root[:, :2], axis=0), axis=1) * seq.fps)
+
+
+def root_turn(seq: MotionSequence) -> np.ndarray:
+    """(T,) degrees/s the root's heading turns, averaged over +-SPEED_WINDOW frames."""
+    if seq.num_frames < 2:
+        return np.zeros(seq.num_frames)
+    heading = np.unwrap(np.arctan2(seq.root[:, 2], seq.root[:, 3]))
+    return _window_mean(np.degrees(np.abs(np.diff(heading))) * seq.fps)
+
+
 def measures(
-    seq: MotionSequence, field, goals: Goals, within: tuple[int, int] | None = None
+    seq: MotionSequence, field, goals: Goals, within: tuple[int, int] | None = None, mesh=None
 ) -> dict[str, float]:
     """The module's measures of one motion at one target (``field``: its signed distance, positive
-    inside); NaN where a measure does not apply (no hold, or the other action's)."""
+    inside; ``mesh``: its surface, for the seat's clearance); NaN where a measure does not apply (no
+    hold, the other action's, or no mesh given)."""
     pos = np.asarray(seq.positions)
     labels = np.asarray(seq.labels)
     step, step_frame = max_step(pos)
     torso = pos[:, NECK] - pos[:, PELVIS]  # (T, 3)
     standing = np.isin(labels, (IDLE, WALK, RUN)) & (_angle_from_vertical(torso) < UPRIGHT_DEGREES)
     upright = np.flatnonzero(standing)
-    slow = (labels == WALK) & (root_speed(seq) < STILL_SPEED)
+    slow = (labels == WALK) & (root_speed(seq) < STILL_SPEED) & (root_turn(seq) < STILL_TURN)
     still = max((b - a + 1 for a, b in contact_runs(slow)), default=0) / seq.fps
     out = {
         "max_step_m": step,
@@ -166,7 +203,8 @@ def measures(
         "reached": 0.0,
     }
     nan = float("nan")
-    keys = ("seat_height_cm", "facing_deg", "torso_pitch_deg", "lie_torso_deg", "lie_axis_deg")
+    keys = ("seat_clearance_cm", "seat_height_cm", "facing_deg", "torso_pitch_deg", "lie_torso_deg")
+    keys += ("lie_axis_deg",)
     keys += ("hold_penetration_pct", "time_to_interaction_s", "approach_speed_mps")
     out.update({k: nan for k in keys})
     held = held_frames(seq, goals.action_index, within)
@@ -186,6 +224,8 @@ def measures(
     out["hold_penetration_pct"] = _inside_ratio(seq, field, held, HOLD_INSIDE_METRES)
     t = torso[held].mean(axis=0)
     if goals.action == "sit":
+        if mesh is not None:
+            out["seat_clearance_cm"] = 100.0 * float(pelvis[1] - surface_below(mesh, pelvis))
         out["seat_height_cm"] = 100.0 * float(pelvis[1] - goals.position[g, 1])
         out["facing_deg"] = _heading_angle(heading, fwd)
         h = heading / max(np.linalg.norm(heading), 1e-9)

@@ -3,7 +3,8 @@
 ``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.engine.chain.Chain``) with the milestones of
 long legs walked in their far part, stray interaction labels walked and walking milestones moved off the
 object (``clean_milestones``), the walk given an alternating gait's ankle contacts (``gait_stage``),
-the seated body at its goal's height (``settle_on_goal``), its too fast sit-downs, get-ups and
+the seated body at its goal's height (``settle_on_goal``) leaning back only as far as its support
+(``lean_on_support``), its too fast sit-downs, get-ups and
 steps slowed (``slow_fast_steps``), the body pushed out of the object
 (``fit_clear``) and planted feet held (``lock_and_fit``).
 The others replace a stage by a stand-in of the same signature:
@@ -28,6 +29,8 @@ The others replace a stage by a stand-in of the same signature:
 - ``no-walk-off``: walking milestones left where sampled, over the object or not;
 - ``no-edge-sit``: a leave from lying without its seated milestone on the bed's edge
   (``path_milestones.walked_milestones``);
+- ``no-back-support``: a sit leaning back as the motion stage drew it, backrest or none
+  (``hoigen.pipeline.engine.back_support``);
 - ``trajectory-milestone-states``: the trajectory DDPM's roots with the milestones' states
   interpolated between them instead of its own per-frame states;
 - ``hoigen-paths``: ``SCENE``, the chain of scenes (``hoigen.pipeline.engine.scene_paths``), on one object.
@@ -45,6 +48,7 @@ from hoigen.data import windows as W
 from hoigen.pipeline.body.foot_cleanup import lock_and_fit
 from hoigen.pipeline.body.push_out import fit_clear
 from hoigen.pipeline.engine import traj_ops
+from hoigen.pipeline.engine.back_support import lean_on_support
 from hoigen.pipeline.engine.chain import (
     STYLE_PIVOT,
     Chain,
@@ -130,6 +134,7 @@ HGHOI = Chain(  # ours
     milestones=clean_milestones,
     gait=gait_stage,
     settle=settle_on_goal,
+    lean=lean_on_support,
     retime=slow_fast_steps,
     refine=fit_clear,
     feet=lock_and_fit,
@@ -155,6 +160,7 @@ CHAINS: dict[str, Chain] = {
     "no-label-cleaning": replace(HGHOI, milestones=uncleaned_milestones),
     "no-walk-off": replace(HGHOI, milestones=milestones_over_object),
     "no-edge-sit": replace(HGHOI, milestones=walked_milestones),
+    "no-back-support": replace(HGHOI, lean=None),
     "hoigen-paths": SCENE,  # the scene chain on one object: no path across it, beds from the side
 }
 # the methods of a room (hoigen.eval.scenes): ours keeps clear of the other objects; no-obstacles

@@ -497,7 +497,9 @@ class Chain:
     ``whole_leg(ctx, leg) -> list of (roots, poses, states)``, where set, replaces the four leg stages
     by one model (the single-stage baseline). ``settle(poses, states, first, hold, goal_height,
     action) -> poses``, where set, adjusts a finished sample's heights to each task's goal
-    (``hoigen.pipeline.engine.seat_height``); ``retime(roots, poses, states, phases, offsets)
+    (``hoigen.pipeline.engine.seat_height``); ``lean(roots, poses, states, first, hold, action, field) ->
+    poses``, where set, then turns a sit's upper body to lean on its support
+    (``hoigen.pipeline.engine.back_support``); ``retime(roots, poses, states, phases, offsets)
     -> (roots, poses, states, phases)``, where set, then stretches its too fast sit-downs, get-ups and
     steps in time
     (``hoigen.pipeline.engine.retime``); ``refine(positions, rotations, offsets, field) -> (positions,
@@ -516,6 +518,7 @@ class Chain:
     hold: Callable = hold_stage
     whole_leg: Callable | None = None
     settle: Callable | None = None
+    lean: Callable | None = None
     retime: Callable | None = None
     refine: Callable | None = None
     feet: Callable | None = None

@@ -9,12 +9,13 @@ the pelvis walked at 0.7 m/s, in 52 of the 96 development samples more than 0.10
 step: 0.111 m, the real range's top per category 0.10-0.11). Here every step from one frame to the
 next lasts ``max(1, speed / PELVIS_SPEED, step / JOINT_STEP)`` frames (at most ``MAX_STRETCH``;
 speed: the pelvis height's change over the step; step: the largest world displacement of a joint;
-both of the body as it will be shown: the rigid skeleton fitted to the features, raised where its
-feet go under the floor, ``lift_above_floor``), each run of stretched steps rounded to
-a whole number of added frames, and the sample is resampled on the new time axis: roots (positions
-linear, headings renormalised), poses and states interpolated linearly, the pose velocities divided
-by the stretch. Frames outside the runs are copied as they are, only later; the phases move with
-them; the holds (the ``interaction`` phases) are never stretched, so that they last what was asked.
+both of the body as it will be shown: the rigid skeleton fitted to the features, its seated feet
+folded onto the floor and raised where they still go under it, ``floor.onto_floor``), each run of
+stretched steps rounded to a whole number of added frames, and the sample is resampled on the new
+time axis: roots (positions linear, headings renormalised), poses and states interpolated linearly,
+the pose velocities divided by the stretch. Frames outside the runs are copied as they are, only
+later; the phases move with them; the holds (the ``interaction`` phases) are never stretched, so
+that they last what was asked.
 Conventions: 30 fps, pose features (T, 22 x 12) with a joint's root-frame position at elements 0-2
 and the pelvis height at element 1 (features ``hoigen.data.features``), roots planar (x, z, fx, fz).
 """
@@ -25,6 +26,7 @@ import numpy as np
 
 from hoigen.data.windows import FPS
 from hoigen.geometry import planar
+from hoigen.pipeline.body.floor import onto_floor
 from hoigen.pipeline.body.foot_cleanup import contact_runs
 from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 
@@ -72,7 +74,10 @@ def slow_fast_steps(
     # straighten), raised where its feet go under the floor (``lift_above_floor``): standing up from a
     # sofa the lift made the pelvis rise at 1.5 m/s where its features rose at 0.6
     pos, rot, _ = unpack_pose(poses, roots)
-    world = lift_above_floor(pos if offsets is None else fit_skeleton(pos, rot, offsets)[0])  # (T, 22, 3)
+    if offsets is None:
+        world = lift_above_floor(pos)  # (T, 22, 3)
+    else:
+        world = onto_floor(*fit_skeleton(pos, rot, offsets), offsets)[0]
     step = np.linalg.norm(np.diff(world, axis=0), axis=-1).max(axis=1)  # (T - 1,)
     kept = np.zeros(t_len - 1, bool)
     for name, (a, b) in phases.items():  # a hold lasts what was asked (``hold_seconds``)

@@ -32,6 +32,16 @@ def settle_on_goal(
     h0, h1 = hold
     seated = p[h0 : max(h1, h0) + 1, 0, 1]
     shift = float(np.clip(goal_height - np.median(seated), -MAX_SHIFT, MAX_SHIFT))
+    weight, last = task_weight(states, hold, action)
+    p[first:last, :, 1] += (weight[first:last] * shift)[:, None]
+    return out
+
+
+def task_weight(states: np.ndarray, hold: tuple[int, int], action: int) -> tuple[np.ndarray, int]:
+    """(T,) how much of a change of the seated body a frame takes, and the frame after the task's
+    last (see the module docstring): the interaction's action weight, 1 on the ``hold`` [first, last]
+    frames, faded in and out over at least ``RAMP`` frames."""
+    h0, h1 = hold
     weight = np.clip(states[:, STYLE_PIVOT][:, action], 0.0, 1.0)  # (T,)
     # the shift fades in and out over at least RAMP frames: a leave whose first frame is already
     # labelled Walk dropped a lying body 13 cm in one frame. Weights are only raised: 1 on the hold,
@@ -42,9 +52,8 @@ def settle_on_goal(
     for t in range(len(weight) - 2, -1, -1):
         weight[t] = max(weight[t], weight[t + 1] - 1.0 / RAMP)
     after = np.flatnonzero(weight[h1:] <= 0.0)
-    last = h1 + int(after[0]) if len(after) else len(out)  # a later task of the same action is its own
-    p[first:last, :, 1] += (weight[first:last] * shift)[:, None]
-    return out
+    last = h1 + int(after[0]) if len(after) else len(weight)  # a later task of the same action is its own
+    return weight, last
 
 
 def keep_height(poses, states, first, hold, goal_height, action) -> np.ndarray:

@@ -1,0 +1,53 @@
+"""The body on the floor: a seated body's feet folded up onto it, then the body raised where it is
+still under it.
+
+The motion stage's seated legs are those of the data's seats (pelvis 0.45-0.55 m). On a lower seat
+the seated height (``seat_height.settle_on_goal``) puts the feet under the floor, and the floor lift
+(``skeleton_fit.lift_above_floor``) then raised the whole body: on the benchmark's low tables (goal
+pelvis 0.31 m) the held pelvis sat 12-28 cm higher than its goal, 21-33 cm over the table top (the
+real clips: at most 19). A person on a low seat bends the knees instead. So, before the lift, each
+leg whose hip is low for its length (a seated leg: hip height at most ``FOLD_FULL`` of the hip ->
+knee -> ankle length, fading out by ``FOLD_NONE``) has its ankle and toe raised by as much as its
+lower one is under ``FLOOR``, the knee following by two-bone IK (``foot_cleanup.shift_ankle``); the
+skeleton is refitted; the lift then takes what is left. A standing or walking leg is left to the
+lift. Conventions: world metres, +Y up, joints of the 22-joint body.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
+from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton, lift_above_floor
+
+FOLD_FULL, FOLD_NONE = 0.7, 0.85  # hip height over leg length: a seated leg folds fully .. not at all
+
+
+def fold_seated_legs(positions: np.ndarray) -> np.ndarray:
+    """(T, 22, 3) world positions with each seated leg's foot raised onto the floor (module docstring)."""
+    out = positions.copy()
+    for hip, knee, ankle, toe in LEGS:
+        p = out
+        length = np.linalg.norm(p[:, knee] - p[:, hip], axis=-1)
+        length += np.linalg.norm(p[:, ankle] - p[:, knee], axis=-1)  # (T,) hip -> knee -> ankle
+        ratio = (p[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6)  # (T,)
+        weight = np.clip((FOLD_NONE - ratio) / (FOLD_NONE - FOLD_FULL), 0.0, 1.0)
+        depth = np.maximum(FLOOR - np.minimum(p[:, ankle, 1], p[:, toe, 1]), 0.0)  # (T,) under the floor
+        lift = weight * depth
+        frames = np.flatnonzero(lift > 0.0)
+        if len(frames):
+            shift = np.zeros((len(frames), 3))
+            shift[:, 1] = lift[frames]
+            shift_ankle(out, frames, (hip, knee, ankle, toe), shift)
+    return out
+
+
+def onto_floor(
+    positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """A fitted skeleton's (T, 22, 3) positions and (T, 22, 3, 3) rotations with its seated feet folded
+    onto the floor (refitted) and then raised where it is still under it."""
+    folded = fold_seated_legs(positions)
+    if not np.array_equal(folded, positions):
+        positions, rotations = fit_skeleton(folded, rotations, offsets)
+    return lift_above_floor(positions), rotations

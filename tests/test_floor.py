@@ -1,0 +1,64 @@
+"""A seated body's feet under the floor fold up onto it (knees bend); a standing body is lifted."""
+
+import numpy as np
+import pytest
+
+from hoigen.data import skeleton as sk
+from hoigen.models.weights import load_skeleton
+from hoigen.pipeline.body import floor as F
+from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton
+
+
+def rest_body() -> np.ndarray:
+    """(22, 3) the skeleton's rest pose standing, its lowest joint at y = 0."""
+    offsets, _ = load_skeleton()
+    pos = np.zeros((22, 3))
+    for j in range(1, 22):
+        pos[j] = pos[sk.BODY_PARENTS[j]] + offsets[j]
+    return pos - [0.0, pos[:, 1].min(), 0.0]
+
+
+def seated_on_a_low_seat(drop: float) -> np.ndarray:
+    """(1, 22, 3) the rest body with its thighs forward (horizontal) and shins down, then lowered by
+    ``drop`` metres, so that the feet go ``drop`` minus their standing height under the floor."""
+    pos = rest_body()
+    for hip, knee, ankle, toe in F.LEGS:
+        thigh = np.linalg.norm(pos[knee] - pos[hip])
+        below = pos[[ankle, toe]] - pos[knee]  # the shin and foot hang below the knee as they stood
+        pos[knee] = pos[hip] + [0.0, 0.0, thigh]
+        pos[[ankle, toe]] = pos[knee] + below
+    return (pos - [0.0, drop, 0.0])[None]
+
+
+def lengths(pos: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(pos[:, sk.BODY_BONES[:, 1]] - pos[:, sk.BODY_BONES[:, 0]], axis=-1)
+
+
+def test_a_seated_leg_under_the_floor_folds_up_onto_it():
+    body = seated_on_a_low_seat(0.65)  # the hips 0.65 m lower than standing's
+    assert body[0, :, 1].min() < FLOOR - 0.2  # the feet deep under the floor
+    out = F.fold_seated_legs(body)
+    for hip, knee, ankle, toe in F.LEGS:
+        assert min(out[0, ankle, 1], out[0, toe, 1]) == pytest.approx(FLOOR, abs=1e-6)
+        assert out[0, knee, 1] > body[0, knee, 1]  # the knee comes up as it bends
+    np.testing.assert_allclose(lengths(out), lengths(body), atol=1e-9)  # bones kept
+    np.testing.assert_array_equal(out[0, : sk.LEFT_HIP + 1], body[0, : sk.LEFT_HIP + 1])  # pelvis, hip stay
+
+
+def test_a_standing_body_under_the_floor_is_lifted_whole():
+    body = rest_body()[None] - [0.0, 0.1, 0.0]  # standing, 10 cm too low
+    np.testing.assert_array_equal(F.fold_seated_legs(body), body)  # a standing leg does not fold
+    offsets, _ = load_skeleton()
+    pos, rot = fit_skeleton(body, np.repeat(np.eye(3)[None, None], 22, 1), offsets)
+    lifted, _ = F.onto_floor(pos, rot, offsets)
+    assert lifted[0, :, 1].min() >= FLOOR - 1e-9
+    np.testing.assert_allclose(lifted - pos, np.broadcast_to((lifted - pos)[:, :1], pos.shape), atol=1e-9)
+
+
+def test_a_seated_body_stays_at_its_height():
+    offsets, _ = load_skeleton()
+    body = seated_on_a_low_seat(0.65)
+    pos, rot = fit_skeleton(body, np.repeat(np.eye(3)[None, None], 22, 1), offsets)
+    out, _ = F.onto_floor(pos, rot, offsets)
+    assert out[0, sk.PELVIS, 1] == pytest.approx(pos[0, sk.PELVIS, 1], abs=1e-6)  # folded, not lifted
+    assert out[0, :, 1].min() >= FLOOR - 1e-6

@@ -171,8 +171,8 @@ def test_on_a_backless_stool_the_generated_hold_leans_back_no_further_than_free_
     if not (default_weights_dir() / "motion" / "config.json").exists():
         pytest.skip("no shipped weights in src/hoigen/weights")
     w = load_weights(None)
-    stool = trimesh.creation.box(extents=(0.8, 0.45, 0.8), transform=trimesh.transformations.translation_matrix(
-        [0.0, 0.225, 0.0]))  # fmt: skip
+    at = trimesh.transformations.translation_matrix([0.0, 0.225, 0.0])
+    stool = trimesh.creation.box(extents=(0.8, 0.45, 0.8), transform=at)
     goals = Goals(np.array([[0.0, 0.55, 0.2]]), np.array([[0.0, 0.0, 1.0]]), "sit")
     pitch = {}
     for method in ("hoigen", "no-back-support"):

@@ -38,7 +38,7 @@ def test_a_seated_leg_under_the_floor_folds_up_onto_it():
     body = seated_on_a_low_seat(0.65)  # the hips 0.65 m lower than standing's
     assert body[0, :, 1].min() < FLOOR - 0.2  # the feet deep under the floor
     out = F.fold_seated_legs(body)
-    for hip, knee, ankle, toe in F.LEGS:
+    for _, knee, ankle, toe in F.LEGS:
         assert min(out[0, ankle, 1], out[0, toe, 1]) == pytest.approx(FLOOR, abs=1e-6)
         assert out[0, knee, 1] > body[0, knee, 1]  # the knee comes up as it bends
     np.testing.assert_allclose(lengths(out), lengths(body), atol=1e-9)  # bones kept

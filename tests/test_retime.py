@@ -61,14 +61,14 @@ def test_a_quick_swing_of_one_foot_is_slowed_and_the_walk_kept():
 
 
 def test_a_rise_that_the_floor_lift_makes_fast_is_slowed_too():
-    # the pelvis rises 0.1 m over 6 frames (0.5 m/s), but a foot goes 0.3 m under the floor meanwhile:
+    # the pelvis rises 0.08 m over 6 frames (0.48 m/s), but a foot goes 0.3 m under the floor meanwhile:
     # the shown body is lifted by that (smoothed over about 10 frames), its pelvis rising at 0.9 m/s
     t_len = 80
     roots = np.stack([np.zeros(t_len), np.zeros(t_len), np.zeros(t_len), np.ones(t_len)], 1)
     poses = np.zeros((t_len, 22, 12))
     poses[:, :, 6:9] = [0.0, 1.0, 0.0]  # up axes (the rotations are read, not used)
     poses[:, :, 5] = 1.0  # forward axes
-    poses[:, 0, 1] = np.concatenate([np.full(37, 0.5), np.linspace(0.5, 0.6, 6), np.full(37, 0.6)])
+    poses[:, 0, 1] = np.concatenate([np.full(37, 0.5), np.linspace(0.5, 0.58, 6), np.full(37, 0.58)])
     poses[:, 10, 1] = np.concatenate([np.zeros(37), np.linspace(0.0, -0.3, 6), np.full(37, -0.3)])
     states = np.zeros((t_len, 122))
     r, *_ = slow_fast_steps(roots, poses.reshape(t_len, -1), states, {"approach": (0, t_len - 1)})

@@ -30,7 +30,9 @@ from hoigen.pipeline.body.floor import onto_floor
 from hoigen.pipeline.body.foot_cleanup import contact_runs
 from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
 
-PELVIS_SPEED = 0.6  # m/s: the clips' fastest rise is 0.74, their fastest drop 0.65
+# m/s: the clips' fastest rise is 0.74, their fastest drop 0.65; at 0.6 the shown body still rose at
+# 0.75-1.1 on 14 % of the unseen-furniture samples (the push-out and the foot lock come after)
+PELVIS_SPEED = 0.5
 MAX_STRETCH = 3.0  # a step lasts at most this many frames
 # m: a joint moving farther in one frame (2.4 m/s) is slowed; the final skeleton (fit, feet held) moves up to
 # 0.02 m farther than its features (0.09 left 30 of the 96 samples over 0.10 m, this 16)

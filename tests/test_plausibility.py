@@ -65,6 +65,23 @@ def test_never_sitting_and_walking_through_the_target_fail():
     assert reasons[1].startswith("walks through the target:")
 
 
+def test_a_lie_that_only_sits_up_fails_loudly():
+    """Labelled Liedown, but the held torso upright (the rest body lowered onto the stool): never lies
+    down, with its torso's angle; lowered flat, it passes."""
+    from hoigen.data.clips import LIEDOWN
+
+    T = 150
+    xs = np.concatenate([np.linspace(0.5, 1.8, 60), np.full(T - 60, 1.8)])
+    seq = walk(xs, np.concatenate([np.full(60, WALK), np.full(T - 60, LIEDOWN)]))
+    seq.positions[60:, :, 1] += 0.55 - rest_body()[PELVIS, 1]
+    bed = P.Goals(np.array([[2.0, 0.5, 0.0]]), np.array([[1.0, 0.0, 0.0]]), "lie")
+    m = P.measures(seq, FIELD, bed)
+    assert m["reached"] == 1.0 and m["lie_torso_deg"] < 10.0
+    reason = f"never lies down: the torso stays {m['lie_torso_deg']:.0f} degrees from vertical"
+    assert reason in P.failures(m, "lie")  # (besides the drop onto the stool: a pop)
+    assert not [f for f in P.failures(dict(m, lie_torso_deg=80.0), "lie") if f.startswith("never")]
+
+
 def test_a_hold_is_measured_against_the_nearest_goal():
     T = 150
     xs = np.concatenate([np.linspace(0.5, 1.8, 60), np.full(T - 60, 1.8)])

@@ -2,8 +2,9 @@
 
 The same code measures generated samples and the real SAMP clips, so that the unseen-furniture
 benchmark (``hoigen.eval.furniture``) can put a "real" row beside hoigen's, and ``generate`` flags
-a sample that fails one of the loud checks (``failures``: a pop, no sit or lie, walking through the
-target). Conventions: right-handed, +Y up, metres, the 22-joint body, 30 fps, labels in the order of
+a sample that fails one of the loud checks (``failures``: a pop, no sit or lie (a lie whose torso
+stays within ``LIE_UPRIGHT_DEGREES`` of vertical sits), walking through the target). Conventions:
+right-handed, +Y up, metres, the 22-joint body, 30 fps, labels in the order of
 ``hoigen.data.clips.ACTIONS`` (Idle, Walk, Run, Sit, Liedown).
 
 Per sample and target (``measures``):
@@ -54,6 +55,8 @@ SETTLE_SECONDS = 0.5  # the hold's first and last half second are the sit-down a
 RISE_WINDOW = 5  # frames of the pelvis's vertical speed
 SAME_SEAT = 0.15  # m: goals this much farther than the nearest are the same seat facing another way
 CLEARANCE_ABOVE = 0.15  # m: a seat surface this far above a held pelvis is one it sank into
+# a lie whose held torso stays nearer vertical than this sits (the real lying clips: 64 degrees or more)
+LIE_UPRIGHT_DEGREES = 45.0
 # a sample fails loudly when more of its upright frames than this are inside the target
 WALK_THROUGH_PCT = 1.0
 
@@ -246,6 +249,8 @@ def failures(m: dict[str, float], action: str, pops: bool = True) -> list[str]:
         out.append(f"pop: a joint moves {m['max_step_m']:.2f} m in one frame at {m['max_step_s']:.1f} s")
     if not m["reached"]:
         out.append("never sits down" if action == "sit" else "never lies down")
+    elif action == "lie" and m["lie_torso_deg"] < LIE_UPRIGHT_DEGREES:
+        out.append(f"never lies down: the torso stays {m['lie_torso_deg']:.0f} degrees from vertical")
     if m["walk_through_pct"] > WALK_THROUGH_PCT:
         out.append(f"walks through the target: {m['walk_through_pct']:.0f} % of upright frames inside it")
     return out

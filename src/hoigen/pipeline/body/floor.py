@@ -42,12 +42,24 @@ def fold_seated_legs(positions: np.ndarray) -> np.ndarray:
     return out
 
 
+def fold_and_refit(
+    positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """A fitted skeleton's (T, 22, 3) positions and (T, 22, 3, 3) rotations with its seated feet folded
+    onto the floor, the frames that moved refitted (``fit_skeleton`` is frame by frame)."""
+    folded = fold_seated_legs(positions)
+    moved = np.any(folded != positions, axis=(1, 2))  # (T,)
+    if not moved.any():
+        return positions, rotations
+    positions, rotations = positions.copy(), np.array(rotations, dtype=np.float64)
+    positions[moved], rotations[moved] = fit_skeleton(folded[moved], rotations[moved], offsets)
+    return positions, rotations
+
+
 def onto_floor(
     positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """A fitted skeleton's (T, 22, 3) positions and (T, 22, 3, 3) rotations with its seated feet folded
-    onto the floor (refitted) and then raised where it is still under it."""
-    folded = fold_seated_legs(positions)
-    if not np.array_equal(folded, positions):
-        positions, rotations = fit_skeleton(folded, rotations, offsets)
+    onto the floor (``fold_and_refit``) and then raised where it is still under it."""
+    positions, rotations = fold_and_refit(positions, rotations, offsets)
     return lift_above_floor(positions), rotations

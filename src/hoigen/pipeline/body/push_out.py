@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data.skeleton import BODY_BONES as BONES
-from hoigen.pipeline.body.floor import fold_seated_legs
+from hoigen.pipeline.body.floor import fold_and_refit
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
 from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton
 
@@ -183,15 +183,13 @@ def _bend_pushed_legs(fitted: np.ndarray, pushed: np.ndarray, before: np.ndarray
 
 
 def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray, field):
-    """``fit_skeleton`` of the joints (its seated feet folded onto the floor, ``floor.fold_seated_legs``),
+    """``fit_skeleton`` of the joints (its seated feet folded onto the floor, ``floor.fold_and_refit``),
     then push and fit alternated up to ``FITS`` times (each fit's pushed legs bent to their pushed
     ankles): world positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
     from scipy.ndimage import gaussian_filter1d
 
-    pos, rot = fit_skeleton(positions, rotations, offsets)
-    folded = fold_seated_legs(pos)  # first the seated feet onto the floor: the pushes then see the knees
-    if not np.array_equal(folded, pos):
-        pos, rot = fit_skeleton(folded, rot, offsets)
+    # first the seated feet onto the floor: the pushes then see the knees
+    pos, rot = fold_and_refit(*fit_skeleton(positions, rotations, offsets), offsets)
     start = pos
     for _ in range(FITS):
         pushed, moved = push_out(pos, field)

@@ -29,7 +29,12 @@ def upright_pose() -> np.ndarray:
 
 def leaning(degrees: float) -> np.ndarray:
     pose = upright_pose()
-    return B.lean(pose, np.radians([degrees]) - B.torso_pitch(pose))
+    return lean(pose, np.radians([degrees]) - B.torso_pitch(pose))
+
+
+def lean(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    """The upper body turned forward by ``delta`` (1,) radians (about +X: +Y towards +Z)."""
+    return B.tilt(pose, delta, np.array([[1.0, 0.0, 0.0]]))
 
 
 def field_of(box_extents, centre) -> ObjectField:
@@ -41,12 +46,14 @@ NOTHING = field_of((0.2, 0.2, 0.2), (5.0, 0.1, 5.0))  # nothing near the body
 
 
 def pitch_after(pose: np.ndarray, field) -> float:
-    return float(np.degrees(B.supported_pitch(field, pose[0], ROOT)))
+    angle, axis = B.supported_turn(field, pose[0], ROOT)
+    assert np.allclose(axis, [1.0, 0.0, 0.0])  # a sit turns about its left axis
+    return float(np.degrees(B.torso_pitch(pose)[0] + angle))
 
 
 def test_lean_turns_the_upper_body_rigidly_about_the_pelvis():
     pose = upright_pose()
-    turned = B.lean(pose, np.radians([-30.0]))
+    turned = lean(pose, np.radians([-30.0]))
     assert np.degrees(B.torso_pitch(turned))[0] == pytest.approx(np.degrees(B.torso_pitch(pose))[0] - 30.0)
     d0 = np.linalg.norm(pose[0, :, None, :3] - pose[0, None, :, :3], axis=-1)
     d1 = np.linalg.norm(turned[0, :, None, :3] - turned[0, None, :, :3], axis=-1)

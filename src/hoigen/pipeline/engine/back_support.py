@@ -77,12 +77,6 @@ def tilt(pose: np.ndarray, angle: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return out
 
 
-def lean(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
-    """Poses (K, 22, 12) with the upper body turned forward by ``delta`` (K,) radians about the pelvis
-    (about +X: +Y towards +Z)."""
-    return tilt(pose, delta, np.repeat([[1.0, 0.0, 0.0]], len(pose), 0))
-
-
 def _lowering_axis(pose: np.ndarray) -> np.ndarray:
     """(K, 3) the axis about which a positive turn lowers the torso (K, 22, 12) towards the floor
     direction it leans to: up x its horizontal direction."""
@@ -142,11 +136,6 @@ def supported_turn(field, pose: np.ndarray, root: np.ndarray, action: int = SIT)
     if len(touch):
         return float(turns[touch[0]]), axis
     return (float(turns[np.flatnonzero(ok)[0]]) if action == SIT else 0.0), axis
-
-
-def supported_pitch(field, pose: np.ndarray, root: np.ndarray) -> float:
-    """The pitch (radians) a seated pose (22, 12) with its world root (4,) leans at on its support."""
-    return float(torso_pitch(pose[None])[0]) + supported_turn(field, pose, root, SIT)[0]
 
 
 def lean_on_support(

@@ -96,3 +96,12 @@ def test_a_foreign_out_folder_is_refused_before_generating(tmp_path, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "thesis.tex" in err and "weights" not in err and (out / "thesis.tex").read_text() == "mine"
+
+
+def test_the_furniture_benchmark_refuses_an_unknown_chain_before_the_weights_load(tmp_path, capsys):
+    argv = ["evaluate", "--furniture", str(tmp_path), "--method", "gt", "--weights", str(tmp_path / "w"),
+            "--out", str(tmp_path / "out")]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--method with --furniture" in err and "no-back-support" in err, err
+    assert not (tmp_path / "out").exists()

@@ -14,7 +14,9 @@ Measures (``hoigen.pipeline.plausibility.measures``, against the object's annota
 same measures of every real SAMP clip at its own goal (``--real-data``), which give each measure's
 real range: [min, max] over the clips of the category (torso pitch and hold penetration) or over all
 sit (lie) clips; [0, max] for the measures where lower is better (``AT_MOST``). A sample passes a
-measure when its value lies in that range. Lying's body axis is
+measure when its value lies in that range, and passes every measure when all of ``_measures_of`` its
+action do (``SIT_REPORTED`` are reported beside them). The seat is measured by the pelvis's
+clearance above the object's surface straight below it (on the mesh). Lying's body axis is
 measured against the bed's length: the annotated lie goals' forward on the objects, the long axis of
 the footprint for the capture clips (whose goals carry the root's heading instead).
 

@@ -498,7 +498,7 @@ class Chain:
     by one model (the single-stage baseline). ``settle(poses, states, first, hold, goal_height,
     action) -> poses``, where set, adjusts a finished sample's heights to each task's goal
     (``hoigen.pipeline.engine.seat_height``); ``lean(roots, poses, states, first, hold, action, field) ->
-    poses``, where set, then turns a sit's upper body to lean on its support
+    poses``, where set, then turns a sit's or a lie's upper body to lean on its support
     (``hoigen.pipeline.engine.back_support``); ``retime(roots, poses, states, phases, offsets)
     -> (roots, poses, states, phases)``, where set, then stretches its too fast sit-downs, get-ups and
     steps in time

@@ -77,3 +77,22 @@ def test_a_rise_that_the_floor_lift_makes_fast_is_slowed_too():
     alone[:, 10, 1] = 0.0  # the same rise with the feet on the floor: left alone
     out = slow_fast_steps(roots, alone.reshape(t_len, -1), states, {"approach": (0, t_len - 1)})
     assert len(out[0]) == t_len
+
+
+def test_a_finished_body_that_still_pops_is_retimed_again_on_its_own_steps():
+    """Calm features (left alone), but the finished body (after the push-out and the foot lock) jumps
+    0.2 m at frame 50: retimed again, that step stretched; a calm finished body is not."""
+    from hoigen.pipeline.engine.retime import SHOWN_STEP, again_where_quick
+
+    height = np.full(100, 0.95)
+    roots, poses, states = sample(height)
+    phases = {"approach": (0, 99)}
+    shown = np.zeros((100, 22, 3))
+    shown[:, :, 2] = 0.03 * np.arange(100)[:, None]  # walking 0.03 m a frame
+    assert again_where_quick(roots, poses, states, phases, shown, None, slow_fast_steps) is None
+    shown[50:, 4, 1] += 0.2  # a toe pops up 0.2 m at frame 50
+    r, p, st, moved = again_where_quick(roots, poses, states, phases, shown, None, slow_fast_steps)
+    assert len(r) == 100 + round(min(np.hypot(0.2, 0.03) / JOINT_STEP, 3.0) - 1.0) and len(r) > 100
+    assert moved["approach"] == (0, len(r) - 1)
+    np.testing.assert_array_equal(r[:50], roots[:50])  # before the pop: the same frames
+    assert SHOWN_STEP < np.hypot(0.2, 0.03)

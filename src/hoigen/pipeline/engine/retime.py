@@ -37,6 +37,9 @@ MAX_STRETCH = 3.0  # a step lasts at most this many frames
 # m: a joint moving farther in one frame (2.4 m/s) is slowed; the final skeleton (fit, feet held) moves up to
 # 0.02 m farther than its features (0.09 left 30 of the 96 samples over 0.10 m, this 16)
 JOINT_STEP = 0.08
+# m: a finished body stepping farther than this in a frame is retimed once more on its own steps (the
+# real clips' top per category is 0.10-0.11; 3 of 432 unseen-furniture samples stepped 0.12-0.14 m)
+SHOWN_STEP = 0.10
 VELOCITY = slice(9, 12)  # a joint's velocity inside its 12 pose features
 
 
@@ -66,11 +69,14 @@ def slow_fast_steps(
     states: np.ndarray,
     phases: dict[str, tuple[int, int]],
     offsets: np.ndarray | None = None,
+    shown_steps: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, tuple[int, int]]]:
     """One sample's roots (T, 4), poses (T, 264) and states (T, 122) on the stretched time axis (see
     the module docstring), and its phases (name -> (first, last), inclusive) moved with them.
     ``offsets`` (22, 3): the skeleton's bones, to measure the body as it will be shown (None: the
-    features' joints as they are, raised where they go under the floor)."""
+    features' joints as they are, raised where they go under the floor). ``shown_steps`` (T - 1,):
+    the largest joint step of the finished body of these very features, where known (its push-out
+    and foot lock, which come after, make some steps quicker; ``again_where_quick``)."""
     t_len = len(roots)
     # the body as it will be shown: the rigid skeleton (its feet lower than the features' as the legs
     # straighten), raised where its feet go under the floor (``lift_above_floor``): standing up from a
@@ -81,6 +87,8 @@ def slow_fast_steps(
     else:
         world = onto_floor(*fit_skeleton(pos, rot, offsets), offsets)[0]
     step = np.linalg.norm(np.diff(world, axis=0), axis=-1).max(axis=1)  # (T - 1,)
+    if shown_steps is not None:
+        step = np.maximum(step, shown_steps)
     kept = np.zeros(t_len - 1, bool)
     for name, (a, b) in phases.items():  # a hold lasts what was asked (``hold_seconds``)
         if name.startswith("interaction"):
@@ -104,3 +112,17 @@ def slow_fast_steps(
     new_poses[:, :, VELOCITY] /= stretch[:, None, None]
     moved = {name: (int(round(at[a])), int(round(at[b]))) for name, (a, b) in phases.items()}
     return new_roots, new_poses.reshape(new_len, -1), resample(states), moved
+
+
+def again_where_quick(
+    roots: np.ndarray, poses: np.ndarray, states: np.ndarray, phases: dict, positions: np.ndarray, offsets,
+    retime,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict] | None:  # fmt: skip
+    """A retimed sample (roots, poses, states, phases as ``slow_fast_steps`` takes them) retimed once
+    more where its finished body's joints (positions (T, 22, 3), a frame per feature frame) step
+    farther than ``SHOWN_STEP`` in a frame, those steps measured on that body; None where none does.
+    ``retime``: the chain's (``slow_fast_steps``)."""
+    steps = np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)  # (T - 1,)
+    if steps.max() <= SHOWN_STEP:
+        return None
+    return retime(roots, poses, states, phases, offsets, steps)

@@ -370,6 +370,12 @@ def body_motion_to_bvh(
     return Bvh.from_rotations(list(BODY_JOINTS), BODY_PARENTS, offs, local, positions_root, fps, order="YZX")
 
 
+def joint_steps(positions: np.ndarray) -> np.ndarray:
+    """(T - 1,) metres the farthest-moving joint of (T, J, 3) positions moves from each frame to the
+    next."""
+    return np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)
+
+
 def body_points(
     positions: np.ndarray, points: Literal["joints", "joints+bones"] = "joints+bones", bone_points: int = 3
 ) -> np.ndarray:

@@ -39,7 +39,7 @@ import numpy as np
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
-from hoigen.data.skeleton import HEAD, NECK, PELVIS, body_points
+from hoigen.data.skeleton import HEAD, NECK, PELVIS, body_points, joint_steps
 from hoigen.pipeline.body.foot_cleanup import contact_runs
 
 WALK, RUN = 1, 2
@@ -79,7 +79,7 @@ def max_step(positions: np.ndarray) -> tuple[float, int]:
     """The largest one-frame joint move (m) of (T, J, 3) positions, and the frame it ends on."""
     if len(positions) < 2:
         return 0.0, 0
-    step = np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)  # (T - 1,)
+    step = joint_steps(positions)  # (T - 1,)
     t = int(step.argmax())
     return float(step[t]), t + 1
 
@@ -206,9 +206,10 @@ def measures(
         "reached": 0.0,
     }
     nan = float("nan")
-    keys = ("seat_clearance_cm", "seat_height_cm", "facing_deg", "torso_pitch_deg", "lie_torso_deg")
-    keys += ("lie_axis_deg",)
-    keys += ("hold_penetration_pct", "time_to_interaction_s", "approach_speed_mps")
+    keys = (
+        "seat_clearance_cm", "seat_height_cm", "facing_deg", "torso_pitch_deg", "lie_torso_deg",
+        "lie_axis_deg", "hold_penetration_pct", "time_to_interaction_s", "approach_speed_mps",
+    )  # fmt: skip
     out.update({k: nan for k in keys})
     held = held_frames(seq, goals.action_index, within)
     if len(held) == 0:

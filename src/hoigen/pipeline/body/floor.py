@@ -27,12 +27,11 @@ def fold_seated_legs(positions: np.ndarray) -> np.ndarray:
     """(T, 22, 3) world positions with each seated leg's foot raised onto the floor (module docstring)."""
     out = positions.copy()
     for hip, knee, ankle, toe in LEGS:
-        p = out
-        length = np.linalg.norm(p[:, knee] - p[:, hip], axis=-1)
-        length += np.linalg.norm(p[:, ankle] - p[:, knee], axis=-1)  # (T,) hip -> knee -> ankle
-        ratio = (p[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6)  # (T,)
+        length = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)
+        length += np.linalg.norm(out[:, ankle] - out[:, knee], axis=-1)  # (T,) hip -> knee -> ankle
+        ratio = (out[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6)  # (T,)
         weight = np.clip((FOLD_NONE - ratio) / (FOLD_NONE - FOLD_FULL), 0.0, 1.0)
-        depth = np.maximum(FLOOR - np.minimum(p[:, ankle, 1], p[:, toe, 1]), 0.0)  # (T,) under the floor
+        depth = np.maximum(FLOOR - np.minimum(out[:, ankle, 1], out[:, toe, 1]), 0.0)  # (T,) under the floor
         lift = weight * depth
         frames = np.flatnonzero(lift > 0.0)
         if len(frames):

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hoigen.data.skeleton import joint_steps
 from hoigen.data.windows import FPS
 from hoigen.geometry import planar
 from hoigen.pipeline.body.floor import onto_floor
@@ -86,7 +87,7 @@ def slow_fast_steps(
         world = lift_above_floor(pos)  # (T, 22, 3)
     else:
         world = onto_floor(*fit_skeleton(pos, rot, offsets), offsets)[0]
-    step = np.linalg.norm(np.diff(world, axis=0), axis=-1).max(axis=1)  # (T - 1,)
+    step = joint_steps(world)  # (T - 1,)
     if shown_steps is not None:
         step = np.maximum(step, shown_steps)
     kept = np.zeros(t_len - 1, bool)
@@ -122,7 +123,7 @@ def again_where_quick(
     more where its finished body's joints (positions (T, 22, 3), a frame per feature frame) step
     farther than ``SHOWN_STEP`` in a frame, those steps measured on that body; None where none does.
     ``retime``: the chain's (``slow_fast_steps``)."""
-    steps = np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)  # (T - 1,)
+    steps = joint_steps(positions)  # (T - 1,)
     if steps.max() <= SHOWN_STEP:
         return None
     return retime(roots, poses, states, phases, offsets, steps)

@@ -96,3 +96,24 @@ def test_a_finished_body_that_still_pops_is_retimed_again_on_its_own_steps():
     assert moved["approach"] == (0, len(r) - 1)
     np.testing.assert_array_equal(r[:50], roots[:50])  # before the pop: the same frames
     assert SHOWN_STEP < np.hypot(0.2, 0.03)
+
+
+def test_a_finished_body_that_still_rises_too_fast_is_retimed_again_on_its_own_pelvis():
+    """Calm features, but the finished body's pelvis rises 0.45 m in 10 frames (1.35 m/s): retimed
+    again until it rises at about ``PELVIS_SPEED``; the frames before are kept."""
+    from hoigen.pipeline.engine.retime import PELVIS_SPEED, SHOWN_RISE, again_where_quick
+    from hoigen.pipeline.plausibility import pelvis_rise
+
+    height = np.full(100, 0.5)
+    roots, poses, states = sample(height)
+    phases = {"leave": (0, 99)}
+    shown = np.zeros((100, 22, 3))
+    shown[:, 0, 1] = np.concatenate([np.full(45, 0.5), np.linspace(0.5, 0.95, 11)[1:], np.full(45, 0.95)])
+    assert pelvis_rise(shown[:, 0, 1], FPS) > SHOWN_RISE
+    r, *_ = again_where_quick(roots, poses, states, phases, shown, None, slow_fast_steps)
+    added = len(r) - 100
+    assert added == round(10 * (0.045 * FPS / PELVIS_SPEED - 1.0))  # each of the 10 steps: 2.7 frames
+    np.testing.assert_array_equal(r[:44], roots[:44])
+    calm = shown.copy()
+    calm[:, 0, 1] = 0.5
+    assert again_where_quick(roots, poses, states, phases, calm, None, slow_fast_steps) is None

@@ -30,6 +30,7 @@ from hoigen.geometry import planar
 from hoigen.pipeline.body.floor import onto_floor
 from hoigen.pipeline.body.foot_cleanup import contact_runs
 from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
+from hoigen.pipeline.plausibility import pelvis_rise
 
 # m/s: the clips' fastest rise is 0.74, their fastest drop 0.65; at 0.6 the shown body still rose at
 # 0.75-1.1 on 14 % of the unseen-furniture samples (the push-out and the foot lock come after)
@@ -41,6 +42,11 @@ JOINT_STEP = 0.08
 # m: a finished body stepping farther than this in a frame is retimed once more on its own steps (the
 # real clips' top per category is 0.10-0.11; 3 of 432 unseen-furniture samples stepped 0.12-0.14 m)
 SHOWN_STEP = 0.10
+# m/s over ``plausibility.RISE_WINDOW`` frames: a finished body whose pelvis rises or sinks faster than
+# this is retimed once more on its own pelvis (``again_where_quick``). A stand-up infilled at 2-3 m/s is slowed at most
+# ``MAX_STRETCH`` times by the first pass: it was still shown rising at 0.75-1.1 m/s on 26 of 432
+# unseen-furniture samples (the clips' fastest: 0.74)
+SHOWN_RISE = 0.6
 VELOCITY = slice(9, 12)  # a joint's velocity inside its 12 pose features
 
 
@@ -48,10 +54,10 @@ def durations(
     pelvis_height: np.ndarray, joint_step: np.ndarray | None = None, kept: np.ndarray | None = None
 ) -> np.ndarray:
     """(T - 1,) the new duration, in frames, of each step between consecutive frames of a pelvis
-    height track (T,) and, given, the largest world joint displacement (T - 1,) metres of each step
+    height track (T,) (or several of the same pelvis (K, T): the fastest counts) and, given, the largest world joint displacement (T - 1,) metres of each step
     (see the module docstring); each run of stretched steps adds a whole number of frames. ``kept``:
     (T - 1,) bool, steps that keep their one frame (a hold's)."""
-    speed = np.abs(np.diff(np.asarray(pelvis_height, np.float64))) * FPS  # (T - 1,) m/s
+    speed = np.abs(np.diff(np.atleast_2d(np.asarray(pelvis_height, np.float64)))).max(0) * FPS  # (T - 1,) m/s
     d = np.clip(speed / PELVIS_SPEED, 1.0, MAX_STRETCH)
     if joint_step is not None:
         d = np.maximum(d, np.clip(np.asarray(joint_step) / JOINT_STEP, 1.0, MAX_STRETCH))
@@ -70,14 +76,14 @@ def slow_fast_steps(
     states: np.ndarray,
     phases: dict[str, tuple[int, int]],
     offsets: np.ndarray | None = None,
-    shown_steps: np.ndarray | None = None,
+    shown: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, tuple[int, int]]]:
     """One sample's roots (T, 4), poses (T, 264) and states (T, 122) on the stretched time axis (see
     the module docstring), and its phases (name -> (first, last), inclusive) moved with them.
     ``offsets`` (22, 3): the skeleton's bones, to measure the body as it will be shown (None: the
-    features' joints as they are, raised where they go under the floor). ``shown_steps`` (T - 1,):
-    the largest joint step of the finished body of these very features, where known (its push-out
-    and foot lock, which come after, make some steps quicker; ``again_where_quick``)."""
+    features' joints as they are, raised where they go under the floor). ``shown`` (T, 22, 3): the
+    finished body of these very features, where known: its steps and its pelvis height count too
+    (its push-out and foot lock, which come after, make some steps quicker; ``again_where_quick``)."""
     t_len = len(roots)
     # the body as it will be shown: the rigid skeleton (its feet lower than the features' as the legs
     # straighten), raised where its feet go under the floor (``lift_above_floor``): standing up from a
@@ -88,13 +94,15 @@ def slow_fast_steps(
     else:
         world = onto_floor(*fit_skeleton(pos, rot, offsets), offsets)[0]
     step = joint_steps(world)  # (T - 1,)
-    if shown_steps is not None:
-        step = np.maximum(step, shown_steps)
+    height = world[:, 0, 1]  # (T,)
+    if shown is not None:
+        step = np.maximum(step, joint_steps(shown))
+        height = np.stack([height, shown[:, 0, 1]])  # (2, T)
     kept = np.zeros(t_len - 1, bool)
     for name, (a, b) in phases.items():  # a hold lasts what was asked (``hold_seconds``)
         if name.startswith("interaction"):
             kept[a:b] = True
-    d = durations(world[:, 0, 1], step, kept)
+    d = durations(height, step, kept)
     if np.all(d == 1.0):
         return roots, poses, states, phases
     # frame t comes at new time at[t]; between two frames the old time runs linearly
@@ -120,10 +128,9 @@ def again_where_quick(
     retime,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict] | None:  # fmt: skip
     """A retimed sample (roots, poses, states, phases as ``slow_fast_steps`` takes them) retimed once
-    more where its finished body's joints (positions (T, 22, 3), a frame per feature frame) step
-    farther than ``SHOWN_STEP`` in a frame, those steps measured on that body; None where none does.
-    ``retime``: the chain's (``slow_fast_steps``)."""
-    steps = joint_steps(positions)  # (T - 1,)
-    if steps.max() <= SHOWN_STEP:
+    more where its finished body (positions (T, 22, 3), a frame per feature frame) steps farther than
+    ``SHOWN_STEP`` in a frame or its pelvis rises or sinks faster than ``SHOWN_RISE``, those steps
+    measured on that body; None where it does neither. ``retime``: the chain's (``slow_fast_steps``)."""
+    if joint_steps(positions).max() <= SHOWN_STEP and pelvis_rise(positions[:, 0, 1], FPS) <= SHOWN_RISE:
         return None
-    return retime(roots, poses, states, phases, offsets, steps)
+    return retime(roots, poses, states, phases, offsets, positions)

@@ -42,10 +42,10 @@ JOINT_STEP = 0.08
 # m: a finished body stepping farther than this in a frame is retimed once more on its own steps (the
 # real clips' top per category is 0.10-0.11; 3 of 432 unseen-furniture samples stepped 0.12-0.14 m)
 SHOWN_STEP = 0.10
-# m/s over ``plausibility.RISE_WINDOW`` frames: a finished body whose pelvis rises or sinks faster than
-# this is retimed once more on its own pelvis (``again_where_quick``). A stand-up infilled at 2-3 m/s is slowed at most
-# ``MAX_STRETCH`` times by the first pass: it was still shown rising at 0.75-1.1 m/s on 26 of 432
-# unseen-furniture samples (the clips' fastest: 0.74)
+# m/s over ``plausibility.RISE_WINDOW`` frames: a finished body whose pelvis rises or sinks faster
+# than this is retimed once more on its own pelvis (``again_where_quick``). A stand-up infilled at
+# 2-3 m/s is slowed at most ``MAX_STRETCH`` times by the first pass: it was still shown rising at
+# 0.75-1.1 m/s on 26 of 432 unseen-furniture samples (the clips' fastest: 0.74)
 SHOWN_RISE = 0.6
 VELOCITY = slice(9, 12)  # a joint's velocity inside its 12 pose features
 
@@ -54,10 +54,12 @@ def durations(
     pelvis_height: np.ndarray, joint_step: np.ndarray | None = None, kept: np.ndarray | None = None
 ) -> np.ndarray:
     """(T - 1,) the new duration, in frames, of each step between consecutive frames of a pelvis
-    height track (T,) (or several of the same pelvis (K, T): the fastest counts) and, given, the largest world joint displacement (T - 1,) metres of each step
-    (see the module docstring); each run of stretched steps adds a whole number of frames. ``kept``:
-    (T - 1,) bool, steps that keep their one frame (a hold's)."""
-    speed = np.abs(np.diff(np.atleast_2d(np.asarray(pelvis_height, np.float64)))).max(0) * FPS  # (T - 1,) m/s
+    height track (T,) (or several of the same pelvis (K, T): the fastest counts) and, given, the
+    largest world joint displacement (T - 1,) metres of each step (see the module docstring); each
+    run of stretched steps adds a whole number of frames. ``kept``: (T - 1,) bool, steps that keep
+    their one frame (a hold's)."""
+    tracks = np.atleast_2d(np.asarray(pelvis_height, np.float64))  # (K, T)
+    speed = np.abs(np.diff(tracks)).max(0) * FPS  # (T - 1,) m/s
     d = np.clip(speed / PELVIS_SPEED, 1.0, MAX_STRETCH)
     if joint_step is not None:
         d = np.maximum(d, np.clip(np.asarray(joint_step) / JOINT_STEP, 1.0, MAX_STRETCH))

@@ -199,3 +199,16 @@ def test_a_lying_goal_pose_across_its_root_is_turned_along_the_bed():
     np.testing.assert_allclose(head_world, [0.0, -0.7], atol=1e-9)  # along the bed, toward -z
     np.testing.assert_array_equal(turned.position, goal.position)
     assert kept is goal
+
+
+def test_a_backless_round_top_is_not_sat_on_facing_a_diagonal():
+    """A pedestal table (round top 0.8 m across at 0.45 m): every heading leaves the top as soon, and
+    the annotated tables never face a diagonal; the goals offered (within 0.75 of the best, as the
+    chain offers them) face the four axes."""
+    top = trimesh.creation.cylinder(radius=0.4, height=0.04)
+    top.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1.0, 0.0, 0.0]))
+    top.apply_translation([0.0, 0.43, 0.0])
+    goals = find_goals(trimesh.util.concatenate([top, _box((0.08, 0.41, 0.08), (0.0, 0.205, 0.0))]), "sit")
+    offered = [g for g in goals if g.score >= 0.75 * goals[0].score]
+    yaws = sorted(round(float(np.degrees(np.arctan2(g.forward[0], g.forward[2])))) for g in offered)
+    assert yaws == [-90, 0, 90, 180]

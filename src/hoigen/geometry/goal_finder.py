@@ -32,10 +32,10 @@ Algorithm
    (0.08-0.45 m above the seat, up to 0.35 m past the edge) must be free, with no wall right past the
    edge. Score = 1 + b - blocked thigh / leg space - off the 0.45 m seat height - less than 0.2 m room
    to the sides - off-centre - shallow (< 0.4 m) - up to 0.5 for a seat much deeper than wide (a
-   bench or step along its length: the shins have nowhere to hang) - 0.2 for diagonals - 1 when
-   oblique to the front edge (a 45-degree neighbour leaves the seat as soon: an L's inner corner keeps
-   its diagonal) + 0.3 for a backless seat facing the open floor in front of the backrest seats (a
-   sofa's chaise).
+   bench or step along its length: the shins have nowhere to hang) - 0.2 for diagonals (1.2 on a
+   backless seat) - 1 when oblique to the front edge (a 45-degree neighbour leaves the seat as soon:
+   an L's inner corner keeps its diagonal) + 0.3 for a backless seat facing the open floor in front
+   of the backrest seats (a sofa's chaise).
 5. Lie, per candidate and axis: the run of the surface along the axis (>= 1.45 m) and across it
    (>= 0.5 m); the pelvis goes to the centre of both, shifted 0.1 m toward the head end; when the head
    end is unclear the reverse heading is offered too, with a lower score. An axis shorter than the
@@ -80,6 +80,10 @@ ACROSS_PENALTY, ACROSS_RAMP = 1.0, 0.2
 # clips sit across such a step (8 of 8 reebokstep clips face across it); the heading loses up to
 # LONG_PENALTY, in full LONG_RAMP beyond the slack
 LONG_SLACK, LONG_RAMP, LONG_PENALTY = 0.35, 0.3, 0.5
+# nobody sits on a backless top facing its corner: none of the 64 annotated table seats is diagonal,
+# and all 8 diagonal goals the finder offered on the 13 train tables were wrong (the legs hang over
+# a corner). A diagonal heading with no backrest loses this much more
+BACKLESS_DIAGONAL = 1.0
 
 
 @dataclass(frozen=True)
@@ -365,6 +369,7 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
         - 5.0 * np.maximum(0.0, 0.2 - room)
         - 0.3 * np.abs(left - right) / np.maximum(left + right, 1e-6)
         - 0.2 * diagonal
+        - BACKLESS_DIAGONAL * (diagonal & (b < 0.25))
         - 1.0 * oblique
         - 4.0 * np.maximum(0.0, 0.4 - depth)
         - LONG_PENALTY * long_seat

@@ -212,3 +212,14 @@ def test_a_backless_round_top_is_not_sat_on_facing_a_diagonal():
     offered = [g for g in goals if g.score >= 0.75 * goals[0].score]
     yaws = sorted(round(float(np.degrees(np.arctan2(g.forward[0], g.forward[2])))) for g in offered)
     assert yaws == [-90, 0, 90, 180]
+
+
+def test_a_chair_is_sat_back_a_bench_in_the_middle():
+    """The box chair's seat is 0.45 m deep with a backrest on -Z: its pelvis goes 0.15 m in front of
+    the seat's back end (people sit back in a chair), where the middle of the seat left a gap the
+    lean could close only by tipping back 30 degrees; the backless bench keeps the middle."""
+    g = find_goals(_chair(), "sit")[0]
+    back_end = -0.205 + 0.02  # the backrest's front face
+    assert g.position[2] - back_end == pytest.approx(0.15, abs=0.03)
+    bench = find_goals(_bench(), "sit")[0]
+    assert abs(bench.position[2]) < 0.03

@@ -28,14 +28,16 @@ Algorithm
    its back end (the surface stops or steps), the backrest fraction b (lines behind the back end with
    geometry 0.18-0.8 m above the seat, counted when within 0.65 m of the pelvis); the pelvis moves
    along d to a setback s from the front edge: min(D/2, 0.3 m) with D = e + k the seat depth, or the
-   centre (up to 0.42 m) of a backless top at most 0.9 m deep (tables, stools). There the thigh space
-   (0.08-0.45 m above the seat, up to 0.35 m past the edge) must be free, with no wall right past the
-   edge. Score = 1 + b - blocked thigh / leg space - off the 0.45 m seat height - less than 0.2 m room
-   to the sides - off-centre - shallow (< 0.4 m) - up to 0.5 for a seat much deeper than wide (a
-   bench or step along its length: the shins have nowhere to hang) - 0.2 for diagonals (1.2 on a
-   backless seat) - 1 when oblique to the front edge (a 45-degree neighbour leaves the seat as soon:
-   an L's inner corner keeps its diagonal) + 0.3 for a backless seat facing the open floor in front
-   of the backrest seats (a sofa's chaise).
+   centre (up to 0.42 m) of a backless top at most 0.9 m deep (tables, stools), or 0.15 m in front of
+   the back end (up to 0.42 m) of a single seat with a backrest (under 0.8 m across: chairs,
+   armchairs; people sit back in them). There the thigh space (0.08-0.45 m above the seat, up to
+   0.35 m past the edge) must be free, with no wall right past the edge. Score = 1 + b - blocked
+   thigh / leg space - off the 0.45 m seat height - less than 0.2 m room to the sides - off-centre -
+   shallow (< 0.4 m) - up to 0.5 for a seat much deeper than wide (a bench or step along its length:
+   the shins have nowhere to hang) - 0.2 for diagonals (1.2 on a backless seat) - 1 when oblique to
+   the front edge (a 45-degree neighbour leaves the seat as soon: an L's inner corner keeps its
+   diagonal) + 0.3 for a backless seat facing the open floor in front of the backrest seats (a
+   sofa's chaise).
 5. Lie, per candidate and axis: the run of the surface along the axis (>= 1.45 m) and across it
    (>= 0.5 m); the pelvis goes to the centre of both, shifted 0.1 m toward the head end; when the head
    end is unclear the reverse heading is offered too, with a lower score. An axis shorter than the
@@ -70,6 +72,12 @@ ROOM_BONUS = 0.3  # score of a backless seat facing the open floor of the backre
 # the SAMP annotations of deep armchairs put the pelvis 0.12-0.2 m in front of the backrest, 0.15-0.24 m
 # behind the finder's (the room benchmark's train rooms): the room search also offers that seat
 DEEP_BACK = 0.15
+# a seat narrower than this across (armrest to armrest, or a chair's edges) is one person's: on the
+# train objects the annotated pelvis sits 0.13-0.19 m in front of a chair's or an armchair's back
+# end (median per category; the seat at most 0.63 m wide on 9 in 10), 0.31-0.39 m on sofas (1.2 m
+# or wider); the finder's middle of the seat was 7-10 cm too far forward on those (the lean then
+# reached the backrest only at -30 to -45 degrees)
+SINGLE_SEAT = 0.8
 LIE_HEAD_SHIFT = 0.1  # pelvis shift from the centre of the lying surface toward the head
 # a person lies along a surface's length, never across it: on a 1.64 x 2.22 m double bed the across
 # lie scored 1.85 against 2.1 and went to half the samples (feet over the edge). An axis shorter than
@@ -330,6 +338,11 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
     b = np.where(depth - s_back <= BACKREST_REACH, b, 0.0)
     small_top = (depth <= SMALL_TOP) & (b < 0.25)
     s = np.where(small_top, np.minimum(0.5 * depth, MAX_SETBACK), s_back)
+    #    a single seat with a backrest (a chair, an armchair) is sat back, DEEP_BACK from its back end
+    across = np.stack([-d[:, 1], d[:, 0]], axis=-1)  # (M, 2) d turned 90 degrees
+    width = sum(np.minimum(_march(grid, seat, p, m, h, spec.tolerance, 1.0), 1.0) for m in (across, -across))
+    single = (b >= 0.5) & (width < SINGLE_SEAT)
+    s = np.where(single, np.clip(depth - DEEP_BACK, s, MAX_SETBACK), s)
     if deep:
         back = (b >= 0.5) & (depth - DEEP_BACK > s + 0.1)  # else the first one is as good
         s = np.concatenate([s, (depth - DEEP_BACK)[back]])

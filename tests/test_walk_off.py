@@ -114,6 +114,22 @@ def test_the_last_step_before_sitting_goes_in_front_of_the_seat():
     np.testing.assert_array_equal(out[[0, -1]], ms.roots[0][[0, -1]])
 
 
+def test_the_first_step_after_standing_up_goes_in_front_of_the_seat():
+    """Seated at the bed's +z end facing +z, the first walking milestone only 0.1 m ahead and 0.8 m
+    to the side (walking off along the seat's front): it moves to the approach point in front of the
+    seat, facing the seat's way; one already in front stays."""
+    seat = np.array([0.0, 1.2, 0.0, 1.0])
+    z = np.zeros((1, 264))
+    leave = Leg(seat[None], z, one_hot(SIT)[None], np.array([[3.0, 3.0, 1.0, 0.0]]), z, WALK)
+    xz = np.array([[0.0, 1.2], [0.8, 1.3], [2.0, 2.0], [3.0, 3.0]])
+    ms = _walk(xz, [SIT, WALK, WALK, WALK])
+    out = even_pace(context(), ms, leave).roots[0]
+    np.testing.assert_allclose(out[1], np.r_[seat[:2] + APPROACH * seat[2:], seat[2:]], atol=1e-9)
+    np.testing.assert_array_equal(out[[0, -1]], ms.roots[0][[0, -1]])
+    ahead = _walk(np.array([[0.0, 1.2], [0.3, 2.0], [1.5, 2.5], [3.0, 3.0]]), [SIT, WALK, WALK, WALK])
+    np.testing.assert_array_equal(even_pace(context(), ahead, leave).roots[0][:2], ahead.roots[0][:2])
+
+
 def test_a_leave_from_lying_sits_on_the_edge_first():
     """From lying at the bed's middle to a walking milestone beside it (+x): a seated milestone is put
     before the walking one, on the bed EDGE_INSET in from its +x side, facing out; other legs and

@@ -384,7 +384,9 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     The run's ends (the start or where the person stood up, the last step before sitting or the
     end) stay, but for one: the last step before sitting down goes to the approach point,
     ``APPROACH`` in front of the goal, where it lies behind the seat's front (from behind a chair
-    the body sat down over the backrest).
+    the body sat down over the backrest), and so does the first step after standing up from a seat,
+    facing the way the seat faces (the body stood up and walked off sideways along the seat's front,
+    its knees 5-9 cm in it).
 
     Why: the milestone DDPM parks two or three walking milestones in one spot and then covers the
     rest in fewer segments: on unseen furniture the body stood still for 3.6 s labelled Walk (the
@@ -394,6 +396,7 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     sweeping a knee round 140 degrees in 10 frames."""
     floor = getattr(ctx.field, "floor", None)
     sits = leg.goal_action == SIT
+    from_seat = leg.start_action.argmax(1) == SIT  # (K,)
     roots = []
     for i, (r, st) in enumerate(zip(ms.roots, ms.states, strict=True)):
         walking = np.isin(st[:, STYLE_PIVOT].argmax(1), (IDLE, WALK))
@@ -407,6 +410,10 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
             goal = leg.goal_root[i]
             if (pts[-1] - goal[:2]) @ goal[2:4] < 0.5 * APPROACH:
                 pts[-1], redo = goal[:2] + APPROACH * goal[2:4], True
+        seat = leg.start_root[i]  # the first step after standing up: in front of the seat too
+        stood = from_seat[i] and a > 0 and (pts[0] - seat[:2]) @ seat[2:4] < 0.5 * APPROACH
+        if stood:
+            pts[0], redo = seat[:2] + APPROACH * seat[2:4], True
         if floor is not None and _crosses(floor, ctx.field.target, pts):
             routed = _route(floor, pts[0], pts[-1])
             pts, redo = (pts, redo) if routed is None else (routed, True)
@@ -422,6 +429,8 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
         norm = np.linalg.norm(tangent, axis=1, keepdims=True)
         r = r.copy()
         r[a + 1 : b + 1, :2] = moved[1:]
+        if stood:  # standing up facing the way the seat faces
+            r[a] = np.r_[pts[0], seat[2:4]]
         r[a + 1 : b, 2:4] = np.where(norm > 1e-6, tangent / np.maximum(norm, 1e-9), r[a + 1 : b, 2:4])
         roots.append(r)
     return Milestones(roots, ms.states)

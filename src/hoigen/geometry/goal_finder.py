@@ -78,6 +78,8 @@ DEEP_BACK = 0.15
 # or wider); the finder's middle of the seat was 7-10 cm too far forward on those (the lean then
 # reached the backrest only at -30 to -45 degrees)
 SINGLE_SEAT = 0.8
+THIGHS = np.array([0.1, 0.2, 0.3, 0.35])  # m ahead of the pelvis: where the thighs rest on a seat
+THIGH_RISE = 0.01  # m: a seat rising more than this under the thighs is not sat back on
 LIE_HEAD_SHIFT = 0.1  # pelvis shift from the centre of the lying surface toward the head
 # a person lies along a surface's length, never across it: on a 1.64 x 2.22 m double bed the across
 # lie scored 1.85 against 2.1 and went to half the samples (feet over the edge). An axis shorter than
@@ -342,7 +344,13 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
     across = np.stack([-d[:, 1], d[:, 0]], axis=-1)  # (M, 2) d turned 90 degrees
     width = sum(np.minimum(_march(grid, seat, p, m, h, spec.tolerance, 1.0), 1.0) for m in (across, -across))
     single = (b >= 0.5) & (width < SINGLE_SEAT)
-    s = np.where(single, np.clip(depth - DEEP_BACK, s, MAX_SETBACK), s)
+    s_single = np.clip(depth - DEEP_BACK, s, MAX_SETBACK)
+    #    ... where the seat under the thighs is no higher than under the pelvis (a seat rising to a
+    #    rolled front: the thighs, sized for a flat seat, went 4-5 cm into it on every held frame)
+    pelvis = p + (e - s_single)[:, None] * d
+    thighs = pelvis[:, None] + THIGHS[None, :, None] * d[:, None]  # (M, 4, 2)
+    rise = np.nanmax(grid.lookup(seat, thighs), axis=1, initial=-np.inf) - grid.lookup(seat, pelvis)
+    s = np.where(single & ~(rise > THIGH_RISE), s_single, s)
     if deep:
         back = (b >= 0.5) & (depth - DEEP_BACK > s + 0.1)  # else the first one is as good
         s = np.concatenate([s, (depth - DEEP_BACK)[back]])

@@ -117,3 +117,17 @@ def test_a_finished_body_that_still_rises_too_fast_is_retimed_again_on_its_own_p
     calm = shown.copy()
     calm[:, 0, 1] = 0.5
     assert again_where_quick(roots, poses, states, phases, calm, None, slow_fast_steps) is None
+
+
+def test_a_lone_step_just_over_the_shown_limit_still_gets_a_frame():
+    """A finished body whose toe steps 0.105 m once (0.3 of a frame by the joint step, rounded to
+    none): retimed again with one frame added at that step."""
+    from hoigen.pipeline.engine.retime import SHOWN_STEP, again_where_quick
+
+    roots, poses, states = sample(np.full(100, 0.95))
+    shown = np.zeros((100, 22, 3))
+    shown[60:, 4, 2] += 0.105  # a toe moves 0.105 m at frame 60
+    assert 0.105 / JOINT_STEP - 1.0 < 0.5 and 0.105 > SHOWN_STEP
+    r, *_ = again_where_quick(roots, poses, states, {"approach": (0, 99)}, shown, None, slow_fast_steps)
+    assert len(r) == 101
+    np.testing.assert_array_equal(r[:59], roots[:59])

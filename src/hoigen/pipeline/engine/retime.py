@@ -51,13 +51,17 @@ VELOCITY = slice(9, 12)  # a joint's velocity inside its 12 pose features
 
 
 def durations(
-    pelvis_height: np.ndarray, joint_step: np.ndarray | None = None, kept: np.ndarray | None = None
+    pelvis_height: np.ndarray,
+    joint_step: np.ndarray | None = None,
+    kept: np.ndarray | None = None,
+    must_slow: np.ndarray | None = None,
 ) -> np.ndarray:
     """(T - 1,) the new duration, in frames, of each step between consecutive frames of a pelvis
     height track (T,) (or several of the same pelvis (K, T): the fastest counts) and, given, the
     largest world joint displacement (T - 1,) metres of each step (see the module docstring); each
-    run of stretched steps adds a whole number of frames. ``kept``: (T - 1,) bool, steps that keep
-    their one frame (a hold's)."""
+    run of stretched steps adds a whole number of frames: rounded, but at least one where the run holds
+    a step of ``must_slow`` ((T - 1,) bool; a lone step 0.105 m long asks for 0.3 of a frame, rounded
+    to none). ``kept``: (T - 1,) bool, steps that keep their one frame (a hold's)."""
     tracks = np.atleast_2d(np.asarray(pelvis_height, np.float64))  # (K, T)
     speed = np.abs(np.diff(tracks)).max(0) * FPS  # (T - 1,) m/s
     d = np.clip(speed / PELVIS_SPEED, 1.0, MAX_STRETCH)
@@ -68,7 +72,8 @@ def durations(
         excess[kept] = 0.0
     for a, b in contact_runs(excess > 0):  # inclusive
         total = excess[a : b + 1].sum()
-        excess[a : b + 1] *= round(total) / total
+        least = 1 if must_slow is not None and must_slow[a : b + 1].any() else 0
+        excess[a : b + 1] *= max(least, round(total)) / total
     return 1.0 + excess
 
 
@@ -104,7 +109,8 @@ def slow_fast_steps(
     for name, (a, b) in phases.items():  # a hold lasts what was asked (``hold_seconds``)
         if name.startswith("interaction"):
             kept[a:b] = True
-    d = durations(height, step, kept)
+    must = None if shown is None else joint_steps(shown) > SHOWN_STEP  # (T - 1,)
+    d = durations(height, step, kept, must)
     if np.all(d == 1.0):
         return roots, poses, states, phases
     # frame t comes at new time at[t]; between two frames the old time runs linearly

@@ -32,7 +32,7 @@ from hoigen.pipeline.body.skeleton_fit import fit_skeleton, unpack_pose
 from hoigen.pipeline.engine import chain
 from hoigen.pipeline.engine.ablations import chains_for
 from hoigen.pipeline.engine.goal import ChosenGoal, align_lying, choose_goals
-from hoigen.pipeline.engine.retime import again_where_quick
+from hoigen.pipeline.engine.retime import AGAIN_PASSES, again_where_quick
 from hoigen.pipeline.engine.scene import MAP_MARGIN, Scene, build_scene, check_point, goal_admissible
 from hoigen.pipeline.request import Request, placed
 
@@ -237,9 +237,11 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
         # time: a batch of 10 took 0.19 s instead of 0.29 on the 2-core CPU, with the same result
         sequences = list(pool.map(lambda i: to_sequence(w, *features[i], phases[i], fit, feet), range(k)))
         for i in range(k if method.retime is not None else 0):  # a body that still steps too far: again
-            shown = sequences[i].positions
-            again = again_where_quick(*features[i], phases[i], shown, w.offsets, method.retime)
-            if again is not None:
+            for _ in range(AGAIN_PASSES):  # the body made again may step too far elsewhere
+                shown = sequences[i].positions
+                again = again_where_quick(*features[i], phases[i], shown, w.offsets, method.retime)
+                if again is None:
+                    break
                 *features[i], phases[i] = again
                 sequences[i] = to_sequence(w, *features[i], phases[i], fit, feet)
     with timer("checks"):

@@ -46,12 +46,19 @@ def fold_and_refit(
 ) -> tuple[np.ndarray, np.ndarray]:
     """A fitted skeleton's (T, 22, 3) positions and (T, 22, 3, 3) rotations with its seated feet folded
     onto the floor, the frames that moved refitted (``fit_skeleton`` is frame by frame)."""
-    folded = fold_seated_legs(positions)
-    moved = np.any(folded != positions, axis=(1, 2))  # (T,)
+    return refit_moved(fold_seated_legs(positions), positions, rotations, offsets)
+
+
+def refit_moved(
+    changed: np.ndarray, positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """A fitted skeleton's (T, 22, 3) positions and (T, 22, 3, 3) rotations with the frames whose
+    joints ``changed`` (T, 22, 3) moved refitted to them (``fit_skeleton`` is frame by frame)."""
+    moved = np.any(changed != positions, axis=(1, 2))  # (T,)
     if not moved.any():
         return positions, rotations
     positions, rotations = positions.copy(), np.array(rotations, dtype=np.float64)
-    positions[moved], rotations[moved] = fit_skeleton(folded[moved], rotations[moved], offsets)
+    positions[moved], rotations[moved] = fit_skeleton(changed[moved], rotations[moved], offsets)
     return positions, rotations
 
 

@@ -31,8 +31,9 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data.skeleton import BODY_BONES as BONES
-from hoigen.pipeline.body.floor import fold_and_refit
+from hoigen.pipeline.body.floor import fold_and_refit, refit_moved
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
+from hoigen.pipeline.body.seated_legs import draw_in_feet
 from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton
 
 TOLERANCE = 0.01  # m inside that is left alone (a pelvis pressing into a cushion)
@@ -183,13 +184,16 @@ def _bend_pushed_legs(fitted: np.ndarray, pushed: np.ndarray, before: np.ndarray
 
 
 def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray, field):
-    """``fit_skeleton`` of the joints (its seated feet folded onto the floor, ``floor.fold_and_refit``),
-    then push and fit alternated up to ``FITS`` times (each fit's pushed legs bent to their pushed
-    ankles): world positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
+    """``fit_skeleton`` of the joints (its seated feet folded onto the floor, ``floor.fold_and_refit``,
+    and drawn in where a thigh goes into the seat, ``seated_legs.draw_in_feet``), then push and fit
+    alternated up to ``FITS`` times (each fit's pushed legs bent to their pushed ankles): world
+    positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
     from scipy.ndimage import gaussian_filter1d
 
-    # first the seated feet onto the floor: the pushes then see the knees
+    # first the seated feet onto the floor and drawn in where a thigh goes into the seat: the
+    # pushes then see the knees
     pos, rot = fold_and_refit(*fit_skeleton(positions, rotations, offsets), offsets)
+    pos, rot = refit_moved(draw_in_feet(pos, field), pos, rot, offsets)
     start = pos
     for _ in range(FITS):
         pushed, moved = push_out(pos, field)

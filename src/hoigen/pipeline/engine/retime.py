@@ -42,6 +42,9 @@ JOINT_STEP = 0.08
 # m: a finished body stepping farther than this in a frame is retimed once more on its own steps (the
 # real clips' top per category is 0.10-0.11; 3 of 432 unseen-furniture samples stepped 0.12-0.14 m)
 SHOWN_STEP = 0.10
+# the finished body is retimed on its own steps at most this many times: a body made again after one
+# pass still stepped 0.13-0.14 m elsewhere on 2 of 432 unseen-furniture samples
+AGAIN_PASSES = 3
 # m/s over ``plausibility.RISE_WINDOW`` frames: a finished body whose pelvis rises or sinks faster
 # than this is retimed once more on its own pelvis (``again_where_quick``). A stand-up infilled at
 # 2-3 m/s is slowed at most ``MAX_STRETCH`` times by the first pass: it was still shown rising at

@@ -1,0 +1,85 @@
+"""A seated thigh on the seat, not through it: the foot drawn in so that the knee rises.
+
+The motion stage's seated legs are those of the data's seats. Sat back in a deep armchair, the knee
+hangs below the seat's front edge and the thigh passes through the edge: the thighs' middle was
+3-4.5 cm inside on every held frame (the real armchair clips: 2.1-2.8 cm, the median hold). The
+push-out cannot lift such a thigh: its hip hangs from the pelvis and its ankle stands on the floor,
+and a two-bone chain with both ends fixed only swivels. A person draws the feet in instead, and the
+knees rise. So, on each frame where a seated leg (hip height at most ``floor.FOLD_NONE`` of the hip ->
+knee -> ankle length) has a point of its thigh or shin more than ``TOLERANCE`` inside the object, the
+ankle and toe move along the floor toward the point below the hip by the shortest of ``DRAWS`` that
+leaves the leg's points no deeper than ``TOLERANCE`` (else by the one leaving them least deep, where
+that is at least ``GAIN`` less deep than before), the knee following by two-bone IK
+(``foot_cleanup.shift_ankle``). The draws are spread over time (a running maximum over ``SPREAD``
+frames, then a Gaussian of ``SIGMA`` frames) so that no frame jumps.
+Conventions: world metres, +Y up, joints of the 22-joint body; SDF positive inside.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+from hoigen.pipeline.body.floor import FOLD_NONE
+from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle, two_bone_ik
+from hoigen.pipeline.body.skeleton_fit import FLOOR
+
+TOLERANCE = 0.01  # m inside that is left alone (as the push-out's)
+GAIN = 0.005  # m: a draw that clears less than this is not worth it
+DRAWS = np.arange(0.02, 0.201, 0.02)  # m along the floor, tried shortest first
+SPREAD, SIGMA = 9, 4.0  # frames of the draws' running maximum and their Gaussian
+FRACTIONS = np.array([0.25, 0.5, 0.75])  # the points of a bone that are tested
+BOX_PAD = 0.05  # m around the object's box where its field is read
+
+
+def _leg_depth(field, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray) -> np.ndarray:
+    """(F,) the deepest of a leg's knee and its thigh's and shin's points ((F, 3) joints each)."""
+    f = FRACTIONS[None, :, None]
+    thigh = hip[:, None] + f * (knee - hip)[:, None]  # (F, 3, 3)
+    shin = knee[:, None] + f * (ankle - knee)[:, None]
+    points = np.concatenate([thigh, knee[:, None], shin], axis=1)  # (F, 7, 3)
+    return np.maximum(field.depth_near(points, BOX_PAD).max(axis=1), -1.0)  # -inf far from the box
+
+
+def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
+    """(T, 22, 3) world positions with each seated leg that goes into ``field`` drawn in (module
+    docstring); the input is not changed."""
+    out = np.array(positions, dtype=np.float64)
+    for leg in LEGS:
+        hip, knee, ankle, toe = leg
+        length = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)
+        length += np.linalg.norm(out[:, ankle] - out[:, knee], axis=-1)  # (T,)
+        seated = np.flatnonzero((out[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6) < FOLD_NONE)
+        if len(seated) == 0:
+            continue
+        hp, kn, an = out[seated, hip], out[seated, knee], out[seated, ankle]
+        before = _leg_depth(field, hp, kn, an)  # (F,)
+        hot = before > TOLERANCE
+        if not hot.any():
+            continue
+        way = (hp - an) * [1.0, 0.0, 1.0]  # (F, 3) along the floor, toward below the hip
+        room = np.linalg.norm(way, axis=-1)
+        way /= np.maximum(room, 1e-9)[:, None]
+        best = np.zeros(len(seated))  # (F,) the chosen draw, metres
+        best_depth = before.copy()
+        for draw in DRAWS:
+            d = np.minimum(draw, room)  # never past the point below the hip
+            target = an + d[:, None] * way
+            depth = _leg_depth(field, hp, two_bone_ik(hp, kn, an, target), target)
+            # the shortest draw that clears; else the least deep one
+            take = hot & (best_depth > TOLERANCE) & (depth < best_depth)
+            best = np.where(take, d, best)
+            best_depth = np.where(take, depth, best_depth)
+        best[before - best_depth < GAIN] = 0.0
+        if not best.any():
+            continue
+        draw = np.zeros(len(out))
+        draw[seated] = best
+        draw = gaussian_filter1d(maximum_filter1d(draw, SPREAD), SIGMA)  # (T,)
+        frames = np.flatnonzero(draw > 1e-4)
+        shift = out[frames, hip] - out[frames, ankle]
+        shift[:, 1] = 0.0
+        room = np.linalg.norm(shift, axis=-1)  # (F,) never past the point below the hip
+        shift *= (np.minimum(draw[frames], room) / np.maximum(room, 1e-9))[:, None]
+        shift_ankle(out, frames, leg, shift)
+    return out

@@ -1,0 +1,53 @@
+"""The seated legs' feet drawn in where a thigh goes through the seat's front edge."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hoigen.geometry.object_field import ObjectField
+from hoigen.geometry.triangle_mesh import box
+from hoigen.pipeline.body.foot_cleanup import LEGS
+from hoigen.pipeline.body.seated_legs import TOLERANCE, _leg_depth, draw_in_feet
+
+# a seat block 0.45 m high, its front face at z = 0.25
+SEAT = ObjectField(box((0.6, 0.45, 0.55), (0.0, 0.225, -0.025)), resolution=0.02, margin=0.2)
+
+
+def _legs(hip_height: float, knee: tuple[float, float]) -> np.ndarray:
+    """(30, 22, 3): both legs with the hip at ``hip_height`` over z = 0, the knee at (y, z)."""
+    pos = np.zeros((30, 22, 3))
+    for (hip, kn, ankle, toe), x in zip(LEGS, (0.1, -0.1), strict=True):
+        pos[:, hip] = [x, hip_height, 0.0]
+        pos[:, kn] = [x, knee[0], knee[1]]
+        pos[:, ankle] = [x, 0.08, 0.55]
+        pos[:, toe] = [x, 0.02, 0.65]
+    return pos
+
+
+def test_a_thigh_through_the_seat_front_draws_its_foot_in_and_the_knee_rises():
+    pos = _legs(0.47, (0.38, 0.40))  # the knee hangs 7 cm below the seat: the thigh cuts its edge
+    hip, knee, ankle, toe = LEGS[0]
+    before = _leg_depth(SEAT, pos[:, hip], pos[:, knee], pos[:, ankle])
+    assert before.min() > 2 * TOLERANCE
+    out = draw_in_feet(pos, SEAT)
+    for hip, knee, ankle, toe in LEGS:
+        after = _leg_depth(SEAT, out[:, hip], out[:, knee], out[:, ankle])
+        assert after.max() <= TOLERANCE + 1e-6
+        assert np.all(out[:, knee, 1] > pos[:, knee, 1])  # the knee rose
+        np.testing.assert_allclose(out[:, ankle, 1], pos[:, ankle, 1])  # the foot stays on the floor
+        assert np.all(out[:, ankle, 2] < pos[:, ankle, 2])  # drawn in, toward below the hip
+        np.testing.assert_allclose(out[:, toe] - out[:, ankle], pos[:, toe] - pos[:, ankle])
+        for a, b in ((hip, knee), (knee, ankle)):  # bone lengths kept
+            np.testing.assert_allclose(
+                np.linalg.norm(out[:, b] - out[:, a], axis=-1), np.linalg.norm(pos[:, b] - pos[:, a], axis=-1)
+            )
+        np.testing.assert_array_equal(out[:, hip], pos[:, hip])
+
+
+def test_clear_and_standing_legs_are_left_alone():
+    clear = _legs(0.47, (0.50, 0.40))  # the knee over the seat's edge
+    np.testing.assert_array_equal(draw_in_feet(clear, SEAT), clear)
+    standing = _legs(0.95, (0.40, 0.1))  # a knee in the seat, but the hip high for the leg: not seated
+    hip, knee, ankle, _ = LEGS[0]
+    assert _leg_depth(SEAT, standing[:, hip], standing[:, knee], standing[:, ankle]).min() > TOLERANCE
+    np.testing.assert_array_equal(draw_in_feet(standing, SEAT), standing)

@@ -6,12 +6,13 @@ hangs below the seat's front edge and the thigh passes through the edge: the thi
 push-out cannot lift such a thigh: its hip hangs from the pelvis and its ankle stands on the floor,
 and a two-bone chain with both ends fixed only swivels. A person draws the feet in instead, and the
 knees rise. So, on each frame where a seated leg (hip height at most ``floor.FOLD_NONE`` of the hip ->
-knee -> ankle length) has a point of its thigh or shin more than ``TOLERANCE`` inside the object, the
-ankle and toe move along the floor toward the point below the hip by the shortest of ``DRAWS`` that
-leaves the leg's points no deeper than ``TOLERANCE`` (else by the one leaving them least deep, where
-that is at least ``GAIN`` less deep than before), the knee following by two-bone IK
-(``foot_cleanup.shift_ankle``). The draws are spread over time (a running maximum over ``SPREAD``
-frames, then a Gaussian of ``SIGMA`` frames) so that no frame jumps.
+knee -> ankle length, the thigh about level and the shin hanging, ``THIGH_LEVEL`` and ``SHIN_HANG``,
+its ankle within ``FOOT_DOWN`` of the floor) has a point of its thigh or shin
+more than ``TOLERANCE`` inside the object, the ankle and toe move along the floor toward the point
+below the hip by the shortest of ``DRAWS`` that leaves the leg's points no deeper than ``TOLERANCE``
+(else by the one leaving them least deep, where that is at least ``GAIN`` less deep than before),
+the knee following by two-bone IK (``foot_cleanup.shift_ankle``). The draws are spread over time (a
+running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA`` frames) so that no frame jumps.
 Conventions: world metres, +Y up, joints of the 22-joint body; SDF positive inside.
 """
 
@@ -30,6 +31,13 @@ DRAWS = np.arange(0.02, 0.201, 0.02)  # m along the floor, tried shortest first
 SPREAD, SIGMA = 9, 4.0  # frames of the draws' running maximum and their Gaussian
 FRACTIONS = np.array([0.25, 0.5, 0.75])  # the points of a bone that are tested
 BOX_PAD = 0.05  # m around the object's box where its field is read
+# m: an ankle this near the floor has its foot down (a lying leg's, on a sofa, is at the seat's height:
+# drawn in along the floor, a lying knee shot up 0.2 m in a frame)
+FOOT_DOWN = 0.25
+# a seated leg's thigh is about level (its knee within this share of its length above or below the
+# hip) and its shin hangs (the knee at least this share of the shin above the ankle): lying down onto
+# a sofa, the legs swing through its seat with the ankles still near the floor
+THIGH_LEVEL, SHIN_HANG = 0.5, 0.75
 
 
 def _leg_depth(field, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray) -> np.ndarray:
@@ -49,7 +57,13 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
         hip, knee, ankle, toe = leg
         length = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)
         length += np.linalg.norm(out[:, ankle] - out[:, knee], axis=-1)  # (T,)
-        seated = np.flatnonzero((out[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6) < FOLD_NONE)
+        low_hip = (out[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6) < FOLD_NONE
+        thigh = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)
+        shin = np.linalg.norm(out[:, ankle] - out[:, knee], axis=-1)
+        sitting = (np.abs(out[:, knee, 1] - out[:, hip, 1]) <= THIGH_LEVEL * thigh) & (
+            out[:, knee, 1] - out[:, ankle, 1] >= SHIN_HANG * shin
+        )  # (T,) the thigh about level, the shin hanging: not lying down or getting onto a sofa
+        seated = np.flatnonzero(low_hip & sitting & (out[:, ankle, 1] < FLOOR + FOOT_DOWN))  # (F,)
         if len(seated) == 0:
             continue
         hp, kn, an = out[seated, hip], out[seated, knee], out[seated, ankle]

@@ -51,3 +51,6 @@ def test_clear_and_standing_legs_are_left_alone():
     hip, knee, ankle, _ = LEGS[0]
     assert _leg_depth(SEAT, standing[:, hip], standing[:, knee], standing[:, ankle]).min() > TOLERANCE
     np.testing.assert_array_equal(draw_in_feet(standing, SEAT), standing)
+    swinging = _legs(0.47, (0.38, 0.40))  # through the edge, but the feet swing 3 cm a frame (lying down)
+    swinging[:, [3, 4, 7, 8], 0] += 0.03 * np.arange(30)[:, None]
+    np.testing.assert_array_equal(draw_in_feet(swinging, SEAT), swinging)

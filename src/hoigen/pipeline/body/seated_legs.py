@@ -6,13 +6,13 @@ hangs below the seat's front edge and the thigh passes through the edge: the thi
 push-out cannot lift such a thigh: its hip hangs from the pelvis and its ankle stands on the floor,
 and a two-bone chain with both ends fixed only swivels. A person draws the feet in instead, and the
 knees rise. So, on each frame where a seated leg (hip height at most ``floor.FOLD_NONE`` of the hip ->
-knee -> ankle length, the thigh about level and the shin hanging, ``THIGH_LEVEL`` and ``SHIN_HANG``,
-its ankle within ``FOOT_DOWN`` of the floor) has a point of its thigh or shin
-more than ``TOLERANCE`` inside the object, the ankle and toe move along the floor toward the point
-below the hip by the shortest of ``DRAWS`` that leaves the leg's points no deeper than ``TOLERANCE``
-(else by the one leaving them least deep, where that is at least ``GAIN`` less deep than before),
-the knee following by two-bone IK (``foot_cleanup.shift_ankle``). The draws are spread over time (a
-running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA`` frames) so that no frame jumps.
+knee -> ankle length, its ankle within ``FOOT_DOWN`` of the floor and still, ``STILL``) has a point
+of its thigh or shin more than ``TOLERANCE`` inside the object, the ankle and toe move along the
+floor toward the point below the hip by the shortest of ``DRAWS`` that leaves the leg's points no
+deeper than ``TOLERANCE`` (else by the one leaving them least deep, where that is at least ``GAIN``
+less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_ankle``). The draws
+are spread over time (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
+frames) so that no frame jumps.
 Conventions: world metres, +Y up, joints of the 22-joint body; SDF positive inside.
 """
 
@@ -34,10 +34,10 @@ BOX_PAD = 0.05  # m around the object's box where its field is read
 # m: an ankle this near the floor has its foot down (a lying leg's, on a sofa, is at the seat's height:
 # drawn in along the floor, a lying knee shot up 0.2 m in a frame)
 FOOT_DOWN = 0.25
-# a seated leg's thigh is about level (its knee within this share of its length above or below the
-# hip) and its shin hangs (the knee at least this share of the shin above the ankle): lying down onto
-# a sofa, the legs swing through its seat with the ankles still near the floor
-THIGH_LEVEL, SHIN_HANG = 0.5, 0.75
+# m a frame: a seated foot is still (its ankle slower than this, 0.45 m/s, over ``SPREAD`` frames).
+# Lying down onto a sofa, the legs swing through its seat with the ankles still near the floor:
+# drawn in, a knee shot up 0.2-0.6 m in a frame
+STILL = 0.015
 
 
 def _leg_depth(field, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray) -> np.ndarray:
@@ -58,12 +58,9 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
         length = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)
         length += np.linalg.norm(out[:, ankle] - out[:, knee], axis=-1)  # (T,)
         low_hip = (out[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6) < FOLD_NONE
-        thigh = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)
-        shin = np.linalg.norm(out[:, ankle] - out[:, knee], axis=-1)
-        sitting = (np.abs(out[:, knee, 1] - out[:, hip, 1]) <= THIGH_LEVEL * thigh) & (
-            out[:, knee, 1] - out[:, ankle, 1] >= SHIN_HANG * shin
-        )  # (T,) the thigh about level, the shin hanging: not lying down or getting onto a sofa
-        seated = np.flatnonzero(low_hip & sitting & (out[:, ankle, 1] < FLOOR + FOOT_DOWN))  # (F,)
+        speed = np.linalg.norm(np.gradient(out[:, ankle], axis=0), axis=-1)  # (T,) m a frame
+        still = maximum_filter1d(speed, SPREAD) < STILL  # (T,) not swinging, about now
+        seated = np.flatnonzero(low_hip & still & (out[:, ankle, 1] < FLOOR + FOOT_DOWN))  # (F,)
         if len(seated) == 0:
             continue
         hp, kn, an = out[seated, hip], out[seated, knee], out[seated, ankle]

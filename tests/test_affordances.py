@@ -73,11 +73,15 @@ def _yaw_deg(a) -> float:
 
 
 def test_chair_seat_known_answer(room):
-    """The free chair: pelvis 0.1 m over its 0.45 m seat, 2 cm in front of the seat centre (half the
-    0.41 m depth from the front edge), facing its front at 30 degrees, with a backrest."""
+    """The free chair: pelvis 0.1 m over its 0.45 m seat, sat back (a single seat with a backrest),
+    ``DEEP_BACK`` in front of the backrest's face 0.185 m behind the seat's centre, facing its front
+    at 30 degrees, with a backrest."""
+    from hoigen.geometry.goal_finder import DEEP_BACK
+
     mesh, ranges, found = room
     yaw = np.deg2rad(CHAIR_YAW)
-    expected = np.array([CHAIR_AT[0] + 0.02 * np.sin(yaw), 0.55, CHAIR_AT[1] + 0.02 * np.cos(yaw)])
+    ahead = DEEP_BACK - 0.185  # m along the chair's front from the seat's centre
+    expected = np.array([CHAIR_AT[0] + ahead * np.sin(yaw), 0.55, CHAIR_AT[1] + ahead * np.cos(yaw)])
     best = next(a for a in found.of("sit") if np.linalg.norm(a.position - expected) < 0.1)  # its best
     assert best.position == pytest.approx(expected, abs=0.03)
     assert _yaw_deg(best) == pytest.approx(CHAIR_YAW, abs=2.0)

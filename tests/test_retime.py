@@ -101,8 +101,8 @@ def test_a_finished_body_that_still_pops_is_retimed_again_on_its_own_steps():
 def test_a_finished_body_that_still_rises_too_fast_is_retimed_again_on_its_own_pelvis():
     """Calm features, but the finished body's pelvis rises 0.45 m in 10 frames (1.35 m/s): retimed
     again until it rises at about ``PELVIS_SPEED``; the frames before are kept."""
+    from hoigen.data.skeleton import pelvis_rise
     from hoigen.pipeline.engine.retime import PELVIS_SPEED, SHOWN_RISE, again_where_quick
-    from hoigen.pipeline.plausibility import pelvis_rise
 
     height = np.full(100, 0.5)
     roots, poses, states = sample(height)

@@ -376,6 +376,17 @@ def joint_steps(positions: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)
 
 
+RISE_WINDOW = 5  # frames of the pelvis's vertical speed
+
+
+def pelvis_rise(height: np.ndarray, fps: float) -> float:
+    """The fastest vertical move (m/s, up or down) of a pelvis height track (T,) over ``RISE_WINDOW``
+    frames."""
+    if len(height) <= RISE_WINDOW:
+        return 0.0
+    return float(np.abs(height[RISE_WINDOW:] - height[:-RISE_WINDOW]).max() / RISE_WINDOW * fps)
+
+
 def body_points(
     positions: np.ndarray, points: Literal["joints", "joints+bones"] = "joints+bones", bone_points: int = 3
 ) -> np.ndarray:

@@ -27,7 +27,7 @@ Per sample and target (``measures``):
   held, over that time);
 - ``still_walk_s``: the longest stretch labelled Walk with the root slower than 0.1 m/s and turning
   slower than 15 degrees/s (standing still; turning on the spot to sit down is not);
-- ``pelvis_rise_mps``: the fastest vertical pelvis move, up or down, over ``RISE_WINDOW`` frames
+- ``pelvis_rise_mps``: the fastest vertical pelvis move, up or down, over ``skeleton.RISE_WINDOW`` frames
   (sitting down and getting up; the real clips: at most 0.74 m/s).
 """
 
@@ -39,7 +39,7 @@ import numpy as np
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
-from hoigen.data.skeleton import HEAD, NECK, PELVIS, body_points, joint_steps
+from hoigen.data.skeleton import HEAD, NECK, PELVIS, body_points, joint_steps, pelvis_rise
 from hoigen.pipeline.body.foot_cleanup import contact_runs
 
 WALK, RUN = 1, 2
@@ -52,7 +52,6 @@ STILL_SPEED = 0.1  # m/s
 STILL_TURN = 15.0  # degrees/s
 SPEED_WINDOW = 5  # frames each side of the root speed's moving average
 SETTLE_SECONDS = 0.5  # the hold's first and last half second are the sit-down and the get-up
-RISE_WINDOW = 5  # frames of the pelvis's vertical speed
 SAME_SEAT = 0.15  # m: goals this much farther than the nearest are the same seat facing another way
 CLEARANCE_ABOVE = 0.15  # m: a seat surface this far above a held pelvis is one it sank into
 # a lie whose held torso stays nearer vertical than this sits (the real lying clips: 64 degrees or more)
@@ -151,14 +150,6 @@ def surface_below(mesh, point: np.ndarray, above: float = CLEARANCE_ABOVE) -> fl
     y = (1 - u - w) * tri[:, 0, 1] + u * tri[:, 1, 1] + w * tri[:, 2, 1]  # (F,)
     y = y[hit & (y <= point[1] + above)]
     return float(y.max()) if len(y) else float("nan")
-
-
-def pelvis_rise(height: np.ndarray, fps: float) -> float:
-    """The fastest vertical move (m/s, up or down) of a pelvis height track (T,) over ``RISE_WINDOW``
-    frames."""
-    if len(height) <= RISE_WINDOW:
-        return 0.0
-    return float(np.abs(height[RISE_WINDOW:] - height[:-RISE_WINDOW]).max() / RISE_WINDOW * fps)
 
 
 def _window_mean(v: np.ndarray) -> np.ndarray:

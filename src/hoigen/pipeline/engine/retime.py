@@ -24,13 +24,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from hoigen.data.skeleton import joint_steps
+from hoigen.data.skeleton import joint_steps, pelvis_rise
 from hoigen.data.windows import FPS
 from hoigen.geometry import planar
 from hoigen.pipeline.body.floor import onto_floor
 from hoigen.pipeline.body.foot_cleanup import contact_runs
 from hoigen.pipeline.body.skeleton_fit import fit_skeleton, lift_above_floor, unpack_pose
-from hoigen.pipeline.plausibility import pelvis_rise
 
 # m/s: the clips' fastest rise is 0.74, their fastest drop 0.65; at 0.6 the shown body still rose at
 # 0.75-1.1 on 14 % of the unseen-furniture samples (the push-out and the foot lock come after)
@@ -45,7 +44,7 @@ SHOWN_STEP = 0.10
 # the finished body is retimed on its own steps at most this many times: a body made again after one
 # pass still stepped 0.13-0.14 m elsewhere on 2 of 432 unseen-furniture samples
 AGAIN_PASSES = 3
-# m/s over ``plausibility.RISE_WINDOW`` frames: a finished body whose pelvis rises or sinks faster
+# m/s over ``skeleton.RISE_WINDOW`` frames: a finished body whose pelvis rises or sinks faster
 # than this is retimed once more on its own pelvis (``again_where_quick``). A stand-up infilled at
 # 2-3 m/s is slowed at most ``MAX_STRETCH`` times by the first pass: it was still shown rising at
 # 0.75-1.1 m/s on 26 of 432 unseen-furniture samples (the clips' fastest: 0.74)

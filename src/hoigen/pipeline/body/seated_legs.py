@@ -31,8 +31,8 @@ DRAWS = np.arange(0.02, 0.201, 0.02)  # m along the floor, tried shortest first
 SPREAD, SIGMA = 9, 4.0  # frames of the draws' running maximum and their Gaussian
 FRACTIONS = np.array([0.25, 0.5, 0.75])  # the points of a bone that are tested
 BOX_PAD = 0.05  # m around the object's box where its field is read
-# m: an ankle this near the floor has its foot down (a lying leg's, on a sofa, is at the seat's height:
-# drawn in along the floor, a lying knee shot up 0.2 m in a frame)
+# m: an ankle this near the floor has its foot down (a leg resting along a sofa's seat has its ankle
+# at the seat's height: there is no floor to draw it along)
 FOOT_DOWN = 0.25
 # m a frame: a seated foot is still (its ankle slower than this, 0.45 m/s, over ``SPREAD`` frames).
 # Lying down onto a sofa, the legs swing through its seat with the ankles still near the floor:
@@ -53,6 +53,8 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
     """(T, 22, 3) world positions with each seated leg that goes into ``field`` drawn in (module
     docstring); the input is not changed."""
     out = np.array(positions, dtype=np.float64)
+    if len(out) < 2:  # no speed to tell a still foot by
+        return out
     for leg in LEGS:
         hip, knee, ankle, toe = leg
         length = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)

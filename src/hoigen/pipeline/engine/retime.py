@@ -104,14 +104,15 @@ def slow_fast_steps(
         world = onto_floor(*fit_skeleton(pos, rot, offsets), offsets)[0]
     step = joint_steps(world)  # (T - 1,)
     height = world[:, 0, 1]  # (T,)
+    must = None  # (T - 1,) the finished body's steps that must slow
     if shown is not None:
-        step = np.maximum(step, joint_steps(shown))
+        shown_step = joint_steps(shown)  # (T - 1,)
+        step, must = np.maximum(step, shown_step), shown_step > SHOWN_STEP
         height = np.stack([height, shown[:, 0, 1]])  # (2, T)
     kept = np.zeros(t_len - 1, bool)
     for name, (a, b) in phases.items():  # a hold lasts what was asked (``hold_seconds``)
         if name.startswith("interaction"):
             kept[a:b] = True
-    must = None if shown is None else joint_steps(shown) > SHOWN_STEP  # (T - 1,)
     d = durations(height, step, kept, must)
     if np.all(d == 1.0):
         return roots, poses, states, phases

@@ -3,7 +3,7 @@ Table 6) and the ``no-milestones`` ablation (a straight line).
 
 The path runs from the start to an approach point 0.6 m in front of the goal (the goal itself lies on
 the object), then to the goal. ``astar`` plans it on a 5 cm floor occupancy map of the object (solid
-between 5 cm and 1.6 m above the floor, grown by a 0.3 m body radius), 8-connected, Euclidean
+between 5 cm and 1.6 m above the floor, grown by a 0.4 m body radius), 8-connected, Euclidean
 heuristic; the straight line ignores the object. Milestones are spaced by the distance walked in 60
 frames at ``SPEED`` (0.9 m/s, under the SAMP clips' fastest 0.99 m/s); headings follow the path, the
 last milestone is the goal. Their states carry Walk weights (the goal action at the last) and no
@@ -40,7 +40,10 @@ from hoigen.pipeline.engine.chain import (
 )
 
 CELL = 0.05
-BODY_RADIUS = 0.3
+# m: a walk's root keeps this far from every object. The legs swing 0.3-0.4 m ahead of the root, and
+# the milestones' chords cut the route's corners: at 0.3 the walk grazed the target (a knee or foot
+# 5-9 cm in for 1-10 frames) on 10 % of the unseen-furniture samples, at 0.4 on 7.6 %
+BODY_RADIUS = 0.4
 APPROACH = 0.6
 SPEED = 0.9  # m/s: the SAMP clips' root peaks at 0.80 m/s (median) to 0.99 (their fastest)
 NEAR_METRES = 3.5  # the last part of a leg that the milestone DDPM samples (its data: <= ~4 m)

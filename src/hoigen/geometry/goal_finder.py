@@ -341,8 +341,8 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
     small_top = (depth <= SMALL_TOP) & (b < 0.25)
     s = np.where(small_top, np.minimum(0.5 * depth, MAX_SETBACK), s_back)
     #    a single seat with a backrest (a chair, an armchair) is sat back, DEEP_BACK from its back end
-    across = np.stack([-d[:, 1], d[:, 0]], axis=-1)  # (M, 2) d turned 90 degrees
-    width = sum(np.minimum(_march(grid, seat, p, m, h, spec.tolerance, 1.0), 1.0) for m in (across, -across))
+    n = np.stack([-d[:, 1], d[:, 0]], axis=-1)  # (M, 2) d turned 90 degrees
+    width = sum(np.minimum(_march(grid, seat, p, m, h, spec.tolerance, 1.0), 1.0) for m in (n, -n))  # (M,)
     single = (b >= 0.5) & (width < SINGLE_SEAT)
     s_single = np.clip(depth - DEEP_BACK, s, MAX_SETBACK)
     #    ... where the seat under the thighs is no higher than under the pelvis (a seat rising to a
@@ -354,8 +354,8 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
     if deep:
         back = (b >= 0.5) & (depth - DEEP_BACK > s + 0.1)  # else the first one is as good
         s = np.concatenate([s, (depth - DEEP_BACK)[back]])
-        p, d, h, e, b, depth, diagonal, oblique = (
-            np.concatenate([x, x[back]]) for x in (p, d, h, e, b, depth, diagonal, oblique)
+        p, d, n, h, e, b, depth, diagonal, oblique = (
+            np.concatenate([x, x[back]]) for x in (p, d, n, h, e, b, depth, diagonal, oblique)
         )
     p = p + (e - s)[:, None] * d
     h = _smoothed_height(grid, seat, p, h, spec.tolerance)
@@ -374,7 +374,6 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
         np.full_like(h, grid.floor + 0.15),
         h - 0.1,
     )
-    n = np.stack([-d[:, 1], d[:, 0]], axis=-1)  # (M, 2) d turned 90 degrees
     left = np.minimum(_march(grid, seat, p, n, h, spec.tolerance, 1.0), 1.0)
     right = np.minimum(_march(grid, seat, p, -n, h, spec.tolerance, 1.0), 1.0)
     room = np.minimum(left, right)

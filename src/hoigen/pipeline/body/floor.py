@@ -23,13 +23,20 @@ from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton, lift_above_fl
 FOLD_FULL, FOLD_NONE = 0.7, 0.85  # hip height over leg length: a seated leg folds fully .. not at all
 
 
+def hip_height_ratio(positions: np.ndarray, leg: tuple[int, int, int, int]) -> np.ndarray:
+    """(T,) a leg's hip height above ``FLOOR`` over its hip -> knee -> ankle length, of (T, 22, 3)
+    positions: at most ``FOLD_NONE`` for a seated leg."""
+    hip, knee, ankle, _ = leg
+    length = np.linalg.norm(positions[:, knee] - positions[:, hip], axis=-1)
+    length += np.linalg.norm(positions[:, ankle] - positions[:, knee], axis=-1)  # (T,)
+    return (positions[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6)
+
+
 def fold_seated_legs(positions: np.ndarray) -> np.ndarray:
     """(T, 22, 3) world positions with each seated leg's foot raised onto the floor (module docstring)."""
     out = positions.copy()
     for hip, knee, ankle, toe in LEGS:
-        length = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)
-        length += np.linalg.norm(out[:, ankle] - out[:, knee], axis=-1)  # (T,) hip -> knee -> ankle
-        ratio = (out[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6)  # (T,)
+        ratio = hip_height_ratio(out, (hip, knee, ankle, toe))  # (T,)
         weight = np.clip((FOLD_NONE - ratio) / (FOLD_NONE - FOLD_FULL), 0.0, 1.0)
         depth = np.maximum(FLOOR - np.minimum(out[:, ankle, 1], out[:, toe, 1]), 0.0)  # (T,) under the floor
         lift = weight * depth

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from hoigen.pipeline.body.floor import FOLD_NONE
+from hoigen.pipeline.body.floor import FOLD_NONE, hip_height_ratio
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle, two_bone_ik
 from hoigen.pipeline.body.skeleton_fit import FLOOR
 
@@ -57,37 +57,36 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
         return out
     for leg in LEGS:
         hip, knee, ankle, toe = leg
-        length = np.linalg.norm(out[:, knee] - out[:, hip], axis=-1)
-        length += np.linalg.norm(out[:, ankle] - out[:, knee], axis=-1)  # (T,)
-        low_hip = (out[:, hip, 1] - FLOOR) / np.maximum(length, 1e-6) < FOLD_NONE
+        low_hip = hip_height_ratio(out, leg) < FOLD_NONE  # (T,)
         speed = np.linalg.norm(np.gradient(out[:, ankle], axis=0), axis=-1)  # (T,) m a frame
         still = maximum_filter1d(speed, SPREAD) < STILL  # (T,) not swinging, about now
         seated = np.flatnonzero(low_hip & still & (out[:, ankle, 1] < FLOOR + FOOT_DOWN))  # (F,)
         if len(seated) == 0:
             continue
-        hp, kn, an = out[seated, hip], out[seated, knee], out[seated, ankle]
-        before = _leg_depth(field, hp, kn, an)  # (F,)
-        hot = before > TOLERANCE
-        if not hot.any():
+        before = _leg_depth(field, out[seated, hip], out[seated, knee], out[seated, ankle])  # (F,)
+        hot = seated[before > TOLERANCE]  # (H,) the frames to draw in
+        if len(hot) == 0:
             continue
-        way = (hp - an) * [1.0, 0.0, 1.0]  # (F, 3) along the floor, toward below the hip
+        before = before[before > TOLERANCE]
+        hp, kn, an = out[hot, hip], out[hot, knee], out[hot, ankle]
+        way = (hp - an) * [1.0, 0.0, 1.0]  # (H, 3) along the floor, toward below the hip
         room = np.linalg.norm(way, axis=-1)
         way /= np.maximum(room, 1e-9)[:, None]
-        best = np.zeros(len(seated))  # (F,) the chosen draw, metres
+        best = np.zeros(len(hot))  # (H,) the chosen draw, metres
         best_depth = before.copy()
         for draw in DRAWS:
             d = np.minimum(draw, room)  # never past the point below the hip
             target = an + d[:, None] * way
             depth = _leg_depth(field, hp, two_bone_ik(hp, kn, an, target), target)
             # the shortest draw that clears; else the least deep one
-            take = hot & (best_depth > TOLERANCE) & (depth < best_depth)
+            take = (best_depth > TOLERANCE) & (depth < best_depth)
             best = np.where(take, d, best)
             best_depth = np.where(take, depth, best_depth)
         best[before - best_depth < GAIN] = 0.0
         if not best.any():
             continue
         draw = np.zeros(len(out))
-        draw[seated] = best
+        draw[hot] = best
         draw = gaussian_filter1d(maximum_filter1d(draw, SPREAD), SIGMA)  # (T,)
         frames = np.flatnonzero(draw > 1e-4)
         shift = out[frames, hip] - out[frames, ankle]

@@ -48,9 +48,14 @@ UPPER = np.array([sk.SPINE1, sk.SPINE2, sk.SPINE3, sk.NECK, sk.HEAD, sk.LEFT_COL
 BACK = np.array([sk.SPINE2, sk.SPINE3, sk.NECK])  # the joints whose back rests on a backrest
 
 
+def _torso(pose: np.ndarray) -> np.ndarray:
+    """(K, 3) the pelvis -> neck line of poses (K, 22, 12), in their root frames."""
+    return pose[:, sk.NECK, :3] - pose[:, sk.PELVIS, :3]
+
+
 def torso_pitch(pose: np.ndarray) -> np.ndarray:
     """(K,) radians the pelvis -> neck line leans forward from vertical; pose (K, 22, 12)."""
-    t = pose[:, sk.NECK, :3] - pose[:, sk.PELVIS, :3]
+    t = _torso(pose)
     return np.arctan2(t[:, 2], t[:, 1])
 
 
@@ -80,7 +85,7 @@ def tilt(pose: np.ndarray, angle: np.ndarray, axis: np.ndarray) -> np.ndarray:
 def _lowering_axis(pose: np.ndarray) -> np.ndarray:
     """(K, 3) the axis about which a positive turn lowers the torso (K, 22, 12) towards the floor
     direction it leans to: up x its horizontal direction."""
-    t = pose[:, sk.NECK, :3] - pose[:, sk.PELVIS, :3]
+    t = _torso(pose)
     h = t * [1.0, 0.0, 1.0]
     h /= np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-9)
     return np.cross([0.0, 1.0, 0.0], h)
@@ -88,14 +93,14 @@ def _lowering_axis(pose: np.ndarray) -> np.ndarray:
 
 def _from_vertical(pose: np.ndarray) -> np.ndarray:
     """(K,) radians of the pelvis -> neck line from vertical."""
-    t = pose[:, sk.NECK, :3] - pose[:, sk.PELVIS, :3]
+    t = _torso(pose)
     return np.arctan2(np.linalg.norm(t[:, [0, 2]], axis=-1), t[:, 1])
 
 
 def _back_points(pose: np.ndarray) -> np.ndarray:
     """(K, 3, 3) points on the back's surface behind the ``BACK`` joints, in the root frame: the side of
     the torso that faces down (a body leaning back or lying on its back)."""
-    t = pose[:, sk.NECK, :3] - pose[:, sk.PELVIS, :3]
+    t = _torso(pose)
     t /= np.linalg.norm(t, axis=-1, keepdims=True)
     down = np.array([0.0, -1.0, 0.0]) - (-t[:, 1:2]) * t  # -up less its part along the torso
     down /= np.maximum(np.linalg.norm(down, axis=-1, keepdims=True), 1e-9)

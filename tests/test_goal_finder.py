@@ -181,6 +181,18 @@ def test_a_near_square_double_bed_is_lain_along_its_length():
     assert all(abs(g.forward[2]) > 0.99 for g in goals if g.score >= 0.75 * best)
 
 
+def test_a_square_bed_is_lain_toward_its_headboard():
+    """A 1.9 x 1.95 m bed with a headboard at -Z: across it (open at both ends) a person fits as well
+    as along it, but the headboard marks the length; every goal offered lies along z. Without the
+    headboard the across lie is offered too."""
+    mattress = _box((1.9, 0.5, 1.95), (0.0, 0.25, 0.0))
+    for headboard, along_only in ((True, True), (False, False)):
+        parts = [mattress] + ([_box((1.9, 1.0, 0.06), (0.0, 0.5, -1.005))] if headboard else [])
+        goals = find_goals(trimesh.util.concatenate(parts), "lie")
+        offered = [g for g in goals if g.score >= 0.75 * goals[0].score]
+        assert all(abs(g.forward[2]) > 0.99 for g in offered) == along_only
+
+
 def test_a_lying_goal_pose_across_its_root_is_turned_along_the_bed():
     """A goal pose lying across its root heading (head to the root's left), on a bed along z whose
     goal faces +z (head end at -z): the root turns so the body lies along z, head toward -z; the

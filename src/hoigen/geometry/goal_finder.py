@@ -85,6 +85,11 @@ LIE_HEAD_SHIFT = 0.1  # pelvis shift from the centre of the lying surface toward
 # lie scored 1.85 against 2.1 and went to half the samples (feet over the edge). An axis shorter than
 # the width across it loses up to ACROSS_PENALTY, in full when the width is ACROSS_RAMP longer
 ACROSS_PENALTY, ACROSS_RAMP = 1.0, 0.2
+# ... nor across a headboard's axis: on a 1.82 x 1.97 m train double bed the across lie (open at both
+# ends) scored 1.94 against 2.14 along it and went to half the samples. Tall geometry (0.15-1.5 m
+# over the surface) beyond one end on this more of the fraction than beyond the other is a headboard;
+# an end with less than OPEN_END of it is open. The across lie loses ACROSS_PENALTY
+HEADBOARD, OPEN_END = 0.3, 0.05
 # a seat that runs on ahead further than it is wide by more than LONG_SLACK (a bench or an aerobic
 # step along its length) leaves the shins no room to hang: the feet end up under the seat. The SAMP
 # clips sit across such a step (8 of 8 reebokstep clips face across it); the heading loses up to
@@ -417,7 +422,7 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
 def _lie_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
     """(M, 2) local pelvis xz, (M,) surface height, (M, 2) forward, (M,) score and (M,) zeros (no backrest)
     of every valid lie."""
-    ps, hs, ds, ss = [], [], [], []
+    ps, hs, ds, ss, ends_tall = [], [], [], [], []
     for along_x in (True, False):
         cells = _candidates(grid, seat, spec, along_x)
         if len(cells) == 0:
@@ -462,9 +467,20 @@ def _lie_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):
         hs += [h, h[unsure]]
         ds += [-head, head[unsure]]
         ss += [score, score[unsure] - 0.4 * confidence[unsure] - 0.01]
+        tall = np.stack([tall_pos, tall_neg], axis=-1)  # (M, 2) both ends
+        ends_tall += [tall, tall[unsure]]
     if not ps:
         return np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0)
     s = np.concatenate(ss)
+    # 4. a headboard (tall geometry beyond one end only) marks the bed's length: a lie along the other
+    # axis, with both its ends open, lies across the bed
+    tall, d = np.concatenate(ends_tall), np.concatenate(ds)
+    along_x = np.abs(d[:, 0]) > 0.5
+    headboard = np.abs(tall[:, 0] - tall[:, 1]) >= HEADBOARD
+    open_ends = tall.max(axis=1) < OPEN_END
+    for axis in (True, False):
+        if (headboard & (along_x != axis)).any():
+            s = np.where((along_x == axis) & open_ends, s - ACROSS_PENALTY, s)
     return np.concatenate(ps), np.concatenate(hs), np.concatenate(ds), s, np.zeros_like(s)
 
 

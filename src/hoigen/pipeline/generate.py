@@ -32,6 +32,7 @@ from hoigen.pipeline.body.skeleton_fit import fit_skeleton, unpack_pose
 from hoigen.pipeline.engine import chain
 from hoigen.pipeline.engine.ablations import chains_for
 from hoigen.pipeline.engine.goal import ChosenGoal, align_lying, choose_goals
+from hoigen.pipeline.engine.lie_axis import goal_line
 from hoigen.pipeline.engine.retime import AGAIN_PASSES, again_where_quick
 from hoigen.pipeline.engine.scene import MAP_MARGIN, Scene, build_scene, check_point, goal_admissible
 from hoigen.pipeline.request import Request, placed
@@ -224,7 +225,7 @@ def generate(req: Request, w: ChainWeights, prepared: Prepared | None = None) ->
     job = _Job(req, w, ctx, _chain(req), timer, targets(req, prepared))
     task_goals, goal_poses = _goals(job, np.random.default_rng(req.sampling.seed))
     parts, spans, leaves = _walks(job, task_goals, goal_poses)
-    features = _features(job, parts, spans, task_goals)
+    features = _features(job, parts, spans, task_goals, goal_poses)
     phases = [phase_names(spans[i], leaves[i]) for i in range(req.samples)]
     method, k, tasks = job.method, req.samples, job.tasks
     if method.retime is not None:
@@ -345,22 +346,24 @@ def _walks(job: _Job, task_goals, goal_poses) -> tuple[list[list], list[list[Tas
     return parts, spans, leaves
 
 
-def _features(job: _Job, parts, spans, task_goals) -> list[tuple[np.ndarray, ...]]:
+def _features(job: _Job, parts, spans, task_goals, goal_poses) -> list[tuple[np.ndarray, ...]]:
     """Per sample (roots (T, 4), poses (T, 264), states (T, 122)), its parts joined, each task's
-    seated frames at its goal's height (``Chain.settle``), leaning on their support (``Chain.lean``)."""
+    seated frames at its goal's height (``Chain.settle``), leaning on their support (``Chain.lean``),
+    a lying body along its goal pose (``Chain.lie_line``)."""
     features = []
+    method = job.method
     for i in range(job.req.samples):
         roots, poses, states = (np.concatenate([x[c] for x in parts[i]]) for c in range(3))
-        for t, goals, span in zip(job.tasks, task_goals, spans[i], strict=True):
-            if job.method.settle is not None:
+        for t, goals, goal_pose, span in zip(job.tasks, task_goals, goal_poses, spans[i], strict=True):
+            action, first, hold = ACTION_INDEX[t.action], span.approach[0], span.interaction
+            if method.settle is not None:
                 height = float(goals[i].position[1])
-                poses = job.method.settle(
-                    poses, states, span.approach[0], span.interaction, height, ACTION_INDEX[t.action]
-                )
-            if job.method.lean is not None:
-                poses = job.method.lean(
-                    roots, poses, states, span.approach[0], span.interaction, ACTION_INDEX[t.action], t.field
-                )
+                poses = method.settle(poses, states, first, hold, height, action)
+            if method.lean is not None:
+                poses = method.lean(roots, poses, states, first, hold, action, t.field)
+            if method.lie_line is not None:
+                line = goal_line(goals[i].root, goal_pose[i])
+                poses = method.lie_line(roots, poses, states, first, hold, action, line)
         features.append((roots, poses, states))
     return features
 

@@ -62,6 +62,7 @@ from hoigen.pipeline.engine.chain import (
     trajectory_milestone_states,
 )
 from hoigen.pipeline.engine.gait import gait_stage
+from hoigen.pipeline.engine.lie_axis import turn_along
 from hoigen.pipeline.engine.path_milestones import (
     clean_labels,
     clean_milestones,
@@ -135,6 +136,7 @@ HGHOI = Chain(  # ours
     gait=gait_stage,
     settle=settle_on_goal,
     lean=lean_on_support,
+    lie_line=turn_along,
     retime=slow_fast_steps,
     refine=fit_clear,
     feet=lock_and_fit,
@@ -161,6 +163,7 @@ CHAINS: dict[str, Chain] = {
     "no-walk-off": replace(HGHOI, milestones=milestones_over_object),
     "no-edge-sit": replace(HGHOI, milestones=walked_milestones),
     "no-back-support": replace(HGHOI, lean=None),
+    "no-lie-line": replace(HGHOI, lie_line=None),
     "hoigen-paths": SCENE,  # the scene chain on one object: no path across it, beds from the side
 }
 # the methods of a room (hoigen.eval.scenes): ours keeps clear of the other objects; no-obstacles

@@ -22,6 +22,8 @@ from scipy.ndimage import gaussian_filter1d
 
 from hoigen.data import features as F
 from hoigen.data import windows as W
+from hoigen.data.clips import LIEDOWN
+from hoigen.data.skeleton import NECK, PELVIS
 from hoigen.diffusion import SamplingOptions
 from hoigen.diffusion.sampling import eval_mode, sample, use_bf16
 from hoigen.geometry import planar
@@ -142,25 +144,39 @@ def one_hot(action: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- goal pose
+# a goal pose for lying whose torso is nearer vertical than this sits: the real lying clips hold
+# theirs 64-91 degrees from vertical (the furniture benchmark's real rows). The code prior drew such
+# a sitting pose (torso 10-55 degrees) for about 1 lie goal in 5 on the train and development lie
+# objects, and the motion then never lay down (torso 7-55 degrees) or lay askew (axis 12-85 degrees)
+LYING_TORSO_DEGREES = 64.0
+LIE_DRAWS = 8  # draws per lie goal at most; the most lying one is kept
+
+
 def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray, action: int) -> np.ndarray:
     """Goal poses (K, 264) in their goal root frames (2.9 step 2).
 
     goal_root : (K, 4) world; goal_height : (K,) pelvis heights of the goals, metres.
 
     The code prior samples 6 part codes from the goal cylinder and the action, the VQ-VAE decodes
-    them; then the pelvis height is averaged with the goal's and the body lifted so that both feet
-    are at least 2 cm above the floor; velocities are zeroed (a held pose).
+    them (a lie's pose is drawn again, up to ``LIE_DRAWS`` times, while its torso stays nearer
+    vertical than ``LYING_TORSO_DEGREES``); then the pelvis height is averaged with the goal's and the
+    body lifted so that both feet are at least 2 cm above the floor; velocities are zeroed (a held pose).
     """
-    w = ctx.weights
-    prior, vq = w["goalpose-prior"], w["goalpose-vqvae"]
     k = len(goal_root)
     _, cyl = sense(ctx.field, goal_root)  # (K, 315)
-    cyl_z = prior.stats["cylinder"].z(cyl)
+    cyl_z = ctx.weights["goalpose-prior"].stats["cylinder"].z(cyl)
     act = np.repeat(one_hot(action)[None], k, 0)
-    with torch.inference_mode():
-        codes = prior.model.sample(to_tensor(cyl_z, w), to_tensor(act, w), generator=ctx.sampling.generator)
-        pose_z, _ = vq.model.decode(codes)  # the decoded contacts are not used downstream
-    pose = vq.stats["pose"].unz(to_numpy(pose_z)).reshape(k, 22, 12)
+    pose = _draw_goal_poses(ctx, cyl_z, act)
+    if action == LIEDOWN:  # a sitting pose drawn for a lie is drawn again
+        tilt = torso_tilt(pose)
+        for _ in range(LIE_DRAWS - 1):
+            again = np.flatnonzero(tilt < LYING_TORSO_DEGREES)
+            if len(again) == 0:
+                break
+            drawn = _draw_goal_poses(ctx, cyl_z[again], act[again])
+            t = torso_tilt(drawn)
+            better = t > tilt[again]
+            pose[again[better]], tilt[again[better]] = drawn[better], t[better]
     # 1. pelvis height: the average of the predicted one and the goal's
     pose[:, :, 1] += (0.5 * (pose[:, 0, 1] + goal_height) - pose[:, 0, 1])[:, None]
     # 2. both feet at least 2 cm above the floor
@@ -168,6 +184,23 @@ def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray
     pose[:, :, 1] += np.maximum(0.02 - feet, 0.0).mean(1)[:, None]
     pose[:, :, 9:] = 0.0
     return pose.reshape(k, 264)
+
+
+def _draw_goal_poses(ctx: Context, cyl_z: np.ndarray, act: np.ndarray) -> np.ndarray:
+    """(K, 22, 12) goal poses, unnormalised: the code prior's 6 part codes for each (K, 315) normalised
+    goal cylinder and (K, 5) action, decoded by the part VQ-VAE."""
+    w = ctx.weights
+    prior, vq = w["goalpose-prior"], w["goalpose-vqvae"]
+    with torch.inference_mode():
+        codes = prior.model.sample(to_tensor(cyl_z, w), to_tensor(act, w), generator=ctx.sampling.generator)
+        pose_z, _ = vq.model.decode(codes)  # the decoded contacts are not used downstream
+    return vq.stats["pose"].unz(to_numpy(pose_z)).reshape(len(cyl_z), 22, 12)
+
+
+def torso_tilt(pose: np.ndarray) -> np.ndarray:
+    """(K,) degrees of each (K, 22, 12) pose's torso (pelvis -> neck) from vertical."""
+    t = pose[:, NECK, :3] - pose[:, PELVIS, :3]
+    return np.degrees(np.arctan2(np.hypot(t[:, 0], t[:, 2]), t[:, 1]))
 
 
 def standing_pose(w: ChainWeights, k: int) -> np.ndarray:
@@ -499,7 +532,9 @@ class Chain:
     action) -> poses``, where set, adjusts a finished sample's heights to each task's goal
     (``hoigen.pipeline.engine.seat_height``); ``lean(roots, poses, states, first, hold, action, field) ->
     poses``, where set, then turns a sit's or a lie's upper body to lean on its support
-    (``hoigen.pipeline.engine.back_support``); ``retime(roots, poses, states, phases, offsets)
+    (``hoigen.pipeline.engine.back_support``); ``lie_line(roots, poses, states, first, hold, action,
+    line) -> poses``, where set, then turns a lying body onto its goal pose's pelvis -> head ``line``
+    (``hoigen.pipeline.engine.lie_axis``); ``retime(roots, poses, states, phases, offsets)
     -> (roots, poses, states, phases)``, where set, then stretches its too fast sit-downs, get-ups and
     steps in time
     (``hoigen.pipeline.engine.retime``); ``refine(positions, rotations, offsets, field) -> (positions,
@@ -519,6 +554,7 @@ class Chain:
     whole_leg: Callable | None = None
     settle: Callable | None = None
     lean: Callable | None = None
+    lie_line: Callable | None = None
     retime: Callable | None = None
     refine: Callable | None = None
     feet: Callable | None = None

@@ -57,7 +57,8 @@ class Sampling:
 
     @classmethod
     def start(cls, options: SamplingOptions, device: torch.device) -> Sampling:
-        """A fresh stream seeded with ``options.seed`` (every random draw of the chain comes from it)."""
+        """A fresh stream seeded with ``options.seed`` (every random draw of the chain comes from it but
+        a lie goal pose's redraws, ``goal_pose_stage``)."""
         generator = torch.Generator(device=device).manual_seed(options.seed)
         return cls(options, generator, use_bf16(options.precision, device))
 
@@ -150,6 +151,7 @@ def one_hot(action: int) -> np.ndarray:
 # objects, and the motion then never lay down (torso 7-55 degrees) or lay askew (axis 12-85 degrees)
 LYING_TORSO_DEGREES = 64.0
 LIE_DRAWS = 8  # draws per lie goal at most; the most lying one is kept
+REDRAW_SEED = 7919  # the redraws' stream: the generation's seed plus this
 
 
 def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray, action: int) -> np.ndarray:
@@ -166,14 +168,17 @@ def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray
     _, cyl = sense(ctx.field, goal_root)  # (K, 315)
     cyl_z = ctx.weights["goalpose-prior"].stats["cylinder"].z(cyl)
     act = np.repeat(one_hot(action)[None], k, 0)
-    pose = _draw_goal_poses(ctx, cyl_z, act)
+    pose = _draw_goal_poses(ctx, cyl_z, act, ctx.sampling.generator)
     if action == LIEDOWN:  # a sitting pose drawn for a lie is drawn again
         tilt = torso_tilt(pose)
+        # from a stream of its own: the chain's stream, and so every other draw, stays as it was
+        side = torch.Generator(device=ctx.sampling.generator.device)
+        side.manual_seed(ctx.sampling.options.seed + REDRAW_SEED)
         for _ in range(LIE_DRAWS - 1):
             again = np.flatnonzero(tilt < LYING_TORSO_DEGREES)
             if len(again) == 0:
                 break
-            drawn = _draw_goal_poses(ctx, cyl_z[again], act[again])
+            drawn = _draw_goal_poses(ctx, cyl_z[again], act[again], side)
             t = torso_tilt(drawn)
             better = t > tilt[again]
             pose[again[better]], tilt[again[better]] = drawn[better], t[better]
@@ -186,13 +191,13 @@ def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray
     return pose.reshape(k, 264)
 
 
-def _draw_goal_poses(ctx: Context, cyl_z: np.ndarray, act: np.ndarray) -> np.ndarray:
+def _draw_goal_poses(ctx: Context, cyl_z: np.ndarray, act: np.ndarray, generator: torch.Generator):
     """(K, 22, 12) goal poses, unnormalised: the code prior's 6 part codes for each (K, 315) normalised
-    goal cylinder and (K, 5) action, decoded by the part VQ-VAE."""
+    goal cylinder and (K, 5) action, drawn from ``generator``, decoded by the part VQ-VAE."""
     w = ctx.weights
     prior, vq = w["goalpose-prior"], w["goalpose-vqvae"]
     with torch.inference_mode():
-        codes = prior.model.sample(to_tensor(cyl_z, w), to_tensor(act, w), generator=ctx.sampling.generator)
+        codes = prior.model.sample(to_tensor(cyl_z, w), to_tensor(act, w), generator=generator)
         pose_z, _ = vq.model.decode(codes)  # the decoded contacts are not used downstream
     return vq.stats["pose"].unz(to_numpy(pose_z)).reshape(len(cyl_z), 22, 12)
 

@@ -440,9 +440,15 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
 
 
 def walked_milestones(ctx: Context, leg: Leg) -> Milestones:
-    """``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``), its walk at
-    one pace (``even_pace``) and its walking milestones off the object (``walk_off_object``)."""
-    return walk_off_object(ctx, even_pace(ctx, clean_labels(far_walk_milestones(ctx, leg), leg), leg))
+    """``far_walk_milestones`` with its stray interaction labels walked (``clean_labels``), its walking
+    milestones off the object (``walk_off_object``) and its walk at one pace (``even_pace``), then off
+    the object again (where the pace put one back over it).
+
+    Why off the object first: moved off after the pace, the leave from a bed put two or three walking
+    milestones on the one free cell beside it, and the body stood there 0.5-2 s labelled Walk (the
+    real lying clips: at most 0.37 s)."""
+    ms = walk_off_object(ctx, clean_labels(far_walk_milestones(ctx, leg), leg))
+    return walk_off_object(ctx, even_pace(ctx, ms, leg))
 
 
 def clean_milestones(ctx: Context, leg: Leg) -> Milestones:

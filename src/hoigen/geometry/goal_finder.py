@@ -86,9 +86,10 @@ LIE_HEAD_SHIFT = 0.1  # pelvis shift from the centre of the lying surface toward
 # the width across it loses up to ACROSS_PENALTY, in full when the width is ACROSS_RAMP longer
 ACROSS_PENALTY, ACROSS_RAMP = 1.0, 0.2
 # ... nor across a headboard's axis: on a 1.82 x 1.97 m train double bed the across lie (open at both
-# ends) scored 1.94 against 2.14 along it and went to half the samples. Tall geometry (0.15-1.5 m
-# over the surface) beyond one end on this more of the fraction than beyond the other is a headboard;
-# an end with less than OPEN_END of it is open. The across lie loses ACROSS_PENALTY
+# ends) scored 1.94 against 2.14 along it and went to half the samples. An end whose probed cells
+# beyond it hold tall geometry (0.15-1.5 m over the surface) on a fraction HEADBOARD more than the
+# other end's has a headboard; an end with less than OPEN_END of it is open. Where a lie along one
+# axis has a headboard, a lie along the other axis open at both ends loses ACROSS_PENALTY
 HEADBOARD, OPEN_END = 0.3, 0.05
 # a seat that runs on ahead further than it is wide by more than LONG_SLACK (a bench or an aerobic
 # step along its length) leaves the shins no room to hang: the feet end up under the seat. The SAMP

@@ -9,6 +9,7 @@ pose's line (the line has no sign: the nearer end), at most ``MAX_TURN`` (a larg
 lying some other way, which this does not fix), faded in and out with the seated height's weight
 (``seat_height.task_weight``) so that the lie-down and the get-up carry it. A hold whose pelvis ->
 head line on the floor is shorter than ``goal.FLAT_AXIS`` does not lie flat and is left as it is.
+The chain turns only lies on goals it found (``align_lying``); a given goal's heading is the user's.
 Conventions: pose features (T, 22 x 12) in each frame's root frame (+Z forward, +X left, +Y up; per
 joint position 0:3, forward axis 3:6, up axis 6:9, velocity 9:12); angles as atan2(x, z).
 """

@@ -44,6 +44,10 @@ CELL = 0.05
 # the milestones' chords cut the route's corners: at 0.3 the walk grazed the target (a knee or foot
 # 5-9 cm in for 1-10 frames) on 10 % of the unseen-furniture samples, at 0.4 on 7.6 %
 BODY_RADIUS = 0.4
+# ... and a sampled walk passing the target nearer than GRAZE (away from its ends, where it stands up
+# or sits down) is routed too: an arm swings 0.3 m beside the root, and walking past an L-sofa's
+# chaise 0.2-0.3 m off it put a wrist 5-9 cm into it
+GRAZE, END_SLACK = 0.3, 0.5
 APPROACH = 0.6
 SPEED = 0.9  # m/s: the SAMP clips' root peaks at 0.80 m/s (median) to 0.99 (their fastest)
 NEAR_METRES = 3.5  # the last part of a leg that the milestone DDPM samples (its data: <= ~4 m)
@@ -355,9 +359,14 @@ def _route(floor, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
 
 
 def _crosses(floor, target: int, pts: np.ndarray) -> bool:
-    """Whether the polyline (P, 2) passes over the target's solid footprint (5 cm samples)."""
+    """Whether the polyline (P, 2) passes over the target's solid footprint or, away from its ends
+    (``END_SLACK`` along it), within ``GRAZE`` of it (5 cm samples)."""
     dense = _resample(pts, 0.05, most=np.iinfo(np.int32).max)
-    return bool(floor.hits(floor.blocked(radius=0.0, only=target), dense).any())
+    if floor.hits(floor.blocked(radius=0.0, only=target), dense).any():
+        return True
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    inner = dense[(s > END_SLACK) & (s < s[-1] - END_SLACK)]
+    return bool(len(inner) and floor.hits(floor.blocked(radius=GRAZE, only=target), inner).any())
 
 
 STOP_SHARE = 0.15  # an interior segment this share of the longest one is a stop, too
@@ -387,9 +396,11 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     The run's ends (the start or where the person stood up, the last step before sitting or the
     end) stay, but for one: the last step before sitting down goes to the approach point,
     ``APPROACH`` in front of the goal, where it lies behind the seat's front (from behind a chair
-    the body sat down over the backrest), and so does the first step after standing up from a seat,
-    facing the way the seat faces (the body stood up and walked off sideways along the seat's front,
-    its knees 5-9 cm in it).
+    the body sat down over the backrest) or where the object lies between it and that point (from
+    the side of an L-sofa the sit-down walked 2 m across its corner, a foot 18 cm in), and so does
+    the first step after standing up from a seat, facing the way the seat faces (the body stood up
+    and walked off sideways along the seat's front, its knees 5-9 cm in it). The polyline counts as
+    crossing, too, where it passes within ``GRAZE`` of the footprint away from its ends.
 
     Why: the milestone DDPM parks two or three walking milestones in one spot and then covers the
     rest in fewer segments: on unseen furniture the body stood still for 3.6 s labelled Walk (the
@@ -411,8 +422,12 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
         redo = _uneven(pts)
         if sits and b < len(r) - 1:  # the approach's last step: in front of the seat
             goal = leg.goal_root[i]
-            if (pts[-1] - goal[:2]) @ goal[2:4] < 0.5 * APPROACH:
-                pts[-1], redo = goal[:2] + APPROACH * goal[2:4], True
+            ahead = goal[:2] + APPROACH * goal[2:4]
+            behind = (pts[-1] - goal[:2]) @ goal[2:4] < 0.5 * APPROACH
+            # or off to the side, with the object between it and the seat's front
+            cut = floor is not None and _crosses(floor, ctx.field.target, np.stack([pts[-1], ahead]))
+            if behind or cut:
+                pts[-1], redo = ahead, True
         seat = leg.start_root[i]  # the first step after standing up: in front of the seat too
         stood = from_seat[i] and a > 0 and (pts[0] - seat[:2]) @ seat[2:4] < 0.5 * APPROACH
         if stood:

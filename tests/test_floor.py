@@ -62,3 +62,23 @@ def test_a_seated_body_stays_at_its_height():
     out, _ = F.onto_floor(pos, rot, offsets)
     assert out[0, sk.PELVIS, 1] == pytest.approx(pos[0, sk.PELVIS, 1], abs=1e-6)  # folded, not lifted
     assert out[0, :, 1].min() >= FLOOR - 1e-6
+
+
+def test_a_toe_under_the_floor_is_turned_up_about_its_ankle():
+    """A standing body whose right foot points down through the floor (pitched 69 degrees down from
+    its ankle): the toe turns up onto ``FLOOR`` about the ankle, the foot's length and heading kept; the
+    rest of the body, the other foot and a toe already above the floor stay."""
+    pos = rest_body()[None].repeat(2, 0)
+    hip, knee, ankle, toe = F.LEGS[1]
+    length = np.linalg.norm(pos[0, toe] - pos[0, ankle])
+    down = np.array([0.0, -np.sin(1.2), np.cos(1.2)])  # the foot pitched 69 degrees down, heading +z
+    pos[0, toe] = pos[0, ankle] + length * down
+    assert pos[0, toe, 1] < FLOOR - 0.02
+    out = F.toes_onto_floor(pos)
+    assert out[0, toe, 1] == pytest.approx(FLOOR)
+    assert np.linalg.norm(out[0, toe] - out[0, ankle]) == pytest.approx(length)
+    assert out[0, toe, 0] == pytest.approx(pos[0, toe, 0]) and out[0, toe, 2] > pos[0, toe, 2]
+    others = np.ones(22, bool)
+    others[toe] = False
+    np.testing.assert_array_equal(out[0, others], pos[0, others])
+    np.testing.assert_array_equal(out[1], pos[1])  # its toe is above the floor

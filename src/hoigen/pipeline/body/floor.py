@@ -10,7 +10,10 @@ leg whose hip is low for its length (a seated leg: hip height at most ``FOLD_FUL
 knee -> ankle length, fading out by ``FOLD_NONE``) has its ankle and toe raised by as much as its
 lower one is under ``FLOOR``, the knee following by two-bone IK (``foot_cleanup.shift_ankle``); the
 skeleton is refitted; the lift then takes what is left. A standing or walking leg is left to the
-lift. Conventions: world metres, +Y up, joints of the 22-joint body.
+lift, but for its toe: a toe under the floor below an ankle above it is turned up about the ankle
+(standing up from a sofa the fitted leg pointed a toe 11 cm under the floor, and the lift raised
+the whole body 10 cm, the other foot into the sofa's front). Conventions: world metres, +Y up,
+joints of the 22-joint body.
 """
 
 from __future__ import annotations
@@ -48,6 +51,23 @@ def fold_seated_legs(positions: np.ndarray) -> np.ndarray:
     return out
 
 
+def toes_onto_floor(positions: np.ndarray) -> np.ndarray:
+    """(T, 22, 3) world positions with each toe under ``FLOOR`` whose ankle is above it turned up
+    about the ankle, the foot's length and heading kept, until the toe is on the floor."""
+    out = positions.copy()
+    for _, _, ankle, toe in LEGS:
+        foot = out[:, toe] - out[:, ankle]  # (T, 3)
+        flat = np.hypot(foot[:, 0], foot[:, 2])
+        frames = np.flatnonzero((out[:, toe, 1] < FLOOR) & (out[:, ankle, 1] > FLOOR) & (flat > 1e-6))
+        if len(frames) == 0:
+            continue
+        f = foot[frames]
+        drop = FLOOR - out[frames, ankle, 1]  # (F,) the toe's height under the ankle, negative
+        reach = np.sqrt(np.maximum((f**2).sum(axis=1) - drop**2, 0.0)) / flat[frames]  # (F,)
+        out[frames, toe] = out[frames, ankle] + np.stack([f[:, 0] * reach, drop, f[:, 2] * reach], axis=1)
+    return out
+
+
 def fold_and_refit(
     positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -73,6 +93,8 @@ def onto_floor(
     positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """A fitted skeleton's (T, 22, 3) positions and (T, 22, 3, 3) rotations with its seated feet folded
-    onto the floor (``fold_and_refit``) and then raised where it is still under it."""
+    onto the floor (``fold_and_refit``), its toes turned up onto it (``toes_onto_floor``) and then
+    raised where it is still under it."""
     positions, rotations = fold_and_refit(positions, rotations, offsets)
+    positions, rotations = refit_moved(toes_onto_floor(positions), positions, rotations, offsets)
     return lift_above_floor(positions), rotations

@@ -1,4 +1,5 @@
-"""The seated legs' feet drawn in where a thigh goes through the seat's front edge."""
+"""The seated legs' feet drawn in where a thigh goes through the seat's front edge; hips in the seat
+lifted out of it."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import numpy as np
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.triangle_mesh import box
 from hoigen.pipeline.body.foot_cleanup import LEGS
-from hoigen.pipeline.body.seated_legs import TOLERANCE, _leg_depth, draw_in_feet
+from hoigen.pipeline.body.seated_legs import MAX_LIFT, TOLERANCE, _leg_depth, draw_in_feet, lift_out_of_seat
 
 # a seat block 0.45 m high, its front face at z = 0.25
 SEAT = ObjectField(box((0.6, 0.45, 0.55), (0.0, 0.225, -0.025)), resolution=0.02, margin=0.2)
@@ -54,3 +55,25 @@ def test_clear_and_standing_legs_are_left_alone():
     swinging = _legs(0.47, (0.38, 0.40))  # through the edge, but the feet swing 3 cm a frame (lying down)
     swinging[:, [3, 4, 7, 8], 0] += 0.03 * np.arange(30)[:, None]
     np.testing.assert_array_equal(draw_in_feet(swinging, SEAT), swinging)
+
+
+def test_hips_in_the_seat_are_lifted_out_and_the_feet_stay():
+    """Seated with the hips 3 cm into the seat's top (0.45 m), the knees over its edge: the body rises
+    until the hips are no deeper than ``TOLERANCE``; the feet stay on the floor, the knees follow.
+    Hips on the seat and a standing body are left alone."""
+    pos = _legs(0.42, (0.45, 0.30))
+    pos[:, 0] = [0.0, 0.44, -0.02]  # the pelvis between the hips
+    out = lift_out_of_seat(pos, SEAT)
+    hips = [0] + [leg[0] for leg in LEGS]
+    assert SEAT.depth_near(out[:, hips], 0.05).max() <= TOLERANCE + 0.002
+    assert 0.015 < (out[:, 0, 1] - pos[:, 0, 1]).min() <= MAX_LIFT
+    for hip, knee, ankle, toe in LEGS:
+        np.testing.assert_allclose(out[:, [ankle, toe]], pos[:, [ankle, toe]])
+        for a, b in ((hip, knee), (knee, ankle)):  # bone lengths kept
+            np.testing.assert_allclose(
+                np.linalg.norm(out[:, b] - out[:, a], axis=-1), np.linalg.norm(pos[:, b] - pos[:, a], axis=-1)
+            )
+    on_seat = _legs(0.46, (0.47, 0.30))
+    np.testing.assert_array_equal(lift_out_of_seat(on_seat, SEAT), on_seat)
+    standing = _legs(0.95, (0.40, 0.1))
+    np.testing.assert_array_equal(lift_out_of_seat(standing, SEAT), standing)

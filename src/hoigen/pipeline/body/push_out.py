@@ -33,7 +33,7 @@ import numpy as np
 from hoigen.data.skeleton import BODY_BONES as BONES
 from hoigen.pipeline.body.floor import fold_and_refit, refit_moved
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
-from hoigen.pipeline.body.seated_legs import draw_in_feet
+from hoigen.pipeline.body.seated_legs import draw_in_feet, lift_out_of_seat
 from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton
 
 TOLERANCE = 0.01  # m inside that is left alone (a pelvis pressing into a cushion)
@@ -193,7 +193,7 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
     # first the seated feet onto the floor and drawn in where a thigh goes into the seat: the
     # pushes then see the knees
     pos, rot = fold_and_refit(*fit_skeleton(positions, rotations, offsets), offsets)
-    pos, rot = refit_moved(draw_in_feet(pos, field), pos, rot, offsets)
+    pos, rot = refit_moved(draw_in_feet(lift_out_of_seat(pos, field), field), pos, rot, offsets)
     start = pos
     for _ in range(FITS):
         pushed, moved = push_out(pos, field)

@@ -13,6 +13,14 @@ deeper than ``TOLERANCE`` (else by the one leaving them least deep, where that i
 less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_ankle``). The draws
 are spread over time (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
 frames) so that no frame jumps.
+
+The hips, too, can sit in the seat: on a seat that slopes down toward its back the held hips and the
+thighs' first quarter were 2-3.4 cm inside on every held frame (a development armchair), deeper
+than the real armchair clips on 7 of 12 samples. Neither the push-out (the hips hang from the
+pelvis) nor a draw reaches them. So on frames where both legs are seated, the body is raised by as
+much as its pelvis, hips and thighs' first quarters are deeper than ``TOLERANCE`` (at most
+``MAX_LIFT``: deeper is a motion to remake), spread over time as the draws are; a still foot on the
+floor stays, its knee following by two-bone IK (``lift_out_of_seat``).
 Conventions: world metres, +Y up, joints of the 22-joint body; SDF positive inside.
 """
 
@@ -47,6 +55,38 @@ def _leg_depth(field, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray) -> n
     shin = knee[:, None] + f * (ankle - knee)[:, None]
     points = np.concatenate([thigh, knee[:, None], shin], axis=1)  # (F, 7, 3)
     return np.maximum(field.depth_near(points, BOX_PAD).max(axis=1), -1.0)  # -inf far from the box
+
+
+MAX_LIFT = 0.05  # m: the most a seated body is raised out of its seat
+
+
+def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
+    """(T, 22, 3) world positions with the seated body raised where its hips are in the seat of
+    ``field`` (module docstring); the input is not changed."""
+    out = np.array(positions, dtype=np.float64)
+    seated = np.all([hip_height_ratio(out, leg) < FOLD_NONE for leg in LEGS], axis=0)  # (T,)
+    frames = np.flatnonzero(seated)
+    if len(frames) == 0:
+        return out
+    hips = out[frames][:, [0] + [leg[0] for leg in LEGS]]  # (F, 3, 3) pelvis and hips
+    thighs = np.stack(
+        [out[frames, h] + FRACTIONS[0] * (out[frames, k] - out[frames, h]) for h, k, _, _ in LEGS], 1
+    )
+    depth = field.depth_near(np.concatenate([hips, thighs], axis=1), BOX_PAD).max(axis=1)  # (F,)
+    need = np.zeros(len(out))
+    need[frames] = np.clip(depth - TOLERANCE, 0.0, MAX_LIFT)
+    if not need.any():
+        return out
+    lift = gaussian_filter1d(maximum_filter1d(need, SPREAD), SIGMA)  # (T,)
+    moved = np.flatnonzero(lift > 1e-4)
+    before = out.copy()
+    out[moved, :, 1] += lift[moved, None]
+    for leg in LEGS:  # a foot on the floor stays where it stood
+        ankle = leg[2]
+        down = moved[before[moved, ankle, 1] < FLOOR + FOOT_DOWN]
+        if len(down):
+            shift_ankle(out, down, leg, before[down, ankle] - out[down, ankle])
+    return out
 
 
 def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:

@@ -62,7 +62,8 @@ def test_hips_in_the_seat_are_lifted_out_and_the_feet_stay():
     until the hips are no deeper than ``TOLERANCE``; the feet stay on the floor, the knees follow.
     Hips on the seat and a standing body are left alone."""
     pos = _legs(0.42, (0.45, 0.30))
-    pos[:, 0] = [0.0, 0.44, -0.02]  # the pelvis between the hips
+    pos[:, 0] = [0.0, 0.44, -0.02]  # the pelvis between the hips, the neck above it: sitting up
+    pos[:, 16] = [0.0, 0.95, -0.1]
     out = lift_out_of_seat(pos, SEAT)
     hips = [0] + [leg[0] for leg in LEGS]
     assert SEAT.depth_near(out[:, hips], 0.05).max() <= TOLERANCE + 0.002
@@ -77,3 +78,6 @@ def test_hips_in_the_seat_are_lifted_out_and_the_feet_stay():
     np.testing.assert_array_equal(lift_out_of_seat(on_seat, SEAT), on_seat)
     standing = _legs(0.95, (0.40, 0.1))
     np.testing.assert_array_equal(lift_out_of_seat(standing, SEAT), standing)
+    lying = pos.copy()
+    lying[:, 16] = [0.0, 0.5, -0.5]  # the torso 85 degrees from vertical
+    np.testing.assert_array_equal(lift_out_of_seat(lying, SEAT), lying)

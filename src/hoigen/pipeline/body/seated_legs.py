@@ -17,10 +17,13 @@ frames) so that no frame jumps.
 The hips, too, can sit in the seat: on a seat that slopes down toward its back the held hips and the
 thighs' first quarter were 2-3.4 cm inside on every held frame (a development armchair), deeper
 than the real armchair clips on 7 of 12 samples. Neither the push-out (the hips hang from the
-pelvis) nor a draw reaches them. So on frames where both legs are seated, the body is raised by as
-much as its pelvis, hips and thighs' first quarters are deeper than ``TOLERANCE`` (at most
-``MAX_LIFT``: deeper is a motion to remake), spread over time as the draws are; a still foot on the
-floor stays, its knee following by two-bone IK (``lift_out_of_seat``).
+pelvis) nor a draw reaches them. So on frames where both legs are seated and the torso sits
+(within ``SITTING_DEGREES`` of vertical), the body is raised by as
+much as its pelvis, hips and thighs' first quarters are deeper than ``TOLERANCE``, at most
+``MAX_LIFT`` (the capture clips press into their cushions: lifted up to 5 cm, the held-out armchair
+clip's pelvis went 4 cm off its goal and its penetration rose 0.17 -> 1.70 %), spread over time as
+the draws are; a still foot on the floor stays, its knee following by two-bone IK
+(``lift_out_of_seat``).
 Conventions: world metres, +Y up, joints of the 22-joint body; SDF positive inside.
 """
 
@@ -29,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
+from hoigen.data.skeleton import NECK, PELVIS
 from hoigen.pipeline.body.floor import FOLD_NONE, hip_height_ratio
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle, two_bone_ik
 from hoigen.pipeline.body.skeleton_fit import FLOOR
@@ -57,14 +61,17 @@ def _leg_depth(field, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray) -> n
     return np.maximum(field.depth_near(points, BOX_PAD).max(axis=1), -1.0)  # -inf far from the box
 
 
-MAX_LIFT = 0.05  # m: the most a seated body is raised out of its seat
+MAX_LIFT = 0.02  # m: the most a seated body is raised out of its seat
+SITTING_DEGREES = 45.0  # a torso nearer vertical than this sits (a lying body is left alone)
 
 
 def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
     """(T, 22, 3) world positions with the seated body raised where its hips are in the seat of
     ``field`` (module docstring); the input is not changed."""
     out = np.array(positions, dtype=np.float64)
-    seated = np.all([hip_height_ratio(out, leg) < FOLD_NONE for leg in LEGS], axis=0)  # (T,)
+    torso = out[:, NECK] - out[:, PELVIS]  # (T, 3)
+    upright = torso[:, 1] > np.cos(np.radians(SITTING_DEGREES)) * np.linalg.norm(torso, axis=-1)
+    seated = upright & np.all([hip_height_ratio(out, leg) < FOLD_NONE for leg in LEGS], axis=0)  # (T,)
     frames = np.flatnonzero(seated)
     if len(frames) == 0:
         return out

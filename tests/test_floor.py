@@ -74,7 +74,8 @@ def test_a_toe_under_the_floor_is_turned_up_about_its_ankle():
     down = np.array([0.0, -np.sin(1.2), np.cos(1.2)])  # the foot pitched 69 degrees down, heading +z
     pos[0, toe] = pos[0, ankle] + length * down
     assert pos[0, toe, 1] < FLOOR - 0.02
-    out = F.toes_onto_floor(pos)
+    offsets, _ = load_skeleton()
+    out = F.toes_onto_floor(pos, offsets)
     assert out[0, toe, 1] == pytest.approx(FLOOR)
     assert np.linalg.norm(out[0, toe] - out[0, ankle]) == pytest.approx(length)
     assert out[0, toe, 0] == pytest.approx(pos[0, toe, 0]) and out[0, toe, 2] > pos[0, toe, 2]

@@ -51,18 +51,22 @@ def fold_seated_legs(positions: np.ndarray) -> np.ndarray:
     return out
 
 
-def toes_onto_floor(positions: np.ndarray) -> np.ndarray:
-    """(T, 22, 3) world positions with each toe under ``FLOOR`` whose ankle is above it turned up
-    about the ankle, the foot's length and heading kept, until the toe is on the floor."""
+def toes_onto_floor(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(T, 22, 3) world positions with each toe under ``FLOOR`` turned up about its ankle, the foot's
+    length and heading kept, until the toe is on the floor, or (an ankle lower than the rest pose's
+    toe drop, ``offsets`` (22, 3), above the floor: a body too low) at the rest pose's pitch, the lift
+    then raising the body the rest of the way. Continuous as the ankle sinks."""
     out = positions.copy()
     for _, _, ankle, toe in LEGS:
         foot = out[:, toe] - out[:, ankle]  # (T, 3)
         flat = np.hypot(foot[:, 0], foot[:, 2])
-        frames = np.flatnonzero((out[:, toe, 1] < FLOOR) & (out[:, ankle, 1] > FLOOR) & (flat > 1e-6))
+        rest_drop = min(float(offsets[toe, 1]), 0.0)  # the rest pose's toe height under its ankle
+        target = np.minimum(FLOOR, out[:, ankle, 1] + rest_drop)  # (T,) the toe's height at the least
+        frames = np.flatnonzero((out[:, toe, 1] < target) & (flat > 1e-6))
         if len(frames) == 0:
             continue
         f = foot[frames]
-        drop = FLOOR - out[frames, ankle, 1]  # (F,) the toe's height under the ankle, negative
+        drop = target[frames] - out[frames, ankle, 1]  # (F,) the toe's height under the ankle, <= 0
         reach = np.sqrt(np.maximum((f**2).sum(axis=1) - drop**2, 0.0)) / flat[frames]  # (F,)
         out[frames, toe] = out[frames, ankle] + np.stack([f[:, 0] * reach, drop, f[:, 2] * reach], axis=1)
     return out
@@ -96,5 +100,5 @@ def onto_floor(
     onto the floor (``fold_and_refit``), its toes turned up onto it (``toes_onto_floor``) and then
     raised where it is still under it."""
     positions, rotations = fold_and_refit(positions, rotations, offsets)
-    positions, rotations = refit_moved(toes_onto_floor(positions), positions, rotations, offsets)
+    positions, rotations = refit_moved(toes_onto_floor(positions, offsets), positions, rotations, offsets)
     return lift_above_floor(positions), rotations

@@ -10,9 +10,10 @@ leg whose hip is low for its length (a seated leg: hip height at most ``FOLD_FUL
 knee -> ankle length, fading out by ``FOLD_NONE``) has its ankle and toe raised by as much as its
 lower one is under ``FLOOR``, the knee following by two-bone IK (``foot_cleanup.shift_ankle``); the
 skeleton is refitted; the lift then takes what is left. A standing or walking leg is left to the
-lift, but for its toe: a toe under the floor below an ankle above it is turned up about the ankle
-(standing up from a sofa the fitted leg pointed a toe 11 cm under the floor, and the lift raised
-the whole body 10 cm, the other foot into the sofa's front). Conventions: world metres, +Y up,
+lift, but for its toe: a toe under the floor is turned up about its ankle, onto the floor or, where
+the ankle is low too, to the rest pose's pitch (standing up from a sofa the fitted leg pointed a toe
+11 cm under the floor with its ankle at 1 cm, and the lift raised the whole body 10 cm, the other
+foot into the sofa's front). Conventions: world metres, +Y up,
 joints of the 22-joint body.
 """
 

@@ -27,6 +27,7 @@ def test_a_lie_goal_pose_that_sits_is_drawn_again(monkeypatch):
     torso nearer vertical than the real lying clips' 64 degrees); drawn again where they do, fewer
     sit, none sits up more, and the poses that lay at once are kept."""
     from hoigen.data.clips import LIEDOWN
+    from hoigen.data.skeleton import torso_from_vertical
     from hoigen.pipeline.engine import chain
 
     k = 16
@@ -37,7 +38,7 @@ def test_a_lie_goal_pose_that_sits_is_drawn_again(monkeypatch):
     for draws in (1, chain.LIE_DRAWS):
         monkeypatch.setattr(chain, "LIE_DRAWS", draws)
         poses = chain.goal_pose_stage(_bed_context(seed=0), root, heights, LIEDOWN)  # (K, 264)
-        tilts[draws] = chain.torso_tilt(poses.reshape(k, 22, 12))
+        tilts[draws] = torso_from_vertical(poses.reshape(k, 22, 12)[..., :3])
     sitting = {n: int((t < chain.LYING_TORSO_DEGREES).sum()) for n, t in tilts.items()}
     assert sitting[1] >= 3  # the case the redraw is for
     assert sitting[chain.LIE_DRAWS] <= sitting[1] - 2

@@ -376,6 +376,12 @@ def joint_steps(positions: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)
 
 
+def torso_from_vertical(positions: np.ndarray) -> np.ndarray:
+    """(...,) degrees of the pelvis -> neck line of joint positions (..., 22, 3) (+Y up) from vertical."""
+    t = positions[..., NECK, :] - positions[..., PELVIS, :]
+    return np.degrees(np.arctan2(np.hypot(t[..., 0], t[..., 2]), t[..., 1]))
+
+
 RISE_WINDOW = 5  # frames of the pelvis's vertical speed
 
 

@@ -363,7 +363,7 @@ def _features(job: _Job, parts, spans, task_goals, goal_poses) -> list[tuple[np.
                 poses = method.lean(roots, poses, states, first, hold, action, t.field)
             # a given goal's heading is the user's: a capture clip's lying root faces along its body
             # or 40-80 degrees across it, so its goal pose's line is no bed's length
-            if method.lie_line is not None and goals[i].source != "given":
+            if method.lie_line is not None and t.action == "lie" and goals[i].source != "given":
                 line = goal_line(goals[i].root, goal_pose[i])
                 poses = method.lie_line(roots, poses, states, first, hold, action, line)
         features.append((roots, poses, states))

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from hoigen.data.skeleton import NECK, PELVIS
+from hoigen.data.skeleton import torso_from_vertical
 from hoigen.pipeline.body.floor import FOLD_NONE, hip_height_ratio
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle, two_bone_ik
 from hoigen.pipeline.body.skeleton_fit import FLOOR
@@ -69,8 +69,7 @@ def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
     """(T, 22, 3) world positions with the seated body raised where its hips are in the seat of
     ``field`` (module docstring); the input is not changed."""
     out = np.array(positions, dtype=np.float64)
-    torso = out[:, NECK] - out[:, PELVIS]  # (T, 3)
-    upright = torso[:, 1] > np.cos(np.radians(SITTING_DEGREES)) * np.linalg.norm(torso, axis=-1)
+    upright = torso_from_vertical(out) < SITTING_DEGREES  # (T,)
     seated = upright & np.all([hip_height_ratio(out, leg) < FOLD_NONE for leg in LEGS], axis=0)  # (T,)
     frames = np.flatnonzero(seated)
     if len(frames) == 0:

@@ -23,7 +23,7 @@ from scipy.ndimage import gaussian_filter1d
 from hoigen.data import features as F
 from hoigen.data import windows as W
 from hoigen.data.clips import LIEDOWN
-from hoigen.data.skeleton import NECK, PELVIS
+from hoigen.data.skeleton import torso_from_vertical
 from hoigen.diffusion import SamplingOptions
 from hoigen.diffusion.sampling import eval_mode, sample, use_bf16
 from hoigen.geometry import planar
@@ -170,7 +170,7 @@ def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray
     act = np.repeat(one_hot(action)[None], k, 0)
     pose = _draw_goal_poses(ctx, cyl_z, act, ctx.sampling.generator)
     if action == LIEDOWN:  # a sitting pose drawn for a lie is drawn again
-        tilt = torso_tilt(pose)
+        tilt = torso_from_vertical(pose[..., :3])
         # from a stream of its own: the chain's stream, and so every other draw, stays as it was
         side = torch.Generator(device=ctx.sampling.generator.device)
         side.manual_seed(ctx.sampling.options.seed + REDRAW_SEED)
@@ -179,7 +179,7 @@ def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray
             if len(again) == 0:
                 break
             drawn = _draw_goal_poses(ctx, cyl_z[again], act[again], side)
-            t = torso_tilt(drawn)
+            t = torso_from_vertical(drawn[..., :3])
             better = t > tilt[again]
             pose[again[better]], tilt[again[better]] = drawn[better], t[better]
     # 1. pelvis height: the average of the predicted one and the goal's
@@ -200,12 +200,6 @@ def _draw_goal_poses(ctx: Context, cyl_z: np.ndarray, act: np.ndarray, generator
         codes = prior.model.sample(to_tensor(cyl_z, w), to_tensor(act, w), generator=generator)
         pose_z, _ = vq.model.decode(codes)  # the decoded contacts are not used downstream
     return vq.stats["pose"].unz(to_numpy(pose_z)).reshape(len(cyl_z), 22, 12)
-
-
-def torso_tilt(pose: np.ndarray) -> np.ndarray:
-    """(K,) degrees of each (K, 22, 12) pose's torso (pelvis -> neck) from vertical."""
-    t = pose[:, NECK, :3] - pose[:, PELVIS, :3]
-    return np.degrees(np.arctan2(np.hypot(t[:, 0], t[:, 2]), t[:, 1]))
 
 
 def standing_pose(w: ChainWeights, k: int) -> np.ndarray:

@@ -235,3 +235,34 @@ def test_a_chair_is_sat_back_a_bench_in_the_middle():
     assert g.position[2] - back_end == pytest.approx(0.15, abs=0.03)
     bench = find_goals(_bench(), "sit")[0]
     assert abs(bench.position[2]) < 0.03
+
+
+def _l_sofa():
+    """An L-shaped sofa facing +Z: three seats (x -1.2..0.4) before a backrest at -Z, and at the right
+    end a tall corner block (x 0.4..1.2, z -0.45..0.2) with a chaise ahead of it (z 0.2..1.0). The
+    floor the L wraps round is x < 0.4, z > 0.45."""
+    return trimesh.util.concatenate(
+        [
+            _box((1.6, 0.42, 0.7), (-0.4, 0.21, 0.1)),  # the seats
+            _box((1.6, 0.85, 0.2), (-0.4, 0.425, -0.35)),  # their backrest
+            _box((0.8, 0.85, 0.65), (0.8, 0.425, -0.125)),  # the corner block
+            _box((0.8, 0.42, 0.8), (0.8, 0.21, 0.6)),  # the chaise
+        ]
+    )
+
+
+def test_an_l_sofa_is_not_sat_on_facing_out_of_its_chaise(monkeypatch):
+    """With the corner block behind it, the chaise's end seat facing +Z has a backrest, but faces out
+    of the L, away from the floor it wraps round (no SAMP L-sofa annotates such a seat); none of the
+    goals offered on the chaise faces so. Without the rule it is offered."""
+    import hoigen.geometry.goal_finder as gf
+
+    def out_of_the_chaise():
+        goals = find_goals(_l_sofa(), "sit")
+        offered = [g for g in goals if g.score >= 0.75 * goals[0].score]
+        assert any(g.position[0] < 0.4 and g.forward[2] > 0.99 for g in offered)  # the main seats
+        return [g for g in offered if g.position[0] > 0.4 and g.forward[2] > 0.99]
+
+    assert out_of_the_chaise() == []
+    monkeypatch.setattr(gf, "POCKET_PENALTY", 0.0)
+    assert out_of_the_chaise() != []

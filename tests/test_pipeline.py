@@ -73,7 +73,8 @@ def test_chain_shapes_frames_and_phases(tiny_weights, method):
 
 
 def test_single_stage_baseline(tiny_weights):
-    res = generate(chair_request(method="single-stage"), load_weights(tiny_weights))
+    # one sample: the tiny model's flailing limbs make each body's fit push out and refit many times
+    res = generate(chair_request(method="single-stage", samples=1), load_weights(tiny_weights))
     for s in res.sequences:
         a0, a1 = s.phases["approach"]
         assert a0 == 0 and a1 >= 120  # N >= 3 milestones' worth of frames (more where slowed)

@@ -34,10 +34,10 @@ Algorithm
    0.35 m past the edge) must be free, with no wall right past the edge. Score = 1 + b - blocked
    thigh / leg space - off the 0.45 m seat height - less than 0.2 m room to the sides - off-centre -
    shallow (< 0.4 m) - up to 0.5 for a seat much deeper than wide (a bench or step along its length:
-   the shins have nowhere to hang) - 0.2 for diagonals (1.2 on a backless seat) - 1 when oblique to
-   the front edge (a 45-degree neighbour leaves the seat as soon: an L's inner corner keeps its
-   diagonal) + 0.3 for a backless seat facing the open floor in front of the backrest seats (a
-   sofa's chaise).
+   the shins have nowhere to hang) - 0.7 for diagonals (1.7 on a backless seat) - 1 when oblique to
+   the front edge (a 45-degree neighbour leaves the seat as soon) - 1 for a seat facing away from
+   the floor its object wraps round (an L- or U-shaped sofa's inner floor: a chaise's end) + 0.3 for
+   a backless seat facing the open floor in front of the backrest seats (a sofa's chaise).
 5. Lie, per candidate and axis: the run of the surface along the axis (>= 1.45 m) and across it
    (>= 0.5 m); the pelvis goes to the centre of both, shifted 0.1 m toward the head end; when the head
    end is unclear the reverse heading is offered too, with a lower score. An axis shorter than the
@@ -55,6 +55,7 @@ from typing import Literal
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import ConvexHull
 
 from hoigen.errors import HoigenError
 from hoigen.geometry.object_field import ObjectField, rigid_part, sample_triangles
@@ -100,6 +101,20 @@ LONG_SLACK, LONG_RAMP, LONG_PENALTY = 0.35, 0.3, 0.5
 # and all 8 diagonal goals the finder offered on the 13 train tables were wrong (the legs hang over
 # a corner). A diagonal heading with no backrest loses this much more
 BACKLESS_DIAGONAL = 1.0
+# ... and a diagonal heading at all loses DIAGONAL: of the 37 diagonal goals offered on the 118 train
+# objects (the inner corners of L-sofas, an armchair's corners), 19 faced 45 degrees off every
+# annotated seat near them (half the train L-sofas annotate no diagonal seat). At 0.2 the offered
+# goals faced more than 23.5 degrees off on 10.8 % of the train L-sofas' samples, at 0.7 on 7.0 %
+DIAGONAL = 0.7
+# an object whose footprint wraps round open floor (an L- or U-shaped sofa) is sat on facing that floor:
+# every SAMP L-sofa annotates its chaise's seats facing across it, into the L, and none facing out of
+# the chaise's end, which the finder offered (a backrest or a corner block behind it) on 11 of the 38
+# train L-sofas. The floor is its footprint's convex hull less the footprint, opened by a POCKET_OPEN
+# disk (no slivers between legs or along a rounded arm), at least POCKET_AREA; a seat whose line ahead
+# (up to POCKET_REACH) never crosses it loses POCKET_PENALTY (0.5 and 1.0 measured the same on the train
+# L-sofas; 1.0 keeps a 2.0 seat out of the goals offered, 0.75 of the best). With DIAGONAL, their offered
+# goals faced more than 23.5 degrees off on 1.8 % of samples
+POCKET_OPEN, POCKET_AREA, POCKET_REACH, POCKET_PENALTY = 0.3, 0.25, 1.0, 1.0
 
 
 @dataclass(frozen=True)
@@ -394,8 +409,9 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
         - 2.0 * off_height
         - 5.0 * np.maximum(0.0, 0.2 - room)
         - 0.3 * np.abs(left - right) / np.maximum(left + right, 1e-6)
-        - 0.2 * diagonal
+        - DIAGONAL * diagonal
         - BACKLESS_DIAGONAL * (diagonal & (b < 0.25))
+        - POCKET_PENALTY * _faces_away(grid, p, d)
         - 1.0 * oblique
         - 4.0 * np.maximum(0.0, 0.4 - depth)
         - LONG_PENALTY * long_seat
@@ -418,6 +434,45 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
         toward = to_front / np.maximum(np.linalg.norm(to_front, axis=1), 1e-9)[:, None]
         score = score + ROOM_BONUS * ((b < 0.5) & (np.sum(toward * d, axis=1) > 0.5))
     return p, h, d, score, b
+
+
+def _pockets(grid: _Grid) -> tuple[np.ndarray, np.ndarray]:
+    """The open floor each part of the object wraps round (module docstring, step 4): (X, Z) int labels
+    of the footprint's 8-connected parts (0 = no footprint) and (X, Z) int labels of their pockets
+    (the part's label on its pocket's cells, else 0)."""
+    foot = grid.occ.any(axis=1)  # (X, Z) columns holding any of the object
+    parts, n = ndimage.label(foot, structure=np.ones((3, 3)))
+    pockets = np.zeros_like(parts)
+    r = int(round(0.5 * POCKET_OPEN / grid.res))
+    disk = np.hypot(*np.mgrid[-r : r + 1, -r : r + 1]) <= r
+    for label, box in enumerate(ndimage.find_objects(parts), start=1):
+        cells = np.argwhere(parts[box] == label)  # (C, 2) in the part's box
+        if len(cells) < 3 or np.linalg.matrix_rank(cells - cells[0]) < 2:
+            continue
+        hull = ConvexHull(cells)
+        ij = np.argwhere(np.ones(parts[box].shape, bool))  # every cell of the box, row-major
+        inside = (ij @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-9).all(axis=1)
+        pocket = inside.reshape(parts[box].shape) & ~foot[box]
+        pocket = ndimage.binary_opening(pocket, structure=disk)
+        if pocket.sum() * grid.res**2 >= POCKET_AREA:
+            pockets[box][pocket] = label
+    return parts, pockets
+
+
+def _faces_away(grid: _Grid, p: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(M,) bool: the seat at (M, 2) p facing (M, 2) d is on a part of the object with a pocket, and its
+    line ahead never crosses that pocket."""
+    parts, pockets = _pockets(grid)
+    if not pockets.any():
+        return np.zeros(len(p), bool)
+    i, k, _ = grid.column(p)
+    own = parts[i, k]  # (M,) the part each seat is on
+    t = np.arange(0.0, POCKET_REACH, 0.05)
+    q = p[:, None] + t[None, :, None] * d[:, None]  # (M, R, 2)
+    i, k, ok = grid.column(q)
+    crosses = ((pockets[i, k] == own[:, None]) & ok).any(axis=1)
+    has_pocket = np.isin(own, pockets[pockets > 0])
+    return has_pocket & (own > 0) & ~crosses
 
 
 def _lie_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):

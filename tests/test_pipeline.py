@@ -334,7 +334,9 @@ def test_the_hold_is_generated_and_joins_without_a_jump(tiny_weights):
     still = generate(chair_request(hold_seconds=2.0, method="still-hold"), w).sequences[0]
     j0, j1 = still.phases["interaction"]
     body = still.positions[j0 + 1 : j1 + 1] - still.positions[j0 + 1 : j1 + 1, :1]  # pelvis-relative
-    assert np.abs(np.diff(body, axis=0)).max() < 1e-9  # a statue (the floor lift may move it as a whole)
+    # a statue (the floor lift may move it as a whole; where it sits in the seat, the push-out's moves,
+    # smoothed over time across the hold's ends, nudge it by well under a millimetre)
+    assert np.abs(np.diff(body, axis=0)).max() < 1e-4
 
 
 def test_labels_vote_out_a_stray_frame_but_keep_a_real_segment():

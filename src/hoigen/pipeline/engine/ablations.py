@@ -2,10 +2,10 @@
 
 ``HGHOI`` is ours: the chain's stages (``hoigen.pipeline.engine.chain.Chain``) with the milestones of
 long legs walked in their far part, stray interaction labels walked and walking milestones moved off the
-object (``clean_milestones``), the walk given an alternating gait's ankle contacts (``gait_stage``),
-the seated body at its goal's height (``settle_on_goal``) leaning back only as far as its support
-(``lean_on_support``), its too fast sit-downs, get-ups and
-steps slowed (``slow_fast_steps``), the body pushed out of the object
+object (``clean_milestones``), the walk's roots kept clear of the objects (``clear_walk``), the walk
+given an alternating gait's ankle contacts (``gait_stage``), the seated body at its goal's height
+(``settle_on_goal``) leaning back only as far as its support (``lean_on_support``), its too fast
+sit-downs, get-ups and steps slowed (``slow_fast_steps``), the body pushed out of the object
 (``fit_clear``) and planted feet held (``lock_and_fit``).
 The others replace a stage by a stand-in of the same signature:
 
@@ -29,6 +29,8 @@ The others replace a stage by a stand-in of the same signature:
 - ``no-walk-off``: walking milestones left where sampled, over the object or not;
 - ``no-edge-sit``: a leave from lying without its seated milestone on the bed's edge
   (``path_milestones.walked_milestones``);
+- ``no-walk-clear``: the walk's roots left where the trajectory stage put them, near an object or not
+  (``hoigen.pipeline.engine.walk_clear``);
 - ``no-back-support``: a sit leaning back as the motion stage drew it, backrest or none
   (``hoigen.pipeline.engine.back_support``);
 - ``trajectory-milestone-states``: the trajectory DDPM's roots with the milestones' states
@@ -75,6 +77,7 @@ from hoigen.pipeline.engine.retime import slow_fast_steps
 from hoigen.pipeline.engine.scene_paths import paced_scene_milestones, scene_trajectory
 from hoigen.pipeline.engine.seat_height import keep_height, settle_on_goal
 from hoigen.pipeline.engine.single_stage import single_stage_leg
+from hoigen.pipeline.engine.walk_clear import clear_walk
 
 
 def standing_goal_pose(
@@ -133,6 +136,7 @@ def endpoint_milestone_poses(ctx: Context, tr: Trajectory, leg: Leg) -> list[np.
 
 HGHOI = Chain(  # ours
     milestones=clean_milestones,
+    clear=clear_walk,
     gait=gait_stage,
     settle=settle_on_goal,
     lean=lean_on_support,
@@ -164,6 +168,7 @@ CHAINS: dict[str, Chain] = {
     "no-edge-sit": replace(HGHOI, milestones=walked_milestones),
     "no-back-support": replace(HGHOI, lean=None),
     "no-lie-line": replace(HGHOI, lie_line=None),
+    "no-walk-clear": replace(HGHOI, clear=None),
     "hoigen-paths": SCENE,  # the scene chain on one object: no path across it, beds from the side
 }
 # the methods of a room (hoigen.eval.scenes): ours keeps clear of the other objects; no-obstacles

@@ -522,7 +522,9 @@ class Chain:
     """The stage callables of one method; a baseline or an ablation replaces some of them.
 
     Signatures: ``goal_pose(ctx, goal_root, goal_height, action) -> (K, 264)``,
-    ``milestones(ctx, leg) -> Milestones``, ``trajectory(ctx, ms) -> Trajectory``, ``gait(ctx, tr) ->
+    ``milestones(ctx, leg) -> Milestones``, ``trajectory(ctx, ms) -> Trajectory``, ``clear(ctx, tr) ->
+    Trajectory``, where set, then keeps the walk's roots clear of the objects
+    (``hoigen.pipeline.engine.walk_clear``), ``gait(ctx, tr) ->
     Trajectory``, where set, then gives the walk its feet's contacts (``hoigen.pipeline.engine.gait``),
     ``milestone_poses(ctx, tr, leg) -> list of (N_k, 264)``, ``motion(ctx, tr, poses, leg) -> list of
     (T_k, 264)``, ``hold(ctx, leg ends, frames) -> list of (roots, poses, states)``.
@@ -546,6 +548,7 @@ class Chain:
     goal_pose: Callable = goal_pose_stage
     milestones: Callable = milestone_stage
     trajectory: Callable = trajectory_stage
+    clear: Callable | None = None
     gait: Callable | None = None
     milestone_poses: Callable = milestone_pose_stage
     motion: Callable = motion_stage
@@ -586,6 +589,8 @@ def run_leg(chain: Chain, ctx: Context, leg: Leg, timer: StageTimer) -> list[tup
         ms = chain.milestones(ctx, leg)
     with timer("trajectory"):
         tr = chain.trajectory(ctx, ms)
+        if chain.clear is not None:
+            tr = chain.clear(ctx, tr)
         if chain.gait is not None:
             tr = chain.gait(ctx, tr)
     with timer("milestone_poses"):

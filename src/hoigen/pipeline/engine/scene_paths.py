@@ -52,7 +52,7 @@ def _action(action_weights_or_index) -> int:
     return int(a if np.isscalar(a) else np.argmax(a))
 
 
-def _interacting(action_weights_or_index) -> bool:
+def interacting(action_weights_or_index) -> bool:
     return _action(action_weights_or_index) in (SIT, LIEDOWN)
 
 
@@ -63,7 +63,7 @@ def approach_or_front(floor, root: np.ndarray, action) -> np.ndarray:
     return root[:2] + APPROACH * root[2:4] if p is None else p
 
 
-def _exempt(floor, root: np.ndarray, action) -> float:
+def exempt_radius(floor, root: np.ndarray, action) -> float:
     """Radius (m) of the floor around an interaction root where the body gets on or off."""
     return max(EXEMPT, float(np.linalg.norm(approach_or_front(floor, root, action) - root[:2])) + 0.1)
 
@@ -110,10 +110,10 @@ def leg_path(ctx: Context, start: np.ndarray, goal: np.ndarray, start_action, go
     """The planned floor path (P, 2) of one sample's leg (see the module docstring)."""
     sf = ctx.field
     head = [start[:2]]
-    if _interacting(start_action):  # getting up: off the seat or the bed first
+    if interacting(start_action):  # getting up: off the seat or the bed first
         head.append(approach_or_front(sf.floor, start, start_action))
     tail = [goal[:2]]
-    if _interacting(goal_action):
+    if interacting(goal_action):
         tail.insert(0, approach_or_front(sf.floor, goal, goal_action))
     middle = plan(sf.floor, head[-1], tail[0])
     return np.concatenate([np.array(head[:-1]).reshape(-1, 2), middle, np.array(tail[1:]).reshape(-1, 2)])
@@ -132,10 +132,10 @@ def collides(
     others, target = _checks(ctx)
     floor = ctx.field.floor
     keep = np.ones(len(xz), bool)
-    if _interacting(start_action):
-        keep &= np.linalg.norm(xz - start[:2], axis=1) > _exempt(floor, start, start_action)
-    if _interacting(goal_action):
-        keep &= np.linalg.norm(xz - goal[:2], axis=1) > _exempt(floor, goal, goal_action)
+    if interacting(start_action):
+        keep &= np.linalg.norm(xz - start[:2], axis=1) > exempt_radius(floor, start, start_action)
+    if interacting(goal_action):
+        keep &= np.linalg.norm(xz - goal[:2], axis=1) > exempt_radius(floor, goal, goal_action)
     return bool(floor.hits(others, xz[keep]).any() or floor.hits(target, xz[keep]).any())
 
 
@@ -174,7 +174,7 @@ def scene_milestones(ctx: Context, leg: Leg) -> Milestones:
         for i in range(k)
     ]
     length = np.array([np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)) for p in paths])
-    seated_to_seat = np.array([_interacting(a) for a in leg.start_action]) & _interacting(leg.goal_action)
+    seated_to_seat = np.array([interacting(a) for a in leg.start_action]) & interacting(leg.goal_action)
     near_m = np.where(seated_to_seat, np.minimum(NEAR_METRES, 0.5 * length), NEAR_METRES)
     start, start_action = leg.start_root.copy(), leg.start_action.copy()
     far: list = [None] * k

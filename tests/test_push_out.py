@@ -24,6 +24,17 @@ def deepest(p: np.ndarray) -> float:
     return float(MATTRESS.signed_distance(body_points(p)).max())
 
 
+def standing_skeleton() -> tuple[np.ndarray, np.ndarray]:
+    """The shipped skeleton's (22, 3) offsets and its rest pose (22, 3) standing on the floor."""
+    from hoigen.models.weights import load_skeleton
+
+    offsets, _ = load_skeleton()
+    rest = np.zeros((22, 3))
+    for j in range(1, 22):
+        rest[j] = rest[sk.BODY_PARENTS[j]] + offsets[j]
+    return offsets, rest - [0.0, rest[:, 1].min(), 0.0]
+
+
 def test_a_body_outside_is_left_alone():
     p = body_far_away(20)
     out, moved = po.push_out(p, MATTRESS)
@@ -161,14 +172,9 @@ def test_each_round_reads_only_the_frames_that_changed_and_pushes_the_same(monke
 def test_the_fits_changes_reach_the_output_smoothly(monkeypatch):
     """A push that moves a leg 0.2 m on one frame only (as the fits' re-aimed knees did) comes out
     spread over the neighbouring frames, not as a 0.2 m pop."""
-    from hoigen.models.weights import load_skeleton
-
-    offsets, _ = load_skeleton()
+    offsets, rest = standing_skeleton()
     t_len = 41
-    rest = np.zeros((22, 3))
-    for j in range(1, 22):
-        rest[j] = rest[sk.BODY_PARENTS[j]] + offsets[j]
-    positions = np.repeat((rest - [0.0, rest[:, 1].min(), 0.0])[None], t_len, 0)  # standing still
+    positions = np.repeat(rest[None], t_len, 0)  # standing still
     rotations = np.repeat(np.eye(3)[None, None], t_len, 0).repeat(22, 1)  # (T, 22, 3, 3)
     calls = []
 
@@ -183,3 +189,24 @@ def test_the_fits_changes_reach_the_output_smoothly(monkeypatch):
     pos, _ = po.fit_clear(positions, rotations, offsets, None)
     step = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max()
     assert 0.0 < step < 0.05  # moved, but no frame jumps
+
+
+def test_a_brief_stumble_into_the_mattress_ends_outside(monkeypatch):
+    """A standing body leans into the mattress's side for a few frames (its shins 9 cm in): the fits'
+    smoothing leaves part of the push undone (3.5 cm), and the final pushes take it out to the
+    push's tolerance."""
+    offsets, rest = standing_skeleton()
+    t = np.arange(61)
+    lean = 0.12 * np.exp(-0.5 * ((t - 30) / 2.0) ** 2)  # (T,) into the side at z = -1
+    low = rest[:, 1] < 0.45  # the legs below the mattress's top
+    front = rest[low, 2].max()  # the legs' front, facing +z
+    positions = np.repeat(rest[None], len(t), 0) + np.stack(
+        [np.zeros_like(t), np.zeros_like(t), -1.02 - front + lean], axis=1
+    )[:, None].astype(float)
+    rotations = np.repeat(np.eye(3)[None, None], len(t), 0).repeat(22, 1)
+    assert deepest(positions) > 0.08
+    pos, _ = po.fit_clear(positions, rotations, offsets, MATTRESS)
+    assert deepest(pos) <= po.TOLERANCE + 0.005
+    monkeypatch.setattr(po, "FINAL_PUSHES", 0)
+    pos, _ = po.fit_clear(positions, rotations, offsets, MATTRESS)
+    assert deepest(pos) > 0.025

@@ -13,7 +13,8 @@ pointed apart) and applied in ``ROUNDS`` rounds, because a smoothed move is smal
 deep one. The model's motion stays the prior: the body moves only near where it is inside. The
 skeleton fit that follows (``fit_skeleton``: bone lengths of the data, the hips hung from the pelvis
 rotation) puts some joints back inside, so ``fit_clear`` alternates push and fit ``FITS`` times,
-starting from the fitted skeleton (the body that will be shown).
+starting from the fitted skeleton (the body that will be shown), smooths the fits' changes over time,
+and pushes and fits ``FINAL_PUSHES`` times more where the body does not lie.
 
 The floor is solid too (thirteenth session, docs/eval/motion_quality.md section 28). A foot inside a
 low object on the floor (a step, a bed's base) is nearest the object's underside, and pushing it
@@ -31,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data.skeleton import BODY_BONES as BONES
+from hoigen.data.skeleton import torso_from_vertical
 from hoigen.pipeline.body.floor import fold_and_refit, refit_moved
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
 from hoigen.pipeline.body.seated_legs import draw_in_feet, lift_out_of_seat
@@ -40,6 +42,8 @@ TOLERANCE = 0.01  # m inside that is left alone (a pelvis pressing into a cushio
 CLEARANCE = 0.005  # m outside where a pushed joint ends
 SIGMA, ROUNDS = 6.0, 8  # frames of the moves' Gaussian; push rounds per fit
 FITS = 4
+FINAL_PUSHES = 2  # push and fit rounds after the fits' changes are smoothed (``fit_clear``) ...
+FINAL_TORSO = 60.0  # ... on frames whose torso is nearer vertical than this (degrees; lying: 64 or more)
 MAX_PUSH = 0.10  # m: a joint moved farther is not a contact to clean up but a motion to remake
 BONE_FRACTIONS = (0.25, 0.5, 0.75)  # the bone points the penetration metric tests (hoigen.eval.body)
 STEP = 0.01  # m: central differences of the field
@@ -186,7 +190,8 @@ def _bend_pushed_legs(fitted: np.ndarray, pushed: np.ndarray, before: np.ndarray
 def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray, field):
     """``fit_skeleton`` of the joints (its seated feet folded onto the floor, ``floor.fold_and_refit``,
     and drawn in where a thigh goes into the seat, ``seated_legs.draw_in_feet``), then push and fit
-    alternated up to ``FITS`` times (each fit's pushed legs bent to their pushed ankles): world
+    alternated up to ``FITS`` times (each fit's pushed legs bent to their pushed ankles), the changes
+    smoothed, then up to ``FINAL_PUSHES`` more pushes and fits where the body does not lie: world
     positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
     from scipy.ndimage import gaussian_filter1d
 
@@ -207,4 +212,17 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
     # pushed ankle, and as a foot swept past under the hip the knee's bend plane turned with it,
     # a knee moving 0.3 m in a frame (getting up over an armrest, off a bed)
     change = gaussian_filter1d(pos - start, SIGMA, axis=0, mode="nearest")
-    return fit_skeleton(start + change, rot, offsets)
+    pos, rot = fit_skeleton(start + change, rot, offsets)
+    # that smoothing spreads a brief push over its neighbours and leaves part of it undone: on the train
+    # sofas and beds a knee or a foot stayed 5-12 cm inside for 1-7 upright frames of a walk or a
+    # stand-up. Pushed and fitted again (no leg bent this time: nothing re-aims a leg), at most
+    # FINAL_PUSHES times, but not while lying: a lying body pressed into the mattress, pushed and
+    # fitted so, stepped 0.13-0.17 m in a frame on the unseen-furniture benchmark's beds
+    for _ in range(FINAL_PUSHES):
+        pushed, moved = push_out(pos, field)
+        if not moved:
+            break
+        sitting_or_up = (torso_from_vertical(pos) < FINAL_TORSO).astype(float)  # (T,)
+        weight = gaussian_filter1d(sitting_or_up, SIGMA, mode="nearest")[:, None, None]
+        pos, rot = fit_skeleton(pos + weight * (pushed - pos), rot, offsets)
+    return pos, rot

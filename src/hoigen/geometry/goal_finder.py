@@ -441,7 +441,7 @@ def _pockets(grid: _Grid) -> tuple[np.ndarray, np.ndarray]:
     of the footprint's 8-connected parts (0 = no footprint) and (X, Z) int labels of their pockets
     (the part's label on its pocket's cells, else 0)."""
     foot = grid.occ.any(axis=1)  # (X, Z) columns holding any of the object
-    parts, n = ndimage.label(foot, structure=np.ones((3, 3)))
+    parts, _ = ndimage.label(foot, structure=np.ones((3, 3)))
     pockets = np.zeros_like(parts)
     r = int(round(0.5 * POCKET_OPEN / grid.res))
     disk = np.hypot(*np.mgrid[-r : r + 1, -r : r + 1]) <= r

@@ -3,8 +3,8 @@ through the target).
 
 The milestones of a walk lie about 1.5 m apart, and the trajectory DDPM joins them by smooth curves:
 round an object's corner the curve cuts inside the planned route, and a sampled walk may pass an
-object at any distance. On the train sofas, L-sofas and beds, walking past the target put the pelvis
-over its footprint (up to 15 cm in) and a knee or a foot 5-11 cm into it. Here every walking root
+object at any distance. Walking past a train sofa and a train L-sofa, the pelvis went 4-15 cm over
+the footprint and a knee or a foot 5-11 cm into it. Here every walking root
 nearer than ``CLEAR`` to an object's solid footprint (the ``FloorMap``: solid 5 cm-1.6 m above the
 floor) is moved out to ``CLEAR``, along the way to the nearest free floor; the moves are smoothed over
 time (a Gaussian of ``SIGMA`` frames) in ``ROUNDS`` rounds, as ``push_out`` does for joints, so no

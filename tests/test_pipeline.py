@@ -87,7 +87,7 @@ def test_single_stage_baseline(tiny_weights):
 def test_milestone_guidance_changes_the_paths(tiny_weights):
     w = load_weights(tiny_weights)
     # without the retime: it stretches the tiny model's flailing limbs by amounts that differ per path
-    kw = dict(end=None, milestones=(4, 4), method="no-retime")
+    kw = dict(end=None, milestones=(4, 4), method="no-retime", samples=1)
     plain = generate(chair_request(**kw, milestone_guidance=None), w).sequences[0]
     guided = generate(chair_request(**kw, milestone_guidance=0.5), w).sequences[0]
     one = generate(chair_request(**kw, milestone_guidance=1.0), w).sequences[0]
@@ -103,10 +103,10 @@ def test_milestone_guidance_changes_the_paths(tiny_weights):
 
 def test_same_seed_same_motion(tiny_weights):
     w = load_weights(tiny_weights)
-    a = generate(chair_request(end=None), w).sequences[0]
-    b = generate(chair_request(end=None), w).sequences[0]
+    a = generate(chair_request(end=None, samples=1), w).sequences[0]
+    b = generate(chair_request(end=None, samples=1), w).sequences[0]
     np.testing.assert_array_equal(a.positions, b.positions)
-    c = generate(chair_request(end=None, seed=6), w).sequences[0]
+    c = generate(chair_request(end=None, seed=6, samples=1), w).sequences[0]
     assert c.num_frames != a.num_frames or not np.allclose(c.positions, a.positions)
 
 
@@ -325,13 +325,13 @@ def test_length_band_and_restricted_draws():
 def test_the_hold_is_generated_and_joins_without_a_jump(tiny_weights):
     """The hold moves (not a statue), its root stays put, and both of its joins are continuous."""
     w = load_weights(tiny_weights)
-    s = generate(chair_request(hold_seconds=2.0), w).sequences[0]
+    s = generate(chair_request(hold_seconds=2.0, samples=1), w).sequences[0]
     i0, i1 = s.phases["interaction"]
     assert i1 - i0 == 60
     hold = s.positions[i0 + 1 : i1 + 1]
     assert np.abs(np.diff(hold, axis=0)).max() > 1e-4  # it moves
     np.testing.assert_allclose(s.root[i0 : i1 + 1], np.repeat(s.root[i0 : i0 + 1], i1 - i0 + 1, 0), atol=1e-9)
-    still = generate(chair_request(hold_seconds=2.0, method="still-hold"), w).sequences[0]
+    still = generate(chair_request(hold_seconds=2.0, method="still-hold", samples=1), w).sequences[0]
     j0, j1 = still.phases["interaction"]
     body = still.positions[j0 + 1 : j1 + 1] - still.positions[j0 + 1 : j1 + 1, :1]  # pelvis-relative
     # a statue (the floor lift may move it as a whole; where it sits in the seat, the push-out's moves,

@@ -472,7 +472,7 @@ def _faces_away(grid: _Grid, p: np.ndarray, d: np.ndarray) -> np.ndarray:
     i, k, ok = grid.column(q)
     crosses = ((pockets[i, k] == own[:, None]) & ok).any(axis=1)
     has_pocket = np.isin(own, pockets[pockets > 0])
-    return has_pocket & (own > 0) & ~crosses
+    return has_pocket & ~crosses
 
 
 def _lie_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec):

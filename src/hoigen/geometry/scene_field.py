@@ -143,8 +143,13 @@ class FloorMap:
 
     def hits(self, blocked: np.ndarray, xz: np.ndarray) -> np.ndarray:
         """(P,) bool: whether floor points (P, 2) fall on blocked cells (outside the map: free)."""
+        return self.lookup(blocked, xz, False)
+
+    def lookup(self, table: np.ndarray, xz: np.ndarray, outside) -> np.ndarray:
+        """(P, ...) the values of a per-cell (nx, nz, ...) ``table`` at floor points (P, 2), ``outside``
+        where a point is off the map."""
         idx = np.round((np.asarray(xz, float).reshape(-1, 2) - self.lo) / self.cell).astype(int)
         inside = np.all((idx >= 0) & (idx < np.array(self.shape)), axis=1)
-        out = np.zeros(len(idx), bool)
-        out[inside] = blocked[idx[inside, 0], idx[inside, 1]]
+        out = np.full((len(idx),) + table.shape[2:], outside, dtype=table.dtype)
+        out[inside] = table[idx[inside, 0], idx[inside, 1]]
         return out

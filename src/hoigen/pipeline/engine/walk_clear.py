@@ -29,10 +29,10 @@ SIGMA, ROUNDS = 10.0, 4  # frames of the moves' Gaussian; rounds (a smoothed mov
 FADE = 0.3  # m over which the moves fade in beyond an exempt end
 
 
-def _away(solid: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+def _away(solid: np.ndarray, cell: float) -> np.ndarray:
     """Per floor cell of (nx, nz) ``solid``: the move (nx, nz, 2) in metres to ``CLEAR`` from the solid
-    along the way from its nearest solid cell (from inside: through its nearest free cell), and (nx, nz)
-    whether one is needed."""
+    along the way from its nearest solid cell (from inside: through its nearest free cell); zero where
+    the cell is that clear already."""
     ij = np.indices(solid.shape).transpose(1, 2, 0).astype(float)  # (nx, nz, 2)
     d_out, near_solid = distance_transform_edt(~solid, return_indices=True)  # outside: to the solid
     d_in, near_free = distance_transform_edt(solid, return_indices=True)  # inside: to the free floor
@@ -42,7 +42,7 @@ def _away(solid: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
     way /= np.maximum(np.linalg.norm(way, axis=-1, keepdims=True), 1e-9)
     # metres still to go: outside, CLEAR less the distance; inside, the depth to the free floor and CLEAR
     need = np.where(solid, d_in * cell + CLEAR, CLEAR - d_out * cell)
-    return way * np.maximum(need, 0.0)[..., None], need > 0
+    return way * np.maximum(need, 0.0)[..., None]
 
 
 def _weights(roots: np.ndarray, states: np.ndarray, floor) -> np.ndarray:
@@ -67,19 +67,15 @@ def clear_walk(ctx: Context, tr: Trajectory) -> Trajectory:
     floor = getattr(ctx.field, "floor", None)
     if floor is None:
         return tr
-    moves, needed = _away(floor.solid.any(0), floor.cell)
+    moves = _away(floor.solid.any(0), floor.cell)
     roots, states = [], []
     for r, st in zip(tr.roots, tr.states, strict=True):
         w = _weights(r, st, floor)
         out = r.copy()
         for _ in range(ROUNDS):
-            idx = np.round((out[:, :2] - floor.lo) / floor.cell).astype(int)  # (T, 2) cells
-            on_map = np.all((idx >= 0) & (idx < np.array(floor.shape)), axis=1)
-            i, k = np.clip(idx, 0, np.array(floor.shape) - 1).T
-            hot = on_map & needed[i, k] & (w > 0)
-            if not hot.any():
+            move = floor.lookup(moves, out[:, :2], 0.0) * w[:, None]  # (T, 2); off the map: none
+            if not move.any():
                 break
-            move = np.where(hot[:, None], moves[i, k], 0.0) * w[:, None]  # (T, 2)
             out[:, :2] += gaussian_filter1d(move, SIGMA, axis=0, mode="nearest") * w[:, None]
         if np.array_equal(out, r):
             roots.append(r)

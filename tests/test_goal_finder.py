@@ -266,3 +266,35 @@ def test_an_l_sofa_is_not_sat_on_facing_out_of_its_chaise(monkeypatch):
     assert out_of_the_chaise() == []
     monkeypatch.setattr(gf, "POCKET_PENALTY", 0.0)
     assert out_of_the_chaise() != []
+
+
+def _gap_backed_chair(gap: float):
+    """A chair facing -Z: a seat 0.38 m deep (z -0.19..0.19, top at 0.43 m) on four legs, and a 2 cm
+    back panel standing ``gap`` behind the seat's back end (a plastic or a bent-metal chair)."""
+    parts = [_box((0.03, 0.40, 0.03), (sx * 0.2, 0.2, sz * 0.18)) for sx in (-1, 1) for sz in (-1, 1)]
+    parts.append(_box((0.42, 0.03, 0.38), (0.0, 0.415, 0.0)))
+    parts.append(_box((0.40, 0.33, 0.02), (0.0, 0.615, 0.19 + gap)))
+    return trimesh.util.concatenate(parts)
+
+
+@pytest.mark.parametrize("gap, with_field", [(0.06, False), (0.03, True)])
+def test_a_thin_back_standing_off_the_seat_is_a_backrest(monkeypatch, gap, with_field):
+    """Its back panel a few cm behind the seat's end fell between the finder's samples 0.1 m apart:
+    the chair had no backrest, and sitting sideways on it scored nearly as well (an unseen straight
+    chair was sat on facing 90 degrees off in 8 of 12 benchmark samples). Every goal offered faces
+    away from the panel; with the old sampling some do not."""
+    import hoigen.geometry.goal_finder as gf
+    from hoigen.geometry.object_field import ObjectField
+    from hoigen.geometry.triangle_mesh import TriangleMesh
+
+    chair = _gap_backed_chair(gap)
+    mesh = TriangleMesh(np.asarray(chair.vertices), np.asarray(chair.faces)) if with_field else chair
+
+    def offered():
+        field = ObjectField(mesh, np.eye(4)) if with_field else None
+        goals = find_goals(mesh, "sit", field=field)
+        return [g for g in goals if g.score >= 0.75 * goals[0].score]
+
+    assert all(g.forward[2] < -0.99 for g in offered())
+    monkeypatch.setattr(gf, "BEHIND", np.array([0.0, 0.1, 0.2, 0.3]))
+    assert not all(g.forward[2] < -0.99 for g in offered())

@@ -68,6 +68,9 @@ NEAREST_BLOCK = 2048  # rows of a nearest-point search at a time (2048 x K dista
 SETBACK = 0.3  # pelvis distance from the seat's front edge, at most ...
 MAX_SETBACK = 0.42  # ... except on a small backless top (table, stool): its centre, up to this
 SMALL_TOP = 0.9  # seat depth of a small top, at most
+# m behind the seat's back end where a backrest is looked for: every voxel's width, since a thin panel
+# (a plastic chair's 2 cm back) standing right at the seat's end fell between samples 0.1 m apart
+BEHIND = np.arange(0.0, 0.3001, 0.025)
 BACKREST_REACH = 0.65  # a backrest further behind the pelvis gives no support
 ROOM_BONUS = 0.3  # score of a backless seat facing the open floor of the backrest seats
 # the SAMP annotations of deep armchairs put the pelvis 0.12-0.2 m in front of the backrest, 0.15-0.24 m
@@ -352,7 +355,7 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
     k = _march(grid, seat, p, -d, h, spec.tolerance, 1.2)
     k = np.minimum(k, 1.2)
     # 2. backrest: geometry 0.12-0.7 m above the seat just behind its back end
-    behind = -(k[:, None] + np.array([0.0, 0.1, 0.2, 0.3])[None])  # (M, 4)
+    behind = -(k[:, None] + BEHIND[None])  # (M, 13)
     b = _fraction(grid, p, d, behind, [-0.15, -0.075, 0.0, 0.075, 0.15], h + 0.18, h + 0.8, any_along=True)
     # 3. the pelvis at setback s from the front edge: s = min(D/2, 0.3 m); the centre of a small
     #    backless top (up to 0.42 m from its edge); a backrest counts when it is in reach of the back

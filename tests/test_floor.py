@@ -65,21 +65,52 @@ def test_a_seated_body_stays_at_its_height():
 
 
 def test_a_toe_under_the_floor_is_turned_up_about_its_ankle():
-    """A standing body whose right foot points down through the floor (pitched 69 degrees down from
-    its ankle): the toe turns up onto ``FLOOR`` about the ankle, the foot's length and heading kept; the
-    rest of the body, the other foot and a toe already above the floor stay."""
+    """A standing body whose right foot points forward and down through the floor (pitched 69 degrees
+    down from its ankle): the toe turns up onto ``FLOOR`` about the ankle, the foot's length and heading
+    kept; the rest of the body, the other foot and a toe already above the floor stay."""
     pos = rest_body()[None].repeat(2, 0)
     hip, knee, ankle, toe = F.LEGS[1]
     length = np.linalg.norm(pos[0, toe] - pos[0, ankle])
-    down = np.array([0.0, -np.sin(1.2), np.cos(1.2)])  # the foot pitched 69 degrees down, heading +z
+    front = np.cross(pos[0, sk.LEFT_HIP] - pos[0, sk.RIGHT_HIP], [0.0, 1.0, 0.0])
+    front /= np.linalg.norm(front)  # the hips' front, horizontal
+    down = np.cos(1.2) * front - [0.0, np.sin(1.2), 0.0]  # the foot pitched 69 degrees down
     pos[0, toe] = pos[0, ankle] + length * down
     assert pos[0, toe, 1] < FLOOR - 0.02
     offsets, _ = load_skeleton()
     out = F.toes_onto_floor(pos, offsets)
     assert out[0, toe, 1] == pytest.approx(FLOOR)
     assert np.linalg.norm(out[0, toe] - out[0, ankle]) == pytest.approx(length)
-    assert out[0, toe, 0] == pytest.approx(pos[0, toe, 0]) and out[0, toe, 2] > pos[0, toe, 2]
+    heading = (out[0, toe] - out[0, ankle]) * [1.0, 0.0, 1.0]
+    np.testing.assert_allclose(heading / np.linalg.norm(heading), front, atol=1e-9)
+    assert (out[0, toe] - pos[0, toe]) @ front > 0  # turned up: further ahead
     others = np.ones(22, bool)
     others[toe] = False
     np.testing.assert_array_equal(out[0, others], pos[0, others])
     np.testing.assert_array_equal(out[1], pos[1])  # its toe is above the floor
+
+
+def test_a_foot_swinging_through_straight_down_turns_up_without_a_jump(monkeypatch):
+    """A right foot hanging from a low ankle swings from pointing 30 degrees forward of straight down
+    to 30 degrees behind it, its toe under the floor throughout (a foot hanging off a bed). Turned up
+    onto the floor, the toe keeps to the floor and its length and moves at most 2 cm a frame; keeping
+    the foot's own heading, it flipped from in front of the ankle to behind it in one frame."""
+    hip, knee, ankle, toe = F.LEGS[1]
+    swing = np.radians(np.linspace(30.0, -30.0, 41))  # (T,) from straight down, + forward (+z)
+    pos = rest_body()[None].repeat(len(swing), 0)
+    pos[:, :, 1] += 0.07 - pos[0, ankle, 1]  # the ankle 7 cm over the floor
+    length = np.linalg.norm(pos[0, toe] - pos[0, ankle])
+    pos[:, toe] = pos[:, ankle] + length * np.stack(
+        [np.zeros_like(swing), -np.cos(swing), np.sin(swing)], axis=1
+    )
+    assert np.all(pos[:, toe, 1] < FLOOR)
+    offsets, _ = load_skeleton()
+
+    def largest_toe_step():
+        out = F.toes_onto_floor(pos, offsets)
+        np.testing.assert_allclose(out[:, toe, 1], FLOOR)
+        np.testing.assert_allclose(np.linalg.norm(out[:, toe] - out[:, ankle], axis=1), length)
+        return np.linalg.norm(np.diff(out[:, toe], axis=0), axis=1).max()
+
+    assert largest_toe_step() < 0.02
+    monkeypatch.setattr(F, "STEEP", 1e-9)  # each frame the foot's own heading
+    assert largest_toe_step() > 0.15

@@ -186,6 +186,7 @@ def test_the_fits_changes_reach_the_output_smoothly(monkeypatch):
         return out, len(calls) == 1
 
     monkeypatch.setattr(po, "push_out", one_frame_push)
+    monkeypatch.setattr(po, "STANDING_PUSHES", 0)  # it reads the field
     pos, _ = po.fit_clear(positions, rotations, offsets, None)
     step = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max()
     assert 0.0 < step < 0.05  # moved, but no frame jumps
@@ -208,5 +209,44 @@ def test_a_brief_stumble_into_the_mattress_ends_outside(monkeypatch):
     pos, _ = po.fit_clear(positions, rotations, offsets, MATTRESS)
     assert deepest(pos) <= po.TOLERANCE + 0.005
     monkeypatch.setattr(po, "FINAL_PUSHES", 0)
+    monkeypatch.setattr(po, "STANDING_PUSHES", 0)  # it would take the standing body out whole
     pos, _ = po.fit_clear(positions, rotations, offsets, MATTRESS)
     assert deepest(pos) > 0.025
+
+
+# an armchair's seat block: 1 x 0.3 x 1 m, y 0.3..0.6, its front at z = -0.5 (a standing knee's height)
+SEAT_BLOCK = ObjectField(box((1.0, 0.3, 1.0), (0.0, 0.45, 0.0)), resolution=0.03, margin=0.2)
+
+
+def test_a_standing_body_with_a_knee_inside_is_moved_out_whole(monkeypatch):
+    """A standing body steps up to the seat block's front until its knee is 5 cm inside, and back
+    (stepping away along an armchair's front): it is moved out whole, each frame by one horizontal
+    shift, no frame jumping; with no standing pushes it stays inside."""
+    offsets, rest = standing_skeleton()
+    t = np.arange(61)
+    knee_z = rest[sk.LEFT_KNEE, 2]  # the rest body faces -z: its knees are its part nearest +z
+    z = -0.5 - 0.04 - knee_z + 0.09 * np.exp(-0.5 * ((t - 30) / 5.0) ** 2)  # (T,)
+    positions = np.repeat(rest[None], len(t), 0) + np.stack([0 * z, 0 * z, z], axis=1)[:, None]
+
+    def deepest_in(p):
+        return float(SEAT_BLOCK.signed_distance(body_points(p)).max())
+
+    assert deepest_in(positions) > 0.045
+    out = po.push_standing(positions, SEAT_BLOCK)
+    assert deepest_in(out) <= po.TOLERANCE + 0.005
+    shift = out - positions  # (T, 22, 3)
+    np.testing.assert_allclose(shift, np.repeat(shift[:, :1], 22, 1), atol=1e-12)  # whole
+    assert np.abs(shift[..., 1]).max() == 0.0  # sideways
+    assert np.linalg.norm(np.diff(out, axis=0), axis=-1).max() < 0.03
+    monkeypatch.setattr(po, "STANDING_PUSHES", 0)
+    assert deepest_in(po.push_standing(positions, SEAT_BLOCK)) > 0.045
+
+
+def test_a_seated_body_is_not_moved_whole():
+    """Seated on the block, the pelvis 10 cm over it, the legs through its front: not a standing body,
+    so not moved (the pushes and fits before take its legs out)."""
+    _, rest = standing_skeleton()
+    seated = rest + [0.0, 0.6 + 0.1 - rest[sk.PELVIS, 1], -0.2]
+    positions = np.repeat(seated[None], 30, 0)
+    assert float(SEAT_BLOCK.signed_distance(body_points(positions)).max()) > 0.1
+    np.testing.assert_array_equal(po.push_standing(positions, SEAT_BLOCK), positions)

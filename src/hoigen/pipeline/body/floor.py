@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from hoigen.data.skeleton import LEFT_HIP, RIGHT_HIP
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
 from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton, lift_above_floor
 
 FOLD_FULL, FOLD_NONE = 0.7, 0.85  # hip height over leg length: a seated leg folds fully .. not at all
+STEEP = 0.1  # m: a foot whose toe is nearer than this to under its ankle turns up toward the hips' front
 
 
 def hip_height_ratio(positions: np.ndarray, leg: tuple[int, int, int, int]) -> np.ndarray:
@@ -58,17 +60,31 @@ def toes_onto_floor(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     toe drop, ``offsets`` (22, 3), above the floor: a body too low) at the rest pose's pitch, the lift
     then raising the body the rest of the way. Continuous as the ankle sinks."""
     out = positions.copy()
+    # the hips' front (T, 3), horizontal: (left hip - right hip) x up
+    side = out[:, LEFT_HIP] - out[:, RIGHT_HIP]
+    front = np.stack([-side[:, 2], np.zeros(len(out)), side[:, 0]], axis=1)
+    front /= np.maximum(np.linalg.norm(front, axis=1, keepdims=True), 1e-9)
     for _, _, ankle, toe in LEGS:
         foot = out[:, toe] - out[:, ankle]  # (T, 3)
+        length = np.linalg.norm(foot, axis=1)  # (T,)
         flat = np.hypot(foot[:, 0], foot[:, 2])
+        # a foot pointing (nearly) straight down keeps no heading of its own: swinging through
+        # vertical, its horizontal part flipped and the turned-up toe with it, 0.2 m in a frame (a foot
+        # hanging off a bed); its heading turns toward the hips' front as it steepens, all the way
+        # when it points straight down
+        lean = np.clip(1.0 - flat / STEEP, 0.0, 1.0)  # (T,)
+        own, hips = np.arctan2(foot[:, 0], foot[:, 2]), np.arctan2(front[:, 0], front[:, 2])
+        yaw = own + lean * (np.mod(hips - own + np.pi, 2 * np.pi) - np.pi)  # (T,) the shorter way
+        flat = np.maximum(flat, 1e-6)
+        foot = np.stack([flat * np.sin(yaw), foot[:, 1], flat * np.cos(yaw)], axis=1)
         rest_drop = min(float(offsets[toe, 1]), 0.0)  # the rest pose's toe height under its ankle
         target = np.minimum(FLOOR, out[:, ankle, 1] + rest_drop)  # (T,) the toe's height at the least
-        frames = np.flatnonzero((out[:, toe, 1] < target) & (flat > 1e-6))
+        frames = np.flatnonzero(out[:, toe, 1] < target)
         if len(frames) == 0:
             continue
         f = foot[frames]
         drop = target[frames] - out[frames, ankle, 1]  # (F,) the toe's height under the ankle, <= 0
-        reach = np.sqrt(np.maximum((f**2).sum(axis=1) - drop**2, 0.0)) / flat[frames]  # (F,)
+        reach = np.sqrt(np.maximum(length[frames] ** 2 - drop**2, 0.0)) / flat[frames]  # (F,)
         out[frames, toe] = out[frames, ankle] + np.stack([f[:, 0] * reach, drop, f[:, 2] * reach], axis=1)
     return out
 

@@ -14,7 +14,8 @@ deep one. The model's motion stays the prior: the body moves only near where it 
 skeleton fit that follows (``fit_skeleton``: bone lengths of the data, the hips hung from the pelvis
 rotation) puts some joints back inside, so ``fit_clear`` alternates push and fit ``FITS`` times,
 starting from the fitted skeleton (the body that will be shown), smooths the fits' changes over time,
-and pushes and fits ``FINAL_PUSHES`` times more where the body does not lie.
+pushes and fits ``FINAL_PUSHES`` times more where the body does not lie, and moves a standing body
+that is still inside out whole (``push_standing``).
 
 The floor is solid too (thirteenth session, docs/eval/motion_quality.md section 28). A foot inside a
 low object on the floor (a step, a bed's base) is nearest the object's underside, and pushing it
@@ -32,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data.skeleton import BODY_BONES as BONES
-from hoigen.data.skeleton import torso_from_vertical
+from hoigen.data.skeleton import PELVIS, torso_from_vertical
 from hoigen.pipeline.body.floor import fold_and_refit, refit_moved
 from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
 from hoigen.pipeline.body.seated_legs import draw_in_feet, lift_out_of_seat
@@ -44,6 +45,8 @@ SIGMA, ROUNDS = 6.0, 8  # frames of the moves' Gaussian; push rounds per fit
 FITS = 4
 FINAL_PUSHES = 2  # push and fit rounds after the fits' changes are smoothed (``fit_clear``) ...
 FINAL_TORSO = 60.0  # ... on frames whose torso is nearer vertical than this (degrees; lying: 64 or more)
+STANDING_PUSHES = 8  # rounds of moving a standing body whole (``fit_clear``) ...
+RISEN = (0.2, 0.3)  # ... m of pelvis over what is below it: seated up to the first, standing from the second
 MAX_PUSH = 0.10  # m: a joint moved farther is not a contact to clean up but a motion to remake
 BONE_FRACTIONS = (0.25, 0.5, 0.75)  # the bone points the penetration metric tests (hoigen.eval.body)
 STEP = 0.01  # m: central differences of the field
@@ -191,8 +194,8 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
     """``fit_skeleton`` of the joints (its seated feet folded onto the floor, ``floor.fold_and_refit``,
     and drawn in where a thigh goes into the seat, ``seated_legs.draw_in_feet``), then push and fit
     alternated up to ``FITS`` times (each fit's pushed legs bent to their pushed ankles), the changes
-    smoothed, then up to ``FINAL_PUSHES`` more pushes and fits where the body does not lie: world
-    positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
+    smoothed, then up to ``FINAL_PUSHES`` more pushes and fits where the body does not lie, then
+    ``push_standing``: world positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
     from scipy.ndimage import gaussian_filter1d
 
     # first the seated feet onto the floor and drawn in where a thigh goes into the seat: the
@@ -225,4 +228,46 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
         sitting_or_up = (torso_from_vertical(pos) < FINAL_TORSO).astype(float)  # (T,)
         weight = gaussian_filter1d(sitting_or_up, SIGMA, mode="nearest")[:, None, None]
         pos, rot = fit_skeleton(pos + weight * (pushed - pos), rot, offsets)
-    return pos, rot
+    return push_standing(pos, field), rot
+
+
+def push_standing(positions: np.ndarray, field) -> np.ndarray:
+    """Joint positions (T, 22, 3) with each standing body that is still inside moved whole, sideways
+    (``STANDING_PUSHES`` rounds of its deepest joint's push, horizontal, smoothed over time; in all at
+    most ``MAX_PUSH``).
+
+    Stepping away along an armchair's front, a knee stayed inside: pushed alone, the knee came back in
+    with the fit, which keeps the hip and the foot (after two final pushes 6 cm inside, after four
+    7.5). A translation needs no fit. How much a frame stands is ``_risen``: a seated body, its
+    pelvis near the seat, stays where it sits."""
+    from scipy.ndimage import gaussian_filter1d
+
+    positions = np.asarray(positions, dtype=np.float64)
+    pos = positions.copy()
+    standing = None
+    for _ in range(STANDING_PUSHES):
+        pushed, moved = push_out(pos, field)
+        if not moved:
+            break
+        if standing is None:
+            standing = gaussian_filter1d(_risen(pos, field), SIGMA, mode="nearest")[:, None]  # (T, 1)
+        move = (pushed - pos) * np.array([1.0, 0.0, 1.0])  # (T, 22, 3) horizontal
+        deepest = np.argmax(np.sum(move * move, axis=-1), axis=1)  # (T,)
+        shift = standing * move[np.arange(len(pos)), deepest]  # (T, 3)
+        total = pos[:, PELVIS] - positions[:, PELVIS]  # (T, 3) so far
+        total = total + gaussian_filter1d(shift, SIGMA, axis=0, mode="nearest")
+        total *= np.minimum(1.0, MAX_PUSH / np.maximum(np.linalg.norm(total, axis=1), 1e-12))[:, None]
+        pos = positions + total[:, None]  # (T, 22, 3) each frame moved whole, at most MAX_PUSH
+    return pos
+
+
+def _risen(positions: np.ndarray, field) -> np.ndarray:
+    """(T,) 0 (seated) .. 1 (standing): how high each frame's pelvis is over the nearest solid below it
+    (the seat, else the floor), between the ``RISEN`` heights."""
+    pelvis = positions[:, PELVIS]  # (T, 3)
+    drop = np.arange(0.02, RISEN[1] + 1e-9, 0.02)  # (D,) m below the pelvis
+    column = pelvis[:, None] - drop[None, :, None] * np.array([0.0, 1.0, 0.0])  # (T, D, 3)
+    solid = field.depth_near(column, BOX_PAD) > 0  # (T, D)
+    solid |= column[..., 1] < FLOOR
+    over = np.where(solid.any(axis=1), drop[np.argmax(solid, axis=1)], np.inf)  # (T,)
+    return np.clip((over - RISEN[0]) / (RISEN[1] - RISEN[0]), 0.0, 1.0)

@@ -1,6 +1,6 @@
 """A sit leans back until its back meets a backrest, and no further than FREE_LEAN with nothing
-behind it; its arms do not sink into the seat; leaning forward is left alone; the hold's turn fades
-in and out."""
+behind it; its arms do not sink into the seat; leaning forward is left alone but for a hunch over a
+seat with a backrest; the hold's turn fades in and out."""
 
 import numpy as np
 import pytest
@@ -109,6 +109,28 @@ def test_hands_on_the_seat_do_not_sink_into_it_as_the_torso_comes_up():
 def test_leaning_forward_or_slightly_back_is_left_alone():
     for degrees in (20.0, -5.0):
         assert pitch_after(leaning(degrees), NOTHING) == pytest.approx(degrees)
+
+
+def test_a_hunch_with_a_backrest_behind_sits_up_to_hunch():
+    """Hunched 35 degrees forward on a deep sofa, its backrest 0.45 m behind the pelvis (the back's
+    upper points come within BACK_NEAR of it leaning back to BACK_REACH): it sits up to HUNCH. With nothing
+    behind (a table top, a stool) it stays hunched, and a backrest further back is out of reach."""
+    deep_sofa = field_of((0.6, 1.2, 0.1), (0.0, 0.6, -0.5))  # the backrest's front 0.45 m behind
+    assert pitch_after(leaning(35.0), deep_sofa) == pytest.approx(np.degrees(B.HUNCH))
+    assert pitch_after(leaning(35.0), NOTHING) == pytest.approx(35.0)
+    far = field_of((0.6, 1.2, 0.1), (0.0, 0.6, -0.9))
+    assert pitch_after(leaning(35.0), far) == pytest.approx(35.0)
+    assert pitch_after(leaning(10.0), deep_sofa) == pytest.approx(10.0)  # within HUNCH: left
+
+
+def test_a_hunch_over_a_deep_backless_top_stays(monkeypatch):
+    """Sat on the front of a deep top that rises behind the pelvis to its height (a low chaise's end,
+    from 0.2 to 1 m behind), leaning back far the lower back comes near the top itself: that is no
+    backrest, and the hunch stays; counting the back's lower points, it sat up."""
+    table = field_of((0.8, 0.1, 0.8), (0.0, 0.55 - 0.05, -0.6))
+    assert pitch_after(leaning(35.0), table) == pytest.approx(35.0)
+    monkeypatch.setattr(B, "BACK_ABOVE", -1.0)
+    assert pitch_after(leaning(35.0), table) == pytest.approx(np.degrees(B.HUNCH))
 
 
 def test_the_hold_turns_and_the_turn_fades_in_and_out():

@@ -20,7 +20,13 @@ resting on a sofa's seat beside the thighs go down as the torso comes up) is not
 upright such turn, or none. The turn is the hold's (its median-leaning frame decides), faded in and
 out with the seated height's weight (``seat_height.task_weight``), so the sit-down and the get-up
 carry it. The goal pose itself was tried first: the motion stage drew the hold back to -25 degrees
-from a goal pose at -10. Leaning forward is left as it is.
+from a goal pose at -10. Leaning forward is left as it is, but for a hunch over a seat with a
+backrest: a sit leaning forward more than ``HUNCH`` whose back (its points ``BACK_ABOVE`` over the
+pelvis or higher) would come within ``BACK_NEAR`` of a surface leaning back to ``BACK_REACH`` sits
+up to ``HUNCH`` (the real clips on sofas, every one
+with a backrest, lean forward 17 degrees at most; the motion hunched 24-38 degrees forward on the
+front of deep unseen sofas; on tables and stools, with nothing behind, the real clips lean forward up
+to 49 degrees, and so may the motion).
 Conventions: pose features (T, 22 x 12) in each frame's root frame (+Z forward, +X left, +Y up; per
 joint position 0:3, forward axis 3:6, up axis 6:9, velocity 9:12); pitch positive forward.
 """
@@ -35,6 +41,10 @@ from hoigen.geometry import planar
 from hoigen.pipeline.engine.seat_height import task_weight
 
 FREE_LEAN = np.radians(-15.0)  # the most a seated body leans back with nothing behind it
+HUNCH = np.radians(15.0)  # the most a seated body leans forward with a backrest behind it ...
+BACK_REACH = np.radians(-60.0)  # ... that its back comes within BACK_NEAR of leaning back this far
+BACK_NEAR = 0.1  # m, of the back's points at least BACK_ABOVE over the pelvis
+BACK_ABOVE = 0.1  # m
 STEP = np.radians(2.5)  # the search's step, from FREE_LEAN back to the motion's lean
 SINK = 0.015  # m: a turn may take a body point this deep into the object, or as deep as it was
 # lying: a torso less than LIE_FLAT from vertical is lowered until its back rests, at most to flat
@@ -121,10 +131,12 @@ def supported_turn(field, pose: np.ndarray, root: np.ndarray, action: int = SIT)
     pose1 = pose[None]
     if action == SIT:
         p0 = float(torso_pitch(pose1)[0])
-        if p0 >= FREE_LEAN:
-            return 0.0, np.array([1.0, 0.0, 0.0])
-        turns = np.append(np.arange(FREE_LEAN, p0, -STEP), p0) - p0  # (A,) upright first, the motion's last
         axis = np.array([1.0, 0.0, 0.0])
+        if p0 > HUNCH:
+            return _sit_up(field, pose1, root, p0), axis
+        if p0 >= FREE_LEAN:
+            return 0.0, axis
+        turns = np.append(np.arange(FREE_LEAN, p0, -STEP), p0) - p0  # (A,) upright first, the motion's last
     else:
         a0 = float(_from_vertical(pose1)[0])
         t = pose[sk.NECK, :3] - pose[sk.PELVIS, :3]
@@ -163,3 +175,27 @@ def lean_on_support(
     out = p.copy()
     out[first:last] = tilt(p[first:last], weight[first:last] * angle, np.repeat(axis[None], last - first, 0))
     return out.reshape(poses.shape)
+
+
+def _sit_up(field, pose1: np.ndarray, root: np.ndarray, p0: float) -> float:
+    """The turn of a seated pose (1, 22, 12) hunched forward (pitch ``p0`` > ``HUNCH``) up to ``HUNCH``
+    where a backrest is behind it (module docstring), as far up as no
+    body point goes deeper into the object; 0 with nothing behind it (a table top, a stool: the real
+    clips lean forward up to 49 degrees there; on the sofas, all with backrests, 17 at most)."""
+    back_turns = np.arange(0.0, BACK_REACH - p0, -STEP)  # (B,) leaning back from the motion's lean
+    turned = tilt(
+        np.repeat(pose1, len(back_turns), 0), back_turns, np.repeat([[1.0, 0.0, 0.0]], len(back_turns), 0)
+    )
+    # the back's points BACK_ABOVE over the pelvis or higher: leaning far back on a low seat, the lower
+    # ones came within BACK_NEAR of the seat itself (a 0.22 m table top behind the pelvis)
+    points = _back_points(turned)  # (B, 3, 3) root frame
+    high = points[..., 1] >= turned[:, sk.PELVIS : sk.PELVIS + 1, 1] + BACK_ABOVE  # (B, 3)
+    world = planar.root_to_world(points, np.repeat(root[None], len(back_turns), 0))
+    near = np.asarray(field.distance(world.reshape(-1, 3))).reshape(high.shape) <= BACK_NEAR
+    if not np.any(near & high):
+        return 0.0
+    turns = np.append(np.arange(HUNCH, p0, STEP), p0) - p0  # (A,) most upright first, the motion's last
+    turned = tilt(np.repeat(pose1, len(turns), 0), turns, np.repeat([[1.0, 0.0, 0.0]], len(turns), 0))
+    _, deepest = _depths(field, turned, np.repeat(root[None], len(turns), 0))
+    ok = deepest <= max(deepest[-1], SINK)  # (A,) no body point pushed deeper into the object
+    return float(turns[np.flatnonzero(ok)[0]])

@@ -81,3 +81,19 @@ def test_hips_in_the_seat_are_lifted_out_and_the_feet_stay():
     lying = pos.copy()
     lying[:, 16] = [0.0, 0.5, -0.5]  # the torso 85 degrees from vertical
     np.testing.assert_array_equal(lift_out_of_seat(lying, SEAT), lying)
+
+
+def test_a_thigh_dipping_in_and_out_draws_its_foot_in_once():
+    """Through a 90-frame hold the knee dips below the seat's edge for 8 frames in every 30 (the thigh
+    in and out of the edge): the foot is drawn in once and held there, not in and out three times (the
+    foot lock then held the foot at its mean, the thigh 2 cm into a low table's edge)."""
+    dip = np.arange(90) % 30 < 8  # (T,)
+    pos = np.concatenate([_legs(0.47, (0.38, 0.40))] * 3)
+    clear = _legs(0.47, (0.50, 0.40))[0]
+    pos[~dip] = clear
+    out = draw_in_feet(pos, SEAT)
+    for hip, knee, ankle, _ in LEGS:
+        assert np.ptp(out[:, ankle, 2]) < 1e-9  # one draw, held
+        assert out[0, ankle, 2] < pos[0, ankle, 2]  # drawn in
+        after = _leg_depth(SEAT, out[:, hip], out[:, knee], out[:, ankle])
+        assert after[dip].max() <= TOLERANCE + 1e-6

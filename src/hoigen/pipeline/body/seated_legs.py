@@ -10,8 +10,9 @@ knee -> ankle length, its ankle within ``FOOT_DOWN`` of the floor and still, ``S
 of its thigh or shin more than ``TOLERANCE`` inside the object, the ankle and toe move along the
 floor toward the point below the hip by the shortest of ``DRAWS`` that leaves the leg's points no
 deeper than ``TOLERANCE`` (else by the one leaving them least deep, where that is at least ``GAIN``
-less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_ankle``). The draws
-are spread over time (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
+less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_ankle``). Each
+stretch of seated frames takes its largest draw throughout (so the foot is drawn in once, and stays),
+spread over time at its ends (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
 frames) so that no frame jumps.
 
 The hips, too, can sit in the seat: on a seat that slopes down toward its back the held hips and the
@@ -133,6 +134,11 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
             continue
         draw = np.zeros(len(out))
         draw[hot] = best
+        # one draw for each stretch of the leg seated: a thigh dipping in and out of the seat's edge
+        # drew the foot in and let it out by 10 cm, back and forth, through the hold, and the foot
+        # lock then held the foot at its mean, the thigh 2 cm into the seat (a low unseen table)
+        for run in np.split(seated, np.flatnonzero(np.diff(seated) > 1) + 1):
+            draw[run] = draw[run].max()
         draw = gaussian_filter1d(maximum_filter1d(draw, SPREAD), SIGMA)  # (T,)
         frames = np.flatnonzero(draw > 1e-4)
         shift = out[frames, hip] - out[frames, ankle]

@@ -10,9 +10,10 @@ knee -> ankle length, its ankle within ``FOOT_DOWN`` of the floor and still, ``S
 of its thigh or shin more than ``TOLERANCE`` inside the object, the ankle and toe move along the
 floor toward the point below the hip by the shortest of ``DRAWS`` that leaves the leg's points no
 deeper than ``TOLERANCE`` (else by the one leaving them least deep, where that is at least ``GAIN``
-less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_ankle``). Each
-stretch of seated frames takes its largest draw throughout (so the foot is drawn in once, and stays),
-spread over time at its ends (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
+less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_ankle``). A
+stretch of seated frames holds its largest draw, eased to each frame's own over its first and last
+``HOLD_EASE`` frames (a foot drawn in stays, rather than going in and out as the thigh dips), then the
+draws are spread over time (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
 frames) so that no frame jumps.
 
 The hips, too, can sit in the seat: on a seat that slopes down toward its back the held hips and the
@@ -42,6 +43,7 @@ TOLERANCE = 0.01  # m inside that is left alone (as the push-out's)
 GAIN = 0.005  # m: a draw that clears less than this is not worth it
 DRAWS = np.arange(0.02, 0.201, 0.02)  # m along the floor, tried shortest first
 SPREAD, SIGMA = 9, 4.0  # frames of the draws' running maximum and their Gaussian
+HOLD_EASE = 15  # frames at each end of a stretch seated where its held draw eases to each frame's own
 FRACTIONS = np.array([0.25, 0.5, 0.75])  # the points of a bone that are tested
 BOX_PAD = 0.05  # m around the object's box where its field is read
 # m: an ankle this near the floor has its foot down (a leg resting along a sofa's seat has its ankle
@@ -134,11 +136,15 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
             continue
         draw = np.zeros(len(out))
         draw[hot] = best
-        # one draw for each stretch of the leg seated: a thigh dipping in and out of the seat's edge
-        # drew the foot in and let it out by 10 cm, back and forth, through the hold, and the foot
-        # lock then held the foot at its mean, the thigh 2 cm into the seat (a low unseen table)
+        # a stretch of the leg seated holds its largest draw, eased back to each frame's own over its
+        # first and last HOLD_EASE frames: a thigh dipping in and out of the seat's edge drew the foot
+        # in and let it out by 10 cm, back and forth, through the hold, and the foot lock then held
+        # the foot at its mean, the thigh 2 cm into the seat (a low unseen table); held to its very
+        # end, sitting on a bed's edge before lying down, the draw put the lifted legs into the bed
         for run in np.split(seated, np.flatnonzero(np.diff(seated) > 1) + 1):
-            draw[run] = draw[run].max()
+            k = np.arange(len(run))
+            ease = np.clip(np.minimum(k, len(run) - 1 - k) / HOLD_EASE, 0.0, 1.0)  # (R,) 0 at the ends
+            draw[run] = np.maximum(draw[run], ease * draw[run].max())
         draw = gaussian_filter1d(maximum_filter1d(draw, SPREAD), SIGMA)  # (T,)
         frames = np.flatnonzero(draw > 1e-4)
         shift = out[frames, hip] - out[frames, ankle]

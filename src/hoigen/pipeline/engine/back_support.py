@@ -23,10 +23,9 @@ carry it. The goal pose itself was tried first: the motion stage drew the hold b
 from a goal pose at -10. Leaning forward is left as it is, but for a hunch over a seat with a
 backrest: a sit leaning forward more than ``HUNCH`` whose back (its points ``BACK_ABOVE`` over the
 pelvis or higher) would come within ``BACK_NEAR`` of a surface leaning back to ``BACK_REACH`` sits
-up to ``HUNCH`` (the real clips on sofas, every one
-with a backrest, lean forward 17 degrees at most; the motion hunched 24-38 degrees forward on the
-front of deep unseen sofas; on tables and stools, with nothing behind, the real clips lean forward up
-to 49 degrees, and so may the motion).
+up to ``HUNCH``. The real clips on sofas, every one with a backrest, lean forward 17 degrees at
+most; the motion hunched 24-38 degrees forward on the front of deep unseen sofas. On tables and
+stools, with nothing behind, the real clips lean forward up to 49 degrees, and so may the motion.
 Conventions: pose features (T, 22 x 12) in each frame's root frame (+Z forward, +X left, +Y up; per
 joint position 0:3, forward axis 3:6, up axis 6:9, velocity 9:12); pitch positive forward.
 """
@@ -178,10 +177,9 @@ def lean_on_support(
 
 
 def _sit_up(field, pose1: np.ndarray, root: np.ndarray, p0: float) -> float:
-    """The turn of a seated pose (1, 22, 12) hunched forward (pitch ``p0`` > ``HUNCH``) up to ``HUNCH``
-    where a backrest is behind it (module docstring), as far up as no
-    body point goes deeper into the object; 0 with nothing behind it (a table top, a stool: the real
-    clips lean forward up to 49 degrees there; on the sofas, all with backrests, 17 at most)."""
+    """The turn of a seated pose (1, 22, 12) with its world root (4,), hunched forward (pitch ``p0`` >
+    ``HUNCH``), up to ``HUNCH`` where a backrest is behind it (module docstring), as far up as no body
+    point goes deeper into the object; 0 with nothing behind it (a table top, a stool)."""
     back_turns = np.arange(0.0, BACK_REACH - p0, -STEP)  # (B,) leaning back from the motion's lean
     turned = tilt(
         np.repeat(pose1, len(back_turns), 0), back_turns, np.repeat([[1.0, 0.0, 0.0]], len(back_turns), 0)

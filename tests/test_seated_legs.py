@@ -97,3 +97,30 @@ def test_a_thigh_dipping_in_and_out_draws_its_foot_in_once():
         assert out[0, ankle, 2] < pos[0, ankle, 2]  # drawn in
         after = _leg_depth(SEAT, out[:, hip], out[:, knee], out[:, ankle])
         assert after[dip].max() <= TOLERANCE + 1e-6
+
+
+def test_a_held_draw_does_not_put_a_foot_into_the_base(monkeypatch):
+    """As above, but with a plinth on the floor 1 cm behind the still ankles (an armchair's base): the
+    frames that need no draw keep their feet out of it (within the tolerance), rather than hold a
+    draw that takes the foot 3 cm or more into it (as they do when every held draw is let through)."""
+    import hoigen.pipeline.body.seated_legs as S
+
+    base = ObjectField(box((0.6, 0.12, 0.3), (0.0, 0.06, 0.39)), resolution=0.02, margin=0.2)  # z 0.24-0.54
+
+    class SeatAndBase:  # the seat block and the plinth as one field
+        def depth_near(self, points, pad):
+            return np.maximum(SEAT.depth_near(points, pad), base.depth_near(points, pad))
+
+    t = np.arange(180)
+    dip = t % 60 < 8  # (T,) 8 frames in every 60
+    pos = np.concatenate([_legs(0.47, (0.38, 0.40))] * 6)
+    pos[~dip] = _legs(0.47, (0.50, 0.40))[0]
+    hip, knee, ankle, toe = LEGS[0]
+    far = np.abs(t[:, None] - t[dip][None]).min(axis=1) > 15  # (T,) beyond the draws' spread
+
+    def clear_frames_ankle_in_base(out):
+        return float(base.depth_near(out[far][:, None, ankle], 0.05).max())
+
+    assert clear_frames_ankle_in_base(draw_in_feet(pos, SeatAndBase())) <= TOLERANCE
+    monkeypatch.setattr(S, "_drawn_depth", lambda positions, leg, field, draw: np.full(len(draw), -1.0))
+    assert clear_frames_ankle_in_base(draw_in_feet(pos, SeatAndBase())) > 0.03

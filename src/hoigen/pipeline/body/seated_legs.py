@@ -11,9 +11,9 @@ of its thigh or shin more than ``TOLERANCE`` inside the object, the ankle and to
 floor toward the point below the hip by the shortest of ``DRAWS`` that leaves the leg's points no
 deeper than ``TOLERANCE`` (else by the one leaving them least deep, where that is at least ``GAIN``
 less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_ankle``). A
-stretch of seated frames holds its largest draw, eased to each frame's own over its first and last
-``HOLD_EASE`` frames (a foot drawn in stays, rather than going in and out as the thigh dips), then the
-draws are spread over time (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
+stretch of seated frames holds its largest draw where that takes the leg and foot no deeper
+(``_held``: a foot drawn in stays, rather than going in and out as the thigh dips), then the draws
+are spread over time (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
 frames) so that no frame jumps.
 
 The hips, too, can sit in the seat: on a seat that slopes down toward its back the held hips and the
@@ -136,15 +136,7 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
             continue
         draw = np.zeros(len(out))
         draw[hot] = best
-        # a stretch of the leg seated holds its largest draw, eased back to each frame's own over its
-        # first and last HOLD_EASE frames: a thigh dipping in and out of the seat's edge drew the foot
-        # in and let it out by 10 cm, back and forth, through the hold, and the foot lock then held
-        # the foot at its mean, the thigh 2 cm into the seat (a low unseen table); held to its very
-        # end, sitting on a bed's edge before lying down, the draw put the lifted legs into the bed
-        for run in np.split(seated, np.flatnonzero(np.diff(seated) > 1) + 1):
-            k = np.arange(len(run))
-            ease = np.clip(np.minimum(k, len(run) - 1 - k) / HOLD_EASE, 0.0, 1.0)  # (R,) 0 at the ends
-            draw[run] = np.maximum(draw[run], ease * draw[run].max())
+        draw = _held(draw, seated, out, leg, field)
         draw = gaussian_filter1d(maximum_filter1d(draw, SPREAD), SIGMA)  # (T,)
         frames = np.flatnonzero(draw > 1e-4)
         shift = out[frames, hip] - out[frames, ankle]
@@ -153,3 +145,40 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
         shift *= (np.minimum(draw[frames], room) / np.maximum(room, 1e-9))[:, None]
         shift_ankle(out, frames, leg, shift)
     return out
+
+
+def _held(draw: np.ndarray, seated: np.ndarray, positions: np.ndarray, leg, field) -> np.ndarray:
+    """(T,) the draws (T,) of one leg with each stretch of its ``seated`` frames (S,) holding its
+    largest, eased back to each frame's own over the stretch's first and last ``HOLD_EASE`` frames,
+    where that leaves the leg and its foot no deeper than the frame's own draw (or ``TOLERANCE``).
+
+    A thigh dipping in and out of the seat's edge drew the foot in and let it out by 10 cm, back and
+    forth, through the hold, and the foot lock then held the foot at its mean, the thigh 2 cm into
+    the seat (a low unseen table). Held to a stretch's very end, sitting on a bed's edge before lying
+    down, the draw put the lifted legs into the bed; held everywhere, an armchair's drawn feet went
+    into its base."""
+    held = draw.copy()
+    for run in np.split(seated, np.flatnonzero(np.diff(seated) > 1) + 1):
+        k = np.arange(len(run))
+        ease = np.clip(np.minimum(k, len(run) - 1 - k) / HOLD_EASE, 0.0, 1.0)  # (R,) 0 at the ends
+        held[run] = np.maximum(draw[run], ease * draw[run].max())
+    more = np.flatnonzero(held > draw)  # (M,)
+    if len(more):
+        own, longer = (_drawn_depth(positions[more], leg, field, d[more]) for d in (draw, held))
+        worse = more[longer > np.maximum(own, TOLERANCE)]
+        held[worse] = draw[worse]
+    return held
+
+
+def _drawn_depth(positions: np.ndarray, leg, field, draw: np.ndarray) -> np.ndarray:
+    """(F,) the deepest of a leg's points (``_leg_depth``) and its foot's (ankle, mid-foot, toe) with
+    the ankle drawn in by ``draw`` (F,) along the floor toward below the hip; positions (F, 22, 3)."""
+    hip, knee, ankle, toe = leg
+    hp, kn, an = positions[:, hip], positions[:, knee], positions[:, ankle]
+    way = (hp - an) * [1.0, 0.0, 1.0]
+    room = np.linalg.norm(way, axis=-1)
+    target = an + (np.minimum(draw, room) / np.maximum(room, 1e-9))[:, None] * way
+    tip = positions[:, toe] + (target - an)
+    foot = np.stack([target, 0.5 * (target + tip), tip], axis=1)  # (F, 3, 3)
+    feet = np.maximum(field.depth_near(foot, BOX_PAD).max(axis=1), -1.0)
+    return np.maximum(_leg_depth(field, hp, two_bone_ik(hp, kn, an, target), target), feet)

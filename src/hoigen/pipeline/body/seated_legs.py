@@ -98,6 +98,14 @@ def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
     return out
 
 
+def _floor_way(hip: np.ndarray, ankle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The unit way (F, 3) along the floor from each ankle (F, 3) toward the point below its hip
+    (F, 3), and how far that point is (F,)."""
+    way = (hip - ankle) * [1.0, 0.0, 1.0]
+    room = np.linalg.norm(way, axis=-1)
+    return way / np.maximum(room, 1e-9)[:, None], room
+
+
 def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
     """(T, 22, 3) world positions with each seated leg that goes into ``field`` drawn in (module
     docstring); the input is not changed."""
@@ -118,9 +126,7 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
             continue
         before = before[before > TOLERANCE]
         hp, kn, an = out[hot, hip], out[hot, knee], out[hot, ankle]
-        way = (hp - an) * [1.0, 0.0, 1.0]  # (H, 3) along the floor, toward below the hip
-        room = np.linalg.norm(way, axis=-1)
-        way /= np.maximum(room, 1e-9)[:, None]
+        way, room = _floor_way(hp, an)
         best = np.zeros(len(hot))  # (H,) the chosen draw, metres
         best_depth = before.copy()
         for draw in DRAWS:
@@ -175,9 +181,8 @@ def _drawn_depth(positions: np.ndarray, leg, field, draw: np.ndarray) -> np.ndar
     the ankle drawn in by ``draw`` (F,) along the floor toward below the hip; positions (F, 22, 3)."""
     hip, knee, ankle, toe = leg
     hp, kn, an = positions[:, hip], positions[:, knee], positions[:, ankle]
-    way = (hp - an) * [1.0, 0.0, 1.0]
-    room = np.linalg.norm(way, axis=-1)
-    target = an + (np.minimum(draw, room) / np.maximum(room, 1e-9))[:, None] * way
+    way, room = _floor_way(hp, an)
+    target = an + np.minimum(draw, room)[:, None] * way  # never past the point below the hip
     tip = positions[:, toe] + (target - an)
     foot = np.stack([target, 0.5 * (target + tip), tip], axis=1)  # (F, 3, 3)
     feet = np.maximum(field.depth_near(foot, BOX_PAD).max(axis=1), -1.0)

@@ -116,9 +116,15 @@ def _back_points(pose: np.ndarray) -> np.ndarray:
     return pose[:, BACK, :3] + BACK_DEPTH * down[:, None]
 
 
-def _depths(field, turned: np.ndarray, roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per candidate pose (A, 22, 12) in its root frame (A, 4): the distance (A,) from its back to
-    the object, and its deepest body point inside the object (A,; joints and bone points)."""
+def _turned(pose1: np.ndarray, turns: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """(A, 22, 12) the pose (1, 22, 12) turned by each of ``turns`` (A,) radians about ``axis`` (3,)."""
+    return tilt(np.repeat(pose1, len(turns), 0), turns, np.repeat(axis[None], len(turns), 0))
+
+
+def _depths(field, turned: np.ndarray, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per candidate pose (A, 22, 12) in the frame of the world root (4,): the distance (A,) from its
+    back to the object, and its deepest body point inside the object (A,; joints and bone points)."""
+    roots = np.repeat(root[None], len(turned), 0)
     back = np.asarray(field.distance(planar.root_to_world(_back_points(turned), roots))).min(axis=1)
     inside = np.asarray(field.signed_distance(sk.body_points(planar.root_to_world(turned[..., :3], roots))))
     return back, inside.max(axis=1)
@@ -144,8 +150,7 @@ def supported_turn(field, pose: np.ndarray, root: np.ndarray, action: int = SIT)
             return 0.0, np.array([1.0, 0.0, 0.0])
         turns = np.append(np.arange(a0, FLAT, STEP), FLAT) - a0  # (A,) the motion's first, then lower
         axis = _lowering_axis(pose1)[0]
-    turned = tilt(np.repeat(pose1, len(turns), 0), turns, np.repeat(axis[None], len(turns), 0))
-    back, deepest = _depths(field, turned, np.repeat(root[None], len(turns), 0))
+    back, deepest = _depths(field, _turned(pose1, turns, axis), root)
     own = int(np.argmin(np.abs(turns)))  # the motion's own lean: its depth may stay
     ok = deepest <= max(deepest[own], SINK)  # (A,) no body point pushed deeper into the object
     touch = np.flatnonzero(ok & (back <= TOUCH))
@@ -181,9 +186,7 @@ def _sit_up(field, pose1: np.ndarray, root: np.ndarray, p0: float) -> float:
     ``HUNCH``), up to ``HUNCH`` where a backrest is behind it (module docstring), as far up as no body
     point goes deeper into the object; 0 with nothing behind it (a table top, a stool)."""
     back_turns = np.arange(0.0, BACK_REACH - p0, -STEP)  # (B,) leaning back from the motion's lean
-    turned = tilt(
-        np.repeat(pose1, len(back_turns), 0), back_turns, np.repeat([[1.0, 0.0, 0.0]], len(back_turns), 0)
-    )
+    turned = _turned(pose1, back_turns, np.array([1.0, 0.0, 0.0]))
     # the back's points BACK_ABOVE over the pelvis or higher: leaning far back on a low seat, the lower
     # ones came within BACK_NEAR of the seat itself (a 0.22 m table top behind the pelvis)
     points = _back_points(turned)  # (B, 3, 3) root frame
@@ -193,7 +196,6 @@ def _sit_up(field, pose1: np.ndarray, root: np.ndarray, p0: float) -> float:
     if not np.any(near & high):
         return 0.0
     turns = np.append(np.arange(HUNCH, p0, STEP), p0) - p0  # (A,) most upright first, the motion's last
-    turned = tilt(np.repeat(pose1, len(turns), 0), turns, np.repeat([[1.0, 0.0, 0.0]], len(turns), 0))
-    _, deepest = _depths(field, turned, np.repeat(root[None], len(turns), 0))
+    _, deepest = _depths(field, _turned(pose1, turns, np.array([1.0, 0.0, 0.0])), root)
     ok = deepest <= max(deepest[-1], SINK)  # (A,) no body point pushed deeper into the object
     return float(turns[np.flatnonzero(ok)[0]])

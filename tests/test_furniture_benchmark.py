@@ -35,6 +35,21 @@ def test_runs_go_round_the_object_from_three_bearings(tmp_path):
     assert runs[0].end[:2] == runs[1].start[:2]  # a run ends where the next bearing starts
 
 
+def test_a_symmetric_bench_gains_the_unmarked_sides_goal_and_a_chair_none():
+    from hoigen.geometry.furniture import table
+
+    bench, _ = table(height=0.45, width=1.0, depth=0.4)  # the same front and back
+    marked = np.array([[0.0, 0.5, 0.0]] * 3), np.array([[0.0, 0, -1], [1, 0, 0], [-1, 0, 0]], float)
+    pos, fwd = B.mirror_closed(bench, *marked)
+    assert sorted(B.mirror_planes(bench)) == [0, 2]
+    np.testing.assert_allclose(fwd[:3], marked[1])  # the annotated goals first, as they were
+    assert len(fwd) == 4 and np.allclose(fwd[3], [0, 0, 1]) and np.allclose(pos[3], pos[0])
+    seat, goals = chair()  # its back stands behind the seat: front and back are no mirror images
+    f = np.array([g["pelvis_forward"] for g in goals], float)
+    p = np.array([g["pelvis_position"] for g in goals], float)
+    assert B.mirror_planes(seat) == [0] and len(B.mirror_closed(seat, p, f)[0]) == len(p)
+
+
 @pytest.mark.slow  # three generations and three contact sheets: about 5 s
 def test_a_benchmark_of_one_object_writes_its_rows_table_and_sheets(tiny_weights, tmp_path):
     from hoigen.models.weights import load_weights

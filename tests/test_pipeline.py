@@ -72,6 +72,7 @@ def test_chain_shapes_frames_and_phases(tiny_weights, method):
     assert set(res.seconds) >= {"milestones", "trajectory", "milestone_poses", "motion", "total"}
 
 
+@pytest.mark.slow  # the single-stage baseline generates its whole leg at once: about 6 s
 def test_single_stage_baseline(tiny_weights):
     # one sample: the tiny model's flailing limbs make each body's fit push out and refit many times
     res = generate(chair_request(method="single-stage", samples=1), load_weights(tiny_weights))
@@ -267,7 +268,8 @@ def test_missing_weights_and_nothing_written(tmp_path):
     assert r.returncode == 2 and "none.obj" in r.stderr and not out.exists()
 
 
-@pytest.mark.parametrize("distance", [2.0, 8.0, 20.0])
+# 20 m: a far leg planned for 16 of its metres, about 3 s
+@pytest.mark.parametrize("distance", [2.0, 8.0, pytest.param(20.0, marks=pytest.mark.slow)])
 def test_walk_speeds_keep_the_approach_to_a_walking_pace(tiny_weights, distance):
     """With walk_speeds the approach lasts what walking its distance takes at 0.6-1.0 m/s (plus the
     transition segments); the tiny model's length head alone knows nothing of the distance."""

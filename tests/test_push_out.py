@@ -105,7 +105,7 @@ def test_a_pushed_leg_is_bent_to_its_pushed_ankle_with_its_bone_lengths():
     fitted = pushed.copy()
     fitted[:, sk.LEFT_ANKLE] += [0.0, -0.05, 0.0]  # the fit sank the ankle ...
     fitted[:, sk.LEFT_FOOT] += [0.0, -0.05, 0.0]  # ... and the toe with it
-    out = po._bend_pushed_legs(fitted, pushed, before)
+    out = po._bend_pushed_limbs(fitted, pushed, before, None, po.LEGS)
     np.testing.assert_allclose(out[:, sk.LEFT_ANKLE], pushed[:, sk.LEFT_ANKLE], atol=1e-9)
     for a, b in ((sk.LEFT_HIP, sk.LEFT_KNEE), (sk.LEFT_KNEE, sk.LEFT_ANKLE), (sk.LEFT_ANKLE, sk.LEFT_FOOT)):
         np.testing.assert_allclose(
@@ -113,6 +113,52 @@ def test_a_pushed_leg_is_bent_to_its_pushed_ankle_with_its_bone_lengths():
             np.linalg.norm(fitted[:, b] - fitted[:, a], axis=-1),
         )
     np.testing.assert_array_equal(out[:, sk.RIGHT_KNEE], fitted[:, sk.RIGHT_KNEE])
+
+
+def arm_over_the_mattress(t_len: int, wrist_y: float) -> np.ndarray:
+    """(T, 22, 3) a body far off but for its left arm: shoulder 0.9 m over the floor beside the mattress,
+    the elbow bent down, the wrist at ``wrist_y`` over the mattress's top (y = 0.5)."""
+    p = body_far_away(t_len)
+    p[:, sk.LEFT_SHOULDER] = [0.0, 0.9, -1.3]
+    p[:, sk.LEFT_ELBOW] = [0.0, 0.65, -1.25]
+    p[:, sk.LEFT_WRIST] = [0.0, wrist_y, -1.0 + 0.1]
+    return p
+
+
+def test_a_pushed_wrist_is_reached_by_bending_the_arm():
+    """The fit left a pushed wrist 3 cm in the mattress (the bone's length): the arm bends to it."""
+    before = arm_over_the_mattress(20, 0.47)
+    pushed = before.copy()
+    pushed[:, sk.LEFT_WRIST, 1] = 0.505  # out, where the push put it
+    out = po._bend_pushed_limbs(before, pushed, before, MATTRESS, po.ARMS)
+    np.testing.assert_allclose(out[:, sk.LEFT_WRIST], pushed[:, sk.LEFT_WRIST], atol=1e-9)
+    for a, b in ((sk.LEFT_SHOULDER, sk.LEFT_ELBOW), (sk.LEFT_ELBOW, sk.LEFT_WRIST)):
+        np.testing.assert_allclose(
+            np.linalg.norm(out[:, b] - out[:, a], axis=-1),
+            np.linalg.norm(before[:, b] - before[:, a], axis=-1),
+        )
+    np.testing.assert_array_equal(out[:, sk.RIGHT_WRIST], before[:, sk.RIGHT_WRIST])
+
+
+def test_an_arm_is_not_bent_into_the_object():
+    """An arm along the mattress, its wrist 3 cm in. Bending it to a wrist pushed up and back would put
+    the elbow 10 cm into the mattress: the arm stays as fitted on those frames. Pushed straight up,
+    the wrist is reached; the arm eases from one to the other without a jump."""
+    before = body_far_away(40)
+    before[:, sk.LEFT_SHOULDER] = [0.0, 0.60, -0.8]
+    before[:, sk.LEFT_ELBOW] = [0.0, 0.52, -0.55]
+    before[:, sk.LEFT_WRIST] = [0.0, 0.47, -0.3]
+    pushed = before.copy()
+    pushed[:20, sk.LEFT_WRIST] = [0.0, 0.505, -0.4]
+    pushed[20:, sk.LEFT_WRIST] = [0.0, 0.505, -0.3]
+    bent = before.copy()
+    po.shift_end(bent, np.arange(40), po.ARMS[1], pushed[:, sk.LEFT_WRIST] - bent[:, sk.LEFT_WRIST])
+    assert MATTRESS.signed_distance(bent[:20, [sk.LEFT_ELBOW]]).min() > 0.05  # unguarded: in
+    out = po._bend_pushed_limbs(before, pushed, before, MATTRESS, po.ARMS)
+    np.testing.assert_allclose(out[:12], before[:12])  # kept as fitted
+    np.testing.assert_allclose(out[-6:, sk.LEFT_WRIST], pushed[-6:, sk.LEFT_WRIST], atol=1e-6)  # bent
+    assert MATTRESS.signed_distance(body_points(out)).max() <= 0.031  # never deeper than the fitted arm
+    assert np.linalg.norm(np.diff(out[:, sk.LEFT_WRIST], axis=0), axis=-1).max() < 0.02
 
 
 def test_depth_near_reads_the_field_only_near_the_objects():

@@ -354,6 +354,7 @@ def test_page_and_api_schema(client):
 # ---- scenes: several of the server's objects, walls, tasks
 
 
+@pytest.mark.slow  # two tasks in a room, generated through the server: 5-11 s
 def test_a_scene_request_plays_every_task_in_one_motion(client):
     r = client.post("/generate", json=SCENE)
     assert r.status_code == 200, r.text

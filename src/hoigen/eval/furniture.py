@@ -10,7 +10,8 @@ Runs: each object at the origin, from three start bearings (``front``: where its
 objects annotated for lying), hold, get up and leave to the next bearing's start. Fixed seeds:
 run r of the benchmark uses ``seed + r``.
 
-Measures (``hoigen.pipeline.plausibility.measures``, against the object's annotated goals), and the
+Measures (``hoigen.pipeline.plausibility.measures``, against the object's annotated goals and their
+mirror images where the object is mirror-symmetric, ``mirror_closed``), and the
 same measures of every real SAMP clip at its own goal (``--real-data``), which give each measure's
 real range: [min, max] over the clips of the category (torso pitch and hold penetration) or over all
 sit (lie) clips; [0, max] for the measures where lower is better (``AT_MOST``). A sample passes a
@@ -66,6 +67,9 @@ COMMON = (
     "pelvis_rise_mps",
 )  # fmt: skip
 REAL_VERSION = 3
+MIRROR_SAMPLES = 20000  # surface samples of the mirror test (their 95th-percentile spacing ~1 cm)
+MIRROR_SLACK = 0.005  # m: mirrored samples this much farther from the surface than the sampling's own
+SAME_GOAL = (0.05, 10.0)  # m, degrees: a mirrored goal this near and alike to one annotated is that one
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,47 @@ def load_piece(folder: Path) -> Piece:
     fwd[:, 1] = 0.0
     fwd /= np.linalg.norm(fwd, axis=1, keepdims=True)
     category = "lie" if action == "lie" and meta["category"] != "bed" else meta["category"]
+    pos, fwd = mirror_closed(mesh, pos, fwd)
     return Piece(folder.name, category, action, mesh, Goals(pos, fwd, action), scale)
+
+
+def mirror_planes(mesh) -> list[int]:
+    """The horizontal axes (0: x, 2: z) across whose plane through the bounding box's centre the
+    mesh is its own mirror image: the 95th percentile of the mirrored surface samples' distance to
+    the surface within ``MIRROR_SLACK`` of the same figure for a second, unmirrored sample."""
+    from scipy.spatial import cKDTree
+
+    tm = mesh.to_trimesh()
+    tree = cKDTree(np.asarray(tm.sample(MIRROR_SAMPLES, seed=0)))  # (S, 3)
+    probe = np.asarray(tm.sample(MIRROR_SAMPLES, seed=1))
+    centre = np.asarray(tm.bounds).mean(0)
+    spread = np.percentile(tree.query(probe)[0], 95)  # the sampling's own spacing
+    out = []
+    for axis in (0, 2):
+        mirrored = probe.copy()
+        mirrored[:, axis] = 2.0 * centre[axis] - mirrored[:, axis]
+        if np.percentile(tree.query(mirrored)[0], 95) <= spread + MIRROR_SLACK:
+            out.append(axis)
+    return out
+
+
+def mirror_closed(mesh, position: np.ndarray, forward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Goals (G, 3) completed by the mesh's mirror planes: a goal's mirror image on a mirror-symmetric
+    object is a seat as good as the one annotated. On 7 of the 18 tables (2 validation objects) the
+    annotators marked one long side of a symmetric bench, and both its ends, but not the other side,
+    whose sits measured 90 degrees off; on 15 of the 23 sofas they marked the seats of one half.
+    Mirror images within ``SAME_GOAL`` of a goal are not added."""
+    centre = np.asarray(mesh.bounds).mean(0)
+    pos, fwd = position, forward
+    for axis in mirror_planes(mesh):
+        p, f = pos.copy(), fwd.copy()
+        p[:, axis] = 2.0 * centre[axis] - p[:, axis]
+        f[:, axis] = -f[:, axis]
+        near = np.linalg.norm(p[:, None] - pos[None], axis=-1) < SAME_GOAL[0]  # (G', G)
+        alike = f @ fwd.T > np.cos(np.radians(SAME_GOAL[1]))
+        new = ~(near & alike).any(axis=1)
+        pos, fwd = np.concatenate([pos, p[new]]), np.concatenate([fwd, f[new]])
+    return pos, fwd
 
 
 @dataclass(frozen=True)

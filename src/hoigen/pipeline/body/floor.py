@@ -8,7 +8,7 @@ pelvis 0.31 m) the held pelvis sat 12-28 cm higher than its goal, 21-33 cm over 
 real clips: at most 19). A person on a low seat bends the knees instead. So, before the lift, each
 leg whose hip is low for its length (a seated leg: hip height at most ``FOLD_FULL`` of the hip ->
 knee -> ankle length, fading out by ``FOLD_NONE``) has its ankle and toe raised by as much as its
-lower one is under ``FLOOR``, the knee following by two-bone IK (``foot_cleanup.shift_ankle``); the
+lower one is under ``FLOOR``, the knee following by two-bone IK (``foot_cleanup.shift_end``); the
 skeleton is refitted; the lift then takes what is left. A standing or walking leg is left to the
 lift, but for its toe: a toe under the floor is turned up about its ankle, onto the floor or, where
 the ankle is low too, to the rest pose's pitch (standing up from a sofa the fitted leg pointed a toe
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from hoigen.data.skeleton import LEFT_HIP, RIGHT_HIP
-from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
+from hoigen.pipeline.body.foot_cleanup import LEGS, shift_end
 from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton, lift_above_floor
 
 FOLD_FULL, FOLD_NONE = 0.7, 0.85  # hip height over leg length: a seated leg folds fully .. not at all
@@ -50,7 +50,7 @@ def fold_seated_legs(positions: np.ndarray) -> np.ndarray:
         if len(frames):
             shift = np.zeros((len(frames), 3))
             shift[:, 1] = lift[frames]
-            shift_ankle(out, frames, (hip, knee, ankle, toe), shift)
+            shift_end(out, frames, (hip, knee, ankle, toe), shift)
     return out
 
 

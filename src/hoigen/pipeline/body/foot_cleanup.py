@@ -34,6 +34,10 @@ LEGS = (  # (hip, knee, ankle, toe)
     (sk.RIGHT_HIP, sk.RIGHT_KNEE, sk.RIGHT_ANKLE, sk.RIGHT_FOOT),
     (sk.LEFT_HIP, sk.LEFT_KNEE, sk.LEFT_ANKLE, sk.LEFT_FOOT),
 )
+ARMS = (  # (shoulder, elbow, wrist)
+    (sk.RIGHT_SHOULDER, sk.RIGHT_ELBOW, sk.RIGHT_WRIST),
+    (sk.LEFT_SHOULDER, sk.LEFT_ELBOW, sk.LEFT_WRIST),
+)
 
 
 def contact_runs(flag: np.ndarray) -> list[tuple[int, int]]:
@@ -97,18 +101,19 @@ def _reachable_share(ankle: np.ndarray, hip: np.ndarray, shift: np.ndarray, leg:
     return np.clip((-ds + np.sqrt(disc)) / ss, 0.0, 1.0)
 
 
-def shift_ankle(
-    positions: np.ndarray, frames: np.ndarray, leg: tuple[int, int, int, int], shift: np.ndarray
-) -> None:
-    """Move one leg's ankle and toe by ``shift`` (F, 3) on ``frames`` (F,) of ``positions`` (T, 22, 3),
-    in place: as far as the leg reaches from its hip, the knee bent by two-bone IK; bone lengths kept."""
-    hip, knee, ankle, toe = leg
-    hp, kn, an = positions[frames, hip], positions[frames, knee], positions[frames, ankle]
+def shift_end(positions: np.ndarray, frames: np.ndarray, limb: tuple[int, ...], shift: np.ndarray) -> None:
+    """Move a limb's end (a leg's ankle, an arm's wrist) and the joints it carries (a toe) by ``shift``
+    (F, 3) on ``frames`` (F,) of ``positions`` (T, 22, 3), in place: as far as the limb reaches from its
+    root, the middle joint bent by two-bone IK; bone lengths kept. ``limb``: (root, middle, end,
+    *carried), e.g. (hip, knee, ankle, toe)."""
+    root, middle, end, *carried = limb
+    hp, kn, an = positions[frames, root], positions[frames, middle], positions[frames, end]
     reach = 0.999 * (np.linalg.norm(kn - hp, axis=-1) + np.linalg.norm(an - kn, axis=-1))
-    new_ankle = an + _reachable_share(an, hp, shift, reach)[:, None] * shift
-    positions[frames, knee] = two_bone_ik(hp, kn, an, new_ankle)
-    positions[frames, toe] += new_ankle - an
-    positions[frames, ankle] = new_ankle
+    new_end = an + _reachable_share(an, hp, shift, reach)[:, None] * shift
+    positions[frames, middle] = two_bone_ik(hp, kn, an, new_end)
+    for c in carried:
+        positions[frames, c] += new_end - an
+    positions[frames, end] = new_end
 
 
 def toe_corrections(xz: np.ndarray, runs: list[tuple[int, int]]) -> np.ndarray:
@@ -149,7 +154,8 @@ def toe_corrections(xz: np.ndarray, runs: list[tuple[int, int]]) -> np.ndarray:
 def lock_feet(positions: np.ndarray, fps: float) -> np.ndarray:
     """Positions (T, 22, 3) with planted toes held (see the module docstring); bone lengths kept."""
     out = np.array(positions, dtype=np.float64)
-    for hip, knee, ankle, toe in LEGS:
+    for leg in LEGS:
+        toe = leg[3]
         xz = out[:, toe][:, [0, 2]]  # (T, 2)
         runs = [(a, b) for a, b in contact_runs(planted(out[:, toe], fps)) if b - a + 1 >= MIN_RUN]
         corr = toe_corrections(xz, runs)
@@ -158,7 +164,7 @@ def lock_feet(positions: np.ndarray, fps: float) -> np.ndarray:
             continue
         shift = np.zeros((len(sel), 3))
         shift[:, [0, 2]] = corr[sel]
-        shift_ankle(out, sel, (hip, knee, ankle, toe), shift)
+        shift_end(out, sel, leg, shift)
     return out
 
 

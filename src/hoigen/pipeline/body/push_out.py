@@ -22,9 +22,9 @@ low object on the floor (a step, a bed's base) is nearest the object's underside
 down put toes 5-11 cm under the floor; ``lift_above_floor`` then raised the whole body, the standing
 foot floated and slid. So: an exit downward that would end less than ``UNDERSIDE_ROOM`` above the
 floor is replaced by the shortest exit up or sideways (``_side_exits``); no push takes a joint lower
-than ``FLOOR`` (or lower than it was); and where the push moved a leg, the fitted leg is bent by
-two-bone IK so that its ankle is where the push put it (the fit alone turns a pushed shin about
-the knee and sinks the ankle).
+than ``FLOOR`` (or lower than it was); and where the push moved a leg (an arm), the fitted limb is
+bent by two-bone IK so that its ankle (wrist) is where the push put it (the fit alone turns a pushed
+shin about the knee and sinks the ankle; it let a pushed wrist sink back into a cushion).
 Conventions: world metres, +Y up; SDF positive inside (``hoigen.geometry.object_field``).
 """
 
@@ -35,7 +35,7 @@ import numpy as np
 from hoigen.data.skeleton import BODY_BONES as BONES
 from hoigen.data.skeleton import PELVIS, torso_from_vertical
 from hoigen.pipeline.body.floor import fold_and_refit, refit_moved
-from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle
+from hoigen.pipeline.body.foot_cleanup import ARMS, LEGS, shift_end
 from hoigen.pipeline.body.seated_legs import draw_in_feet, lift_out_of_seat
 from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton
 
@@ -47,6 +47,8 @@ FINAL_PUSHES = 2  # push and fit rounds after the fits' changes are smoothed (``
 FINAL_TORSO = 60.0  # ... on frames whose torso is nearer vertical than this (degrees; lying: 64 or more)
 STANDING_PUSHES = 8  # rounds of moving a standing body whole (``push_standing``) ...
 RISEN = (0.2, 0.3)  # ... m of pelvis over what is below it: seated up to the first, standing from the second
+ARM_SWING = 0.02  # m a frame: a bent elbow stepping this much faster than the fitted one swings round
+ARM_EASE = 4  # frames: an arm bent to its pushed wrist fades in and out over this many (``_arm_bend_weight``)
 MAX_PUSH = 0.10  # m: a joint moved farther is not a contact to clean up but a motion to remake
 BONE_FRACTIONS = (0.25, 0.5, 0.75)  # the bone points the penetration metric tests (hoigen.eval.body)
 STEP = 0.01  # m: central differences of the field
@@ -176,25 +178,67 @@ def push_out(positions: np.ndarray, field) -> tuple[np.ndarray, bool]:
     return p, moved
 
 
-def _bend_pushed_legs(fitted: np.ndarray, pushed: np.ndarray, before: np.ndarray) -> np.ndarray:
-    """The fitted joints (T, 22, 3) with each leg that the push moved (``before`` -> ``pushed``, both
-    (T, 22, 3)) bent by two-bone IK so that its ankle is where the push put it."""
+def _bend_pushed_limbs(
+    fitted: np.ndarray, pushed: np.ndarray, before: np.ndarray, field, limbs: tuple = LEGS + ARMS
+) -> np.ndarray:
+    """The fitted joints (T, 22, 3) with each of ``limbs`` (legs, arms) that the push moved (``before``
+    -> ``pushed``, both (T, 22, 3)) bent by two-bone IK so that its ankle (wrist) is where the push put
+    it; an arm only on the frames where that takes it no deeper into ``field`` (``_arm_bend_weight``).
+
+    The fit swings each bone toward its pushed child but keeps its length, so a pushed end joint
+    comes back toward where it was: a wrist pushed out of a sofa's cushion sank back 0.5-0.8 cm a
+    fit, and stayed 3 cm in after all of them."""
     out = fitted.copy()
-    for leg in LEGS:
-        _, knee, ankle, toe = leg
-        frames = np.flatnonzero(
-            np.any(pushed[:, [knee, ankle, toe]] != before[:, [knee, ankle, toe]], axis=(1, 2))
-        )
-        if len(frames):
-            shift_ankle(out, frames, leg, pushed[frames, ankle] - out[frames, ankle])
+    for limb in limbs:
+        moved = list(limb[1:])  # the middle joint, the end and what it carries
+        frames = np.flatnonzero(np.any(pushed[:, moved] != before[:, moved], axis=(1, 2)))
+        if not len(frames):
+            continue
+        end = limb[2]
+        if limb in LEGS:
+            shift_end(out, frames, limb, pushed[frames, end] - out[frames, end])
+            continue
+        bent = fitted.copy()
+        shift_end(bent, frames, limb, pushed[frames, end] - bent[frames, end])
+        weight = _arm_bend_weight(fitted, bent, limb, field)[:, None]  # (T, 1)
+        out[:, moved] += weight[:, None] * (bent[:, moved] - fitted[:, moved])
     return out
+
+
+def _arm_bend_weight(fitted: np.ndarray, bent: np.ndarray, arm: tuple[int, int, int], field) -> np.ndarray:
+    """(T,) how much of the bent arm to take: 1 where its points (``BONE_FRACTIONS`` of the upper arm
+    and the forearm, and the joints) are no deeper inside ``field`` than the fitted arm's and than
+    ``TOLERANCE``, and its elbow steps at most ``ARM_SWING`` a frame more than the fitted one's, else 0,
+    eased over ``ARM_EASE`` frames so that no frame jumps.
+
+    Bent to its pushed wrist, an arm lying across an armrest or along a mattress put its forearm into
+    it (3.6 cm; the held-out lying clip's penetration 0.36 -> 0.53 %); getting up off a bed, with the
+    wrist pushed past the shoulder, the bent elbow swung round, 0.16 m in a frame (the fitted one 0.1)."""
+    from scipy.ndimage import gaussian_filter1d, minimum_filter1d
+
+    f = np.array([0.0, *BONE_FRACTIONS, 1.0])[:, None]  # (B, 1)
+
+    def depth(p):  # (T,) the arm's deepest point
+        j = p[:, list(arm)]  # (T, 3, 3) shoulder, elbow, wrist
+        pts = (1 - f)[None, None] * j[:, :-1, None] + f[None, None] * j[:, 1:, None]  # (T, 2, B, 3)
+        return field.depth_near(pts.reshape(len(p), -1, 3), BOX_PAD).max(axis=1)
+
+    was, now = depth(fitted), depth(bent)
+    keep = now <= np.maximum(was, TOLERANCE)  # (T,)
+    # where the bent elbow swings round faster than the fitted one: a new pose, not a correction
+    step = [np.linalg.norm(np.diff(p[:, arm[1]], axis=0), axis=-1) for p in (bent, fitted)]  # (T - 1,) each
+    swings = step[0] > step[1] + ARM_SWING
+    keep[1:] &= ~swings
+    keep[:-1] &= ~swings
+    keep = keep.astype(float)
+    return np.clip(gaussian_filter1d(minimum_filter1d(keep, 2 * ARM_EASE + 1), ARM_EASE / 2), 0.0, 1.0)
 
 
 def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray, field):
     """``fit_skeleton`` of the joints (its seated feet folded onto the floor, ``floor.fold_and_refit``,
     and drawn in where a thigh goes into the seat, ``seated_legs.draw_in_feet``), then push and fit
-    alternated up to ``FITS`` times (each fit's pushed legs bent to their pushed ankles), the changes
-    smoothed, then up to ``FINAL_PUSHES`` more pushes and fits where the body does not lie, then
+    alternated up to ``FITS`` times (each fit's pushed limbs bent to their pushed ankles and wrists), the
+    changes smoothed, then up to ``FINAL_PUSHES`` more pushes and fits where the body does not lie, then
     ``push_standing``: world positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
     from scipy.ndimage import gaussian_filter1d
 
@@ -208,7 +252,7 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
         if not moved:  # the fitted joints are all outside
             break
         fitted, rot = fit_skeleton(pushed, rot, offsets)
-        pos, rot = fit_skeleton(_bend_pushed_legs(fitted, pushed, pos), rot, offsets)
+        pos, rot = fit_skeleton(_bend_pushed_limbs(fitted, pushed, pos, field), rot, offsets)
     if pos is start:
         return pos, rot
     # the fits' changes smoothed over time once more, then fitted: each fit re-aims a leg at its
@@ -218,16 +262,19 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
     pos, rot = fit_skeleton(start + change, rot, offsets)
     # that smoothing spreads a brief push over its neighbours and leaves part of it undone: on the train
     # sofas and beds a knee or a foot stayed 5-12 cm inside for 1-7 upright frames of a walk or a
-    # stand-up. Pushed and fitted again (no leg bent this time: nothing re-aims a leg), at most
-    # FINAL_PUSHES times, but not while lying: a lying body pressed into the mattress, pushed and
-    # fitted so, stepped 0.13-0.17 m in a frame on the unseen-furniture benchmark's beds
+    # stand-up. Pushed and fitted again (no leg bent this time: nothing re-aims a leg; the arms are,
+    # or the fit sinks a wrist back into the cushion it was pushed out of), at most FINAL_PUSHES
+    # times, but not while lying: a lying body pressed into the mattress, pushed and fitted so,
+    # stepped 0.13-0.17 m in a frame on the unseen-furniture benchmark's beds
     for _ in range(FINAL_PUSHES):
         pushed, moved = push_out(pos, field)
         if not moved:
             break
         sitting_or_up = (torso_from_vertical(pos) < FINAL_TORSO).astype(float)  # (T,)
         weight = gaussian_filter1d(sitting_or_up, SIGMA, mode="nearest")[:, None, None]
-        pos, rot = fit_skeleton(pos + weight * (pushed - pos), rot, offsets)
+        target = pos + weight * (pushed - pos)
+        fitted, rot = fit_skeleton(target, rot, offsets)
+        pos, rot = fit_skeleton(_bend_pushed_limbs(fitted, target, pos, field, ARMS), rot, offsets)
     return push_standing(pos, field), rot
 
 

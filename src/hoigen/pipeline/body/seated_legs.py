@@ -10,7 +10,7 @@ knee -> ankle length, its ankle within ``FOOT_DOWN`` of the floor and still, ``S
 of its thigh or shin more than ``TOLERANCE`` inside the object, the ankle and toe move along the
 floor toward the point below the hip by the shortest of ``DRAWS`` that leaves the leg's points no
 deeper than ``TOLERANCE`` (else by the one leaving them least deep, where that is at least ``GAIN``
-less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_ankle``). A
+less deep than before), the knee following by two-bone IK (``foot_cleanup.shift_end``). A
 stretch of seated frames holds its largest draw where that takes the leg and foot no deeper
 (``_held``: a foot drawn in stays, rather than going in and out as the thigh dips), then the draws
 are spread over time (a running maximum over ``SPREAD`` frames, then a Gaussian of ``SIGMA``
@@ -36,7 +36,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from hoigen.data.skeleton import torso_from_vertical
 from hoigen.pipeline.body.floor import FOLD_NONE, hip_height_ratio
-from hoigen.pipeline.body.foot_cleanup import LEGS, shift_ankle, two_bone_ik
+from hoigen.pipeline.body.foot_cleanup import LEGS, shift_end, two_bone_ik
 from hoigen.pipeline.body.skeleton_fit import FLOOR
 
 TOLERANCE = 0.01  # m inside that is left alone (as the push-out's)
@@ -94,7 +94,7 @@ def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
         ankle = leg[2]
         down = moved[before[moved, ankle, 1] < FLOOR + FOOT_DOWN]
         if len(down):
-            shift_ankle(out, down, leg, before[down, ankle] - out[down, ankle])
+            shift_end(out, down, leg, before[down, ankle] - out[down, ankle])
     return out
 
 
@@ -149,7 +149,7 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
         shift[:, 1] = 0.0
         room = np.linalg.norm(shift, axis=-1)  # (F,) never past the point below the hip
         shift *= (np.minimum(draw[frames], room) / np.maximum(room, 1e-9))[:, None]
-        shift_ankle(out, frames, leg, shift)
+        shift_end(out, frames, leg, shift)
     return out
 
 

@@ -296,3 +296,25 @@ def test_a_seated_body_is_not_moved_whole():
     positions = np.repeat(seated[None], 30, 0)
     assert float(SEAT_BLOCK.signed_distance(body_points(positions)).max()) > 0.1
     np.testing.assert_array_equal(po.push_standing(positions, SEAT_BLOCK), positions)
+
+
+def test_the_clear_body_stands_on_the_floor_before_the_standing_push():
+    """A standing body 5 cm too low, its left foot drawn back under a seat's front: ``fit_clear`` lifts
+    it onto the floor before the standing push (lifted after it, a shin rose 2.8 cm into a sofa's front
+    as the body stood up), and it ends no deeper than the push's tolerance."""
+    from hoigen.pipeline.body.foot_cleanup import LEGS, shift_end
+
+    offsets, rest = standing_skeleton()
+    body = rest[None].copy()
+    left = next(leg for leg in LEGS if leg[2] == sk.LEFT_ANKLE)
+    shift_end(body, np.array([0]), left, np.array([[0.0, 0.0, -0.15]]))  # the foot drawn back
+    body = body[0] - [0.0, 0.05, 0.0]
+    ankle, knee = body[sk.LEFT_ANKLE], body[sk.LEFT_KNEE]
+    p = ankle + 0.25 * (knee - ankle)  # the shin's lowest tested point
+    seat = ObjectField(box((0.3, 0.3, 1.0), (ankle[0], p[1] + 0.17, p[2] + 0.03 - 0.5)), resolution=0.02)
+    positions = np.repeat(body[None], 30, 0)
+    rotations = np.repeat(np.eye(3)[None, None], 30, 0).repeat(22, 1)
+    assert positions[:, [sk.LEFT_FOOT, sk.RIGHT_FOOT], 1].min() < po.FLOOR - 0.02  # under the floor
+    out, _ = po.fit_clear(positions, rotations, offsets, seat)
+    assert out[:, [sk.LEFT_FOOT, sk.RIGHT_FOOT], 1].min() >= po.FLOOR - 1e-6
+    assert float(seat.signed_distance(body_points(out)).max()) <= po.TOLERANCE + 0.005

@@ -14,8 +14,8 @@ deep one. The model's motion stays the prior: the body moves only near where it 
 skeleton fit that follows (``fit_skeleton``: bone lengths of the data, the hips hung from the pelvis
 rotation) puts some joints back inside, so ``fit_clear`` alternates push and fit ``FITS`` times,
 starting from the fitted skeleton (the body that will be shown), smooths the fits' changes over time,
-pushes and fits ``FINAL_PUSHES`` times more where the body does not lie, and moves a standing body
-that is still inside out whole (``push_standing``).
+pushes and fits ``FINAL_PUSHES`` times more where the body does not lie, puts it on the floor, and
+moves a standing body that is still inside out whole (``push_standing``).
 
 The floor is solid too (thirteenth session, docs/eval/motion_quality.md section 28). A foot inside a
 low object on the floor (a step, a bed's base) is nearest the object's underside, and pushing it
@@ -34,7 +34,7 @@ import numpy as np
 
 from hoigen.data.skeleton import BODY_BONES as BONES
 from hoigen.data.skeleton import PELVIS, torso_from_vertical
-from hoigen.pipeline.body.floor import fold_and_refit, refit_moved
+from hoigen.pipeline.body.floor import fold_and_refit, onto_floor, refit_moved
 from hoigen.pipeline.body.foot_cleanup import ARMS, LEGS, shift_end
 from hoigen.pipeline.body.seated_legs import draw_in_feet, lift_out_of_seat
 from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton
@@ -239,7 +239,10 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
     and drawn in where a thigh goes into the seat, ``seated_legs.draw_in_feet``), then push and fit
     alternated up to ``FITS`` times (each fit's pushed limbs bent to their pushed ankles and wrists), the
     changes smoothed, then up to ``FINAL_PUSHES`` more pushes and fits where the body does not lie, then
-    ``push_standing``: world positions (T, 22, 3) and rotations (T, 22, 3, 3) of a rigid skeleton."""
+    onto the floor (``floor.onto_floor``) and ``push_standing``: world positions (T, 22, 3) and
+    rotations (T, 22, 3, 3) of a rigid skeleton. The floor comes before the standing push: lifted after
+    it, a body standing up from a sofa with a toe under the floor rose 4-6 cm, a shin into the seat's
+    front (2.4 -> 5.2 cm inside)."""
     from scipy.ndimage import gaussian_filter1d
 
     # first the seated feet onto the floor and drawn in where a thigh goes into the seat: the
@@ -275,6 +278,7 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
         target = pos + weight * (pushed - pos)
         fitted, rot = fit_skeleton(target, rot, offsets)
         pos, rot = fit_skeleton(_bend_pushed_limbs(fitted, target, pos, field, ARMS), rot, offsets)
+    pos, rot = onto_floor(pos, rot, offsets)
     return push_standing(pos, field), rot
 
 

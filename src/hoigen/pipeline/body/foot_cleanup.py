@@ -154,8 +154,7 @@ def toe_corrections(xz: np.ndarray, runs: list[tuple[int, int]]) -> np.ndarray:
 def lock_feet(positions: np.ndarray, fps: float) -> np.ndarray:
     """Positions (T, 22, 3) with planted toes held (see the module docstring); bone lengths kept."""
     out = np.array(positions, dtype=np.float64)
-    for leg in LEGS:
-        toe = leg[3]
+    for hip, knee, ankle, toe in LEGS:
         xz = out[:, toe][:, [0, 2]]  # (T, 2)
         runs = [(a, b) for a, b in contact_runs(planted(out[:, toe], fps)) if b - a + 1 >= MIN_RUN]
         corr = toe_corrections(xz, runs)
@@ -164,7 +163,7 @@ def lock_feet(positions: np.ndarray, fps: float) -> np.ndarray:
             continue
         shift = np.zeros((len(sel), 3))
         shift[:, [0, 2]] = corr[sel]
-        shift_end(out, sel, leg, shift)
+        shift_end(out, sel, (hip, knee, ankle, toe), shift)
     return out
 
 

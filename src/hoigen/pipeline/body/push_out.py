@@ -200,8 +200,8 @@ def _bend_pushed_limbs(
             continue
         bent = fitted.copy()
         shift_end(bent, frames, limb, pushed[frames, end] - bent[frames, end])
-        weight = _arm_bend_weight(fitted, bent, limb, field)[:, None]  # (T, 1)
-        out[:, moved] += weight[:, None] * (bent[:, moved] - fitted[:, moved])
+        weight = _arm_bend_weight(fitted, bent, limb, field)  # (T,)
+        out[:, moved] += weight[:, None, None] * (bent[:, moved] - fitted[:, moved])
     return out
 
 
@@ -240,9 +240,10 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
     alternated up to ``FITS`` times (each fit's pushed limbs bent to their pushed ankles and wrists), the
     changes smoothed, then up to ``FINAL_PUSHES`` more pushes and fits where the body does not lie, then
     onto the floor (``floor.onto_floor``) and ``push_standing``: world positions (T, 22, 3) and
-    rotations (T, 22, 3, 3) of a rigid skeleton. The floor comes before the standing push: lifted after
-    it, a body standing up from a sofa with a toe under the floor rose 4-6 cm, a shin into the seat's
-    front (2.4 -> 5.2 cm inside)."""
+    rotations (T, 22, 3, 3) of a rigid skeleton (where no fitted joint is inside, the fit alone: the
+    caller's floor step follows). The floor comes before the standing push: lifted after it, a body
+    standing up from a sofa with a toe under the floor rose 4-6 cm, a shin into the seat's front (2.4
+    -> 5.2 cm inside)."""
     from scipy.ndimage import gaussian_filter1d
 
     # first the seated feet onto the floor and drawn in where a thigh goes into the seat: the

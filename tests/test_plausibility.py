@@ -99,6 +99,9 @@ def test_a_hold_is_measured_against_the_nearest_goal():
     assert m["facing_deg"] == pytest.approx(0.0) and m["torso_pitch_deg"] == pytest.approx(0.0, abs=5)
     assert m["time_to_interaction_s"] == pytest.approx(2.0)
     assert m["approach_speed_mps"] == pytest.approx(1.3 / 2.0)
+    # the walk: 1.3 m in 2 s at 0.65 m/s; from 3 m, 1.7 m more at that pace
+    assert m["walk_speed_mps"] == pytest.approx(0.65, rel=0.02)
+    assert m["approach_time_s"] == pytest.approx(2.0 + 1.7 / m["walk_speed_mps"])
 
 
 def test_the_surface_below_is_the_highest_one_under_the_point():

@@ -24,7 +24,13 @@ Per sample and target (``measures``):
 - ``walk_through_pct``: % of upright frames (labelled Idle, Walk or Run, torso within 30 degrees of
   vertical) with a body point more than 5 cm inside the target;
 - ``time_to_interaction_s`` and ``approach_speed_mps`` (the start's distance to where the pelvis is
-  held, over that time);
+  held, over that time); ``walk_speed_mps`` (the mean root speed on the frames before it labelled
+  Walk and faster than ``STILL_SPEED``: the distance walked over the time walking) and
+  ``approach_time_s``: the time to the interaction against the distance, brought to a start
+  ``REFERENCE_DISTANCE`` away (the distance short of it or beyond it walked at the motion's own
+  walking speed). The real clips' times do not grow with their distance (1.4-3.9 m, correlation
+  0.11: the walk is the smaller part of the time), so the speed over the whole time is no measure
+  of a pace: a nearer start's is lower;
 - ``still_walk_s``: the longest stretch labelled Walk with the root slower than 0.1 m/s and turning
   slower than 15 degrees/s (standing still; turning on the spot to sit down is not);
 - ``pelvis_rise_mps``: the fastest vertical pelvis move, up or down, over ``skeleton.RISE_WINDOW`` frames
@@ -58,6 +64,7 @@ CLEARANCE_ABOVE = 0.15  # m: a seat surface this far above a held pelvis is one 
 LIE_UPRIGHT_DEGREES = 45.0
 # a sample fails loudly when more of its upright frames than this are inside the target
 WALK_THROUGH_PCT = 1.0
+REFERENCE_DISTANCE = 3.0  # m: the start distance ``approach_time_s`` is brought to (the clips': 1.4-3.9)
 
 
 @dataclass(frozen=True)
@@ -200,6 +207,7 @@ def measures(
     keys = (
         "seat_clearance_cm", "seat_height_cm", "facing_deg", "torso_pitch_deg", "lie_torso_deg",
         "lie_axis_deg", "hold_penetration_pct", "time_to_interaction_s", "approach_speed_mps",
+        "walk_speed_mps", "approach_time_s",
     )  # fmt: skip
     out.update({k: nan for k in keys})
     held = held_frames(seq, goals.action_index, within)
@@ -216,6 +224,11 @@ def measures(
     out["time_to_interaction_s"] = first / seq.fps
     distance = float(np.linalg.norm(pelvis[[0, 2]] - seq.root[0, :2]))
     out["approach_speed_mps"] = distance / max(first / seq.fps, 1e-6)
+    speed = root_speed(seq)[:first]
+    walking = speed[(labels[:first] == WALK) & (speed > STILL_SPEED)]
+    if len(walking):
+        out["walk_speed_mps"] = float(np.mean(walking))
+        out["approach_time_s"] = first / seq.fps + (REFERENCE_DISTANCE - distance) / out["walk_speed_mps"]
     out["hold_penetration_pct"] = _inside_ratio(seq, field, held, HOLD_INSIDE_METRES)
     t = torso[held].mean(axis=0)
     if goals.action == "sit":

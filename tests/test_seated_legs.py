@@ -1,5 +1,5 @@
 """The seated legs' feet drawn in where a thigh goes through the seat's front edge; hips in the seat
-lifted out of it."""
+lifted out of it; a hanging leg's thigh turned up out of a high seat's edge."""
 
 from __future__ import annotations
 
@@ -8,7 +8,14 @@ import numpy as np
 from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.triangle_mesh import box
 from hoigen.pipeline.body.foot_cleanup import LEGS
-from hoigen.pipeline.body.seated_legs import MAX_LIFT, TOLERANCE, _leg_depth, draw_in_feet, lift_out_of_seat
+from hoigen.pipeline.body.seated_legs import (
+    MAX_LIFT,
+    TOLERANCE,
+    _leg_depth,
+    draw_in_feet,
+    lift_out_of_seat,
+    raise_hanging_thighs,
+)
 
 # a seat block 0.45 m high, its front face at z = 0.25
 SEAT = ObjectField(box((0.6, 0.45, 0.55), (0.0, 0.225, -0.025)), resolution=0.02, margin=0.2)
@@ -124,3 +131,50 @@ def test_a_held_draw_does_not_put_a_foot_into_the_base(monkeypatch):
     assert clear_frames_ankle_in_base(draw_in_feet(pos, SeatAndBase())) <= TOLERANCE
     monkeypatch.setattr(S, "_drawn_depth", lambda positions, leg, field, draw: np.full(len(draw), -1.0))
     assert clear_frames_ankle_in_base(draw_in_feet(pos, SeatAndBase())) > 0.03
+
+
+# a high seat block 0.70 m high (a bar stool's, a tall sofa's), its front face at z = 0.25
+HIGH_SEAT = ObjectField(box((0.6, 0.70, 0.55), (0.0, 0.35, -0.025)), resolution=0.02, margin=0.2)
+
+
+def _hanging(knee: tuple[float, float], ankle: tuple[float, float]) -> np.ndarray:
+    """(30, 22, 3): sitting up on the high seat, the hips at 0.72 m over z = 0, knee and ankle at
+    (y, z) each."""
+    pos = np.zeros((30, 22, 3))
+    pos[:, 0] = [0.0, 0.74, -0.02]
+    pos[:, 16] = [0.0, 1.25, -0.1]  # the neck over the pelvis: sitting up
+    for (hip, kn, an, toe), x in zip(LEGS, (0.1, -0.1), strict=True):
+        pos[:, hip] = [x, 0.72, 0.0]
+        pos[:, kn] = [x, *knee]
+        pos[:, an] = [x, *ankle]
+        pos[:, toe] = [x, ankle[0] - 0.04, ankle[1] + 0.1]
+    return pos
+
+
+def test_a_hanging_thigh_through_a_high_seats_edge_turns_up_and_the_shin_still_hangs():
+    """The thighs slope down 16 degrees from the hips (as on the data's lower seats) and cut the high
+    seat's front edge; the feet hang 0.3 m over the floor. Each thigh turns up about its hip until it
+    is out (within ``TOLERANCE``); the shin and foot keep their direction; bone lengths kept. Legs on
+    a seat that is low enough to reach the floor, and legs that swing, are left alone."""
+    pos = _hanging((0.61, 0.38), (0.30, 0.48))
+    hip, knee, ankle, toe = LEGS[0]
+    f = np.array([0.25, 0.5, 0.75])[None, :, None]
+    thigh = pos[:, hip, None] + f * (pos[:, knee] - pos[:, hip])[:, None]
+    assert HIGH_SEAT.depth_near(thigh, 0.05).max(axis=1).min() > 2 * TOLERANCE
+    out = raise_hanging_thighs(pos, HIGH_SEAT)
+    for hip, knee, ankle, toe in LEGS:
+        thigh = out[:, hip, None] + f * (out[:, knee] - out[:, hip])[:, None]
+        assert HIGH_SEAT.depth_near(thigh, 0.05).max() <= TOLERANCE + 1e-6
+        assert np.all(out[:, knee, 1] > pos[:, knee, 1] + 0.03)  # the knee rose
+        np.testing.assert_array_equal(out[:, hip], pos[:, hip])
+        np.testing.assert_allclose(out[:, ankle] - out[:, knee], pos[:, ankle] - pos[:, knee], atol=1e-12)
+        np.testing.assert_allclose(out[:, toe] - out[:, ankle], pos[:, toe] - pos[:, ankle], atol=1e-12)
+        np.testing.assert_allclose(
+            np.linalg.norm(out[:, knee] - out[:, hip], axis=-1),
+            np.linalg.norm(pos[:, knee] - pos[:, hip], axis=-1),
+        )
+    on_floor = _hanging((0.61, 0.38), (0.08, 0.48))  # the feet down: drawn in, not raised
+    np.testing.assert_array_equal(raise_hanging_thighs(on_floor, HIGH_SEAT), on_floor)
+    swinging = pos.copy()
+    swinging[:, [3, 4, 7, 8], 0] += 0.03 * np.arange(30)[:, None]  # 3 cm a frame: lying down
+    np.testing.assert_array_equal(raise_hanging_thighs(swinging, HIGH_SEAT), swinging)

@@ -8,7 +8,13 @@ from hoigen.geometry.object_field import ObjectField
 from hoigen.geometry.scene_field import FloorMap, SceneField
 from hoigen.geometry.triangle_mesh import box
 from hoigen.pipeline.engine.chain import STYLE_PIVOT, Context, Leg, Milestones, one_hot
-from hoigen.pipeline.engine.path_milestones import APPROACH, WALK_CLEARANCE, even_pace, walk_off_object
+from hoigen.pipeline.engine.path_milestones import (
+    APPROACH,
+    SIT_STEP,
+    WALK_CLEARANCE,
+    even_pace,
+    walk_off_object,
+)
 
 # a bed 1 m wide (x) and 2 m long (z), 0.5 m high, centred on the origin
 BED = ObjectField(box((1.0, 0.5, 2.0), (0.0, 0.25, 0.0)), resolution=0.03, margin=0.2)
@@ -114,10 +120,30 @@ def test_the_last_step_before_sitting_goes_in_front_of_the_seat():
     np.testing.assert_array_equal(out[[0, -1]], ms.roots[0][[0, -1]])
 
 
+def test_a_dash_into_the_sit_down_is_walked_before_it():
+    """In front of a seat at the bed's +z end, two walking milestones parked at the start and then
+    2.9 m into the 2 s of sitting down (a shuffle, then a dash): the last walking milestone moves to
+    the approach point and the walk before it is spread to one pace. A step into the sit no longer
+    than ``SIT_STEP`` stays."""
+    goal = np.array([0.0, 1.3, 0.0, 1.0])  # at the bed's +z end, facing +z
+    ahead = goal[:2] + APPROACH * goal[2:]
+    xz = np.array([[0.0, 5.8], [0.0, 4.3], [0.0, 4.3], [0.0, 4.3], [0.0, 1.4], [0.0, 1.3]])
+    ms = _walk(xz, [IDLE, WALK, WALK, WALK, SIT, SIT])
+    out = even_pace(context(), ms, _leg(goal)).roots[0]
+    np.testing.assert_allclose(out[3, :2], ahead, atol=1e-9)
+    step = np.linalg.norm(np.diff(out[:, :2], axis=0), axis=1)
+    assert step[3] <= SIT_STEP and step[:3].min() > 0.5  # no milestone parked any more
+    np.testing.assert_array_equal(out[[0, 4, 5]], ms.roots[0][[0, 4, 5]])
+    near = xz.copy()
+    near[1:4, 1] = [4.0, 3.0, 2.0]  # an even walk, 0.6 m from the seated milestone
+    kept = _walk(near, [IDLE, WALK, WALK, WALK, SIT, SIT])
+    np.testing.assert_array_equal(even_pace(context(), kept, _leg(goal)).roots[0], kept.roots[0])
+
+
 def test_the_first_step_after_standing_up_goes_in_front_of_the_seat():
     """Seated at the bed's +z end facing +z, the first walking milestone only 0.1 m ahead and 0.8 m
-    to the side (walking off along the seat's front): it moves to the approach point in front of the
-    seat, facing the seat's way; one already in front stays."""
+    to the side (walking off along the seat's front), or more aside than ahead: it moves to the
+    approach point in front of the seat, facing the seat's way; one already in front stays."""
     seat = np.array([0.0, 1.2, 0.0, 1.0])
     z = np.zeros((1, 264))
     leave = Leg(seat[None], z, one_hot(SIT)[None], np.array([[3.0, 3.0, 1.0, 0.0]]), z, WALK)
@@ -128,6 +154,10 @@ def test_the_first_step_after_standing_up_goes_in_front_of_the_seat():
     np.testing.assert_array_equal(out[[0, -1]], ms.roots[0][[0, -1]])
     ahead = _walk(np.array([[0.0, 1.2], [0.3, 2.0], [1.5, 2.5], [3.0, 3.0]]), [SIT, WALK, WALK, WALK])
     np.testing.assert_array_equal(even_pace(context(), ahead, leave).roots[0][:2], ahead.roots[0][:2])
+    # 0.67 m ahead but 0.85 m aside (off past an armrest): moved in front too
+    aside = _walk(np.array([[0.0, 1.2], [0.85, 1.87], [2.0, 2.5], [3.0, 3.0]]), [SIT, WALK, WALK, WALK])
+    out = even_pace(context(), aside, leave).roots[0]
+    np.testing.assert_allclose(out[1], np.r_[seat[:2] + APPROACH * seat[2:], seat[2:]], atol=1e-9)
 
 
 def test_a_leave_from_lying_sits_on_the_edge_first():

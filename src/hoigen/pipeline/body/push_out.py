@@ -36,7 +36,7 @@ from hoigen.data.skeleton import BODY_BONES as BONES
 from hoigen.data.skeleton import PELVIS, torso_from_vertical
 from hoigen.pipeline.body.floor import fold_and_refit, onto_floor, refit_moved
 from hoigen.pipeline.body.foot_cleanup import ARMS, LEGS, shift_end
-from hoigen.pipeline.body.seated_legs import draw_in_feet, lift_out_of_seat
+from hoigen.pipeline.body.seated_legs import draw_in_feet, lift_out_of_seat, raise_hanging_thighs
 from hoigen.pipeline.body.skeleton_fit import FLOOR, fit_skeleton
 
 TOLERANCE = 0.01  # m inside that is left alone (a pelvis pressing into a cushion)
@@ -236,7 +236,8 @@ def _arm_bend_weight(fitted: np.ndarray, bent: np.ndarray, arm: tuple[int, int, 
 
 def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray, field):
     """``fit_skeleton`` of the joints (its seated feet folded onto the floor, ``floor.fold_and_refit``,
-    and drawn in where a thigh goes into the seat, ``seated_legs.draw_in_feet``), then push and fit
+    drawn in where a thigh goes into the seat, ``seated_legs.draw_in_feet``, and a hanging leg's thigh
+    turned up out of it, ``seated_legs.raise_hanging_thighs``), then push and fit
     alternated up to ``FITS`` times (each fit's pushed limbs bent to their pushed ankles and wrists), the
     changes smoothed, then up to ``FINAL_PUSHES`` more pushes and fits where the body does not lie, then
     onto the floor (``floor.onto_floor``) and ``push_standing``: world positions (T, 22, 3) and
@@ -249,7 +250,8 @@ def fit_clear(positions: np.ndarray, rotations: np.ndarray, offsets: np.ndarray,
     # first the seated feet onto the floor and drawn in where a thigh goes into the seat: the
     # pushes then see the knees
     pos, rot = fold_and_refit(*fit_skeleton(positions, rotations, offsets), offsets)
-    pos, rot = refit_moved(draw_in_feet(lift_out_of_seat(pos, field), field), pos, rot, offsets)
+    seated = raise_hanging_thighs(draw_in_feet(lift_out_of_seat(pos, field), field), field)
+    pos, rot = refit_moved(seated, pos, rot, offsets)
     start = pos
     for _ in range(FITS):
         pushed, moved = push_out(pos, field)

@@ -26,6 +26,16 @@ much as its pelvis, hips and thighs' first quarters are deeper than ``TOLERANCE`
 clip's pelvis went 4 cm off its goal and its penetration rose 0.17 -> 1.70 %), spread over time as
 the draws are; a still foot on the floor stays, its knee following by two-bone IK
 (``lift_out_of_seat``).
+
+On a seat too high for the feet to reach the floor, the leg hangs: no foot to draw in. On an unseen
+L-sofa whose seat is 0.68 m high, the motion stage's thighs sloped down 16 degrees from the hip, as on
+the data's lower seats, and cut the seat's front edge (the thigh's middle 4.7 cm inside on every held
+frame). A person's thigh rests on such a seat, the shin hanging from the knee. So, on each frame
+where a still leg (``STILL``) of a sitting or reclined torso (``RECLINED_DEGREES``) has its ankle more than ``FOOT_DOWN`` over the floor
+and a point of its thigh more than ``TOLERANCE`` inside, the thigh turns up about its hip, the shin
+hanging from the knee as it hung, by the smallest of ``RAISES`` that leaves the leg and foot no deeper than
+``TOLERANCE`` (else the least deep, where that is ``GAIN`` less deep), held over the seated stretch
+and spread over time as the draws are (``raise_hanging_thighs``).
 Conventions: world metres, +Y up, joints of the 22-joint body; SDF positive inside.
 """
 
@@ -65,7 +75,11 @@ def _leg_depth(field, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray) -> n
 
 
 MAX_LIFT = 0.02  # m: the most a seated body is raised out of its seat
+RAISES = np.radians(np.arange(2.0, 24.1, 2.0))  # a hanging leg's turns up about its hip, smallest first
 SITTING_DEGREES = 45.0  # a torso nearer vertical than this sits (a lying body is left alone)
+# ... and one nearer than this sits or reclines, where a hanging leg is raised (lying: 64 or more;
+# reclined 45-55 degrees in a high sofa's deep seat, the thighs went 4 cm into its front)
+RECLINED_DEGREES = 60.0
 
 
 def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
@@ -142,7 +156,7 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
             continue
         draw = np.zeros(len(out))
         draw[hot] = best
-        draw = _held(draw, seated, out, leg, field)
+        draw = _held(draw, seated, lambda f, d, leg=leg: _drawn_depth(out[f], leg, field, d))
         draw = gaussian_filter1d(maximum_filter1d(draw, SPREAD), SIGMA)  # (T,)
         frames = np.flatnonzero(draw > 1e-4)
         shift = out[frames, hip] - out[frames, ankle]
@@ -153,10 +167,11 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
     return out
 
 
-def _held(draw: np.ndarray, seated: np.ndarray, positions: np.ndarray, leg, field) -> np.ndarray:
-    """(T,) the draws (T,) of one leg with each stretch of its ``seated`` frames (S,) holding its
-    largest, eased back to each frame's own over the stretch's first and last ``HOLD_EASE`` frames,
-    where that leaves the leg and its foot no deeper than the frame's own draw (or ``TOLERANCE``).
+def _held(draw: np.ndarray, seated: np.ndarray, depth_of) -> np.ndarray:
+    """(T,) the draws (T,) of one leg (or its raises) with each stretch of its ``seated`` frames (S,)
+    holding its largest, eased back to each frame's own over the stretch's first and last
+    ``HOLD_EASE`` frames, where that leaves the leg and its foot no deeper than the frame's own draw
+    (or ``TOLERANCE``): ``depth_of(frames (M,), draws (T,))`` is the (M,) depth with ``draws``.
 
     A thigh dipping in and out of the seat's edge drew the foot in and let it out by 10 cm, back and
     forth, through the hold, and the foot lock then held the foot at its mean, the thigh 2 cm into
@@ -170,7 +185,7 @@ def _held(draw: np.ndarray, seated: np.ndarray, positions: np.ndarray, leg, fiel
         held[run] = np.maximum(draw[run], ease * draw[run].max())
     more = np.flatnonzero(held > draw)  # (M,)
     if len(more):
-        own, longer = (_drawn_depth(positions[more], leg, field, d[more]) for d in (draw, held))
+        own, longer = (depth_of(more, d[more]) for d in (draw, held))
         worse = more[longer > np.maximum(own, TOLERANCE)]
         held[worse] = draw[worse]
     return held
@@ -187,3 +202,70 @@ def _drawn_depth(positions: np.ndarray, leg, field, draw: np.ndarray) -> np.ndar
     foot = np.stack([target, 0.5 * (target + tip), tip], axis=1)  # (F, 3, 3)
     feet = np.maximum(field.depth_near(foot, BOX_PAD).max(axis=1), -1.0)
     return np.maximum(_leg_depth(field, hp, two_bone_ik(hp, kn, an, target), target), feet)
+
+
+def _raised(hip: np.ndarray, joints: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(F, K, 3) a leg's knee, ankle and toe (F, K, 3) with the thigh turned up about the hip (F, 3) by
+    ``angle`` (F,) radians (about the horizontal axis across it) and the shin and foot carried along
+    by the knee's move, hanging as they hung: turned with the thigh, a shin stretched forward rose
+    with it, the foot 0.5 m over the floor as on a footrest."""
+    thigh = joints[:, 0] - hip  # (F, 3)
+    axis = np.cross(thigh, [0.0, 1.0, 0.0])  # turning about it takes the thigh toward +Y
+    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-9)
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    turned = thigh * c + np.cross(axis, thigh) * s + axis * np.sum(axis * thigh, -1, keepdims=True) * (1 - c)
+    return joints + (hip + turned - joints[:, 0])[:, None]
+
+
+def _raised_depth(field, positions: np.ndarray, leg, angle: np.ndarray) -> np.ndarray:
+    """(F,) the deepest of a leg's points and its foot's (ankle, mid-foot, toe) with the leg turned up
+    by ``angle`` (F,) about the hip; positions (F, 22, 3)."""
+    hip, knee, ankle, toe = leg
+    hp = positions[:, hip]
+    kn, an, tp = np.moveaxis(_raised(hp, positions[:, [knee, ankle, toe]], angle), 1, 0)
+    foot = np.stack([an, 0.5 * (an + tp), tp], axis=1)  # (F, 3, 3)
+    feet = np.maximum(field.depth_near(foot, BOX_PAD).max(axis=1), -1.0)
+    return np.maximum(_leg_depth(field, hp, kn, an), feet)
+
+
+def raise_hanging_thighs(positions: np.ndarray, field) -> np.ndarray:
+    """(T, 22, 3) world positions with each hanging leg whose thigh goes into ``field`` turned up about
+    its hip (module docstring); the input is not changed."""
+    out = np.array(positions, dtype=np.float64)
+    if len(out) < 2:  # no speed to tell a still foot by
+        return out
+    sitting = torso_from_vertical(out) < RECLINED_DEGREES  # (T,)
+    for leg in LEGS:
+        hip, knee, ankle, toe = leg
+        speed = np.linalg.norm(np.gradient(out[:, ankle], axis=0), axis=-1)  # (T,) m a frame
+        still = maximum_filter1d(speed, SPREAD) < STILL
+        hanging = np.flatnonzero(sitting & still & (out[:, ankle, 1] >= FLOOR + FOOT_DOWN))  # (F,)
+        if len(hanging) == 0:
+            continue
+        f = FRACTIONS[None, :, None]
+        hp, kn = out[hanging, hip], out[hanging, knee]
+        thigh = field.depth_near(hp[:, None] + f * (kn - hp)[:, None], BOX_PAD).max(axis=1)  # (F,)
+        hot = hanging[thigh > TOLERANCE]  # (H,)
+        if len(hot) == 0:
+            continue
+        before = _raised_depth(field, out[hot], leg, np.zeros(len(hot)))
+        best, best_depth = np.zeros(len(hot)), before.copy()
+        for angle in RAISES:
+            depth = _raised_depth(field, out[hot], leg, np.full(len(hot), angle))
+            take = (best_depth > TOLERANCE) & (
+                depth < best_depth
+            )  # the smallest that clears, else least deep
+            best = np.where(take, angle, best)
+            best_depth = np.where(take, depth, best_depth)
+        best[before - best_depth < GAIN] = 0.0
+        if not best.any():
+            continue
+        raise_by = np.zeros(len(out))
+        raise_by[hot] = best
+        raise_by = _held(raise_by, hanging, lambda f, a, leg=leg: _raised_depth(field, out[f], leg, a))
+        raise_by = gaussian_filter1d(maximum_filter1d(raise_by, SPREAD), SIGMA)  # (T,)
+        frames = np.flatnonzero(raise_by > 1e-4)
+        out[np.ix_(frames, [knee, ankle, toe])] = _raised(
+            out[frames, hip], out[np.ix_(frames, [knee, ankle, toe])], raise_by[frames]
+        )
+    return out

@@ -56,6 +56,9 @@ EDGE_INSET = 0.15  # m: a person sitting on a bed's edge has the pelvis this far
 # a walk's 2-s segment shorter than PARKED between moving ones is a stop, longer than RUSHED a rush
 # (1.1 m/s; the SAMP clips' approaches: 0.14-0.60 m/s on average); only such walks are re-paced
 PARKED, RUSHED = 0.15, 2.2
+# m: the SAMP sit clips' step from their last walking milestone into the first seated one (every
+# 60-frame milestone phase): median 0.44, at most 1.25. A longer one walks on while sitting down
+SIT_STEP = 1.25
 
 
 def occupancy_map(field: ObjectField, lo: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -396,11 +399,17 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     The run's ends (the start or where the person stood up, the last step before sitting or the
     end) stay, but for one: the last step before sitting down goes to the approach point,
     ``APPROACH`` in front of the goal, where it lies behind the seat's front (from behind a chair
-    the body sat down over the backrest) or where the object lies between it and that point (from
-    the side of an L-sofa the sit-down walked 2 m across its corner, a foot 18 cm in), and so does
-    the first step after standing up from a seat, facing the way the seat faces (the body stood up
-    and walked off sideways along the seat's front, its knees 5-9 cm in it). The polyline counts as
-    crossing, too, where it passes within ``GRAZE`` of the footprint away from its ends.
+    the body sat down over the backrest), where the object lies between it and that point (from
+    the side of an L-sofa the sit-down walked 2 m across its corner, a foot 18 cm in) or where it
+    lies more than ``SIT_STEP`` from the first seated milestone (the DDPM parked two milestones,
+    then put 2.9 m into the 2 s of sitting down: a shuffle of 6 s, then a dash at 1.8 m/s, labelled
+    Sit at 1.3 m/s, onto an unseen sofa), and so does
+    the first step after standing up from a seat, facing the way the seat faces, where it lies less
+    than half that in front of the seat (the body stood up and walked off sideways along the seat's
+    front, its knees 5-9 cm in it) or more to its side than in front (standing up from an unseen
+    armchair, the first step went 0.85 m aside and 0.67 m ahead, the thigh through the armrest).
+    The polyline counts as crossing, too, where it passes within ``GRAZE`` of the footprint away
+    from its ends.
 
     Why: the milestone DDPM parks two or three walking milestones in one spot and then covers the
     rest in fewer segments: on unseen furniture the body stood still for 3.6 s labelled Walk (the
@@ -426,10 +435,14 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
             behind = (pts[-1] - goal[:2]) @ goal[2:4] < 0.5 * APPROACH
             # or off to the side, with the object between it and the seat's front
             cut = floor is not None and _crosses(floor, ctx.field.target, np.stack([pts[-1], ahead]))
-            if behind or cut:
+            # or so far from the first seated milestone that the body dashes there as it sits
+            rushed = np.linalg.norm(r[b + 1, :2] - pts[-1]) > SIT_STEP
+            if behind or cut or rushed:
                 pts[-1], redo = ahead, True
         seat = leg.start_root[i]  # the first step after standing up: in front of the seat too
-        stood = from_seat[i] and a > 0 and (pts[0] - seat[:2]) @ seat[2:4] < 0.5 * APPROACH
+        off = pts[0] - seat[:2]
+        ahead_by, aside_by = off @ seat[2:4], abs(off[0] * seat[3] - off[1] * seat[2])  # along, across
+        stood = from_seat[i] and a > 0 and (ahead_by < 0.5 * APPROACH or aside_by > ahead_by)
         if stood:
             pts[0], redo = seat[:2] + APPROACH * seat[2:4], True
         if floor is not None and _crosses(floor, ctx.field.target, pts):

@@ -155,7 +155,8 @@ def test_a_hanging_thigh_through_a_high_seats_edge_turns_up_and_the_shin_still_h
     """The thighs slope down 16 degrees from the hips (as on the data's lower seats) and cut the high
     seat's front edge; the feet hang 0.3 m over the floor. Each thigh turns up about its hip until it
     is out (within ``TOLERANCE``); the shin and foot keep their direction; bone lengths kept. Legs on
-    a seat that is low enough to reach the floor, and legs that swing, are left alone."""
+    a seat that is low enough to reach the floor, shins held out level and legs that swing are left
+    alone."""
     pos = _hanging((0.61, 0.38), (0.30, 0.48))
     hip, knee, ankle, toe = LEGS[0]
     f = np.array([0.25, 0.5, 0.75])[None, :, None]
@@ -175,6 +176,8 @@ def test_a_hanging_thigh_through_a_high_seats_edge_turns_up_and_the_shin_still_h
         )
     on_floor = _hanging((0.61, 0.38), (0.08, 0.48))  # the feet down: drawn in, not raised
     np.testing.assert_array_equal(raise_hanging_thighs(on_floor, HIGH_SEAT), on_floor)
+    lifted = _hanging((0.61, 0.38), (0.58, 0.78))  # the shin held out level (legs lifted onto a bed)
+    np.testing.assert_array_equal(raise_hanging_thighs(lifted, HIGH_SEAT), lifted)
     swinging = pos.copy()
     swinging[:, [3, 4, 7, 8], 0] += 0.03 * np.arange(30)[:, None]  # 3 cm a frame: lying down
     np.testing.assert_array_equal(raise_hanging_thighs(swinging, HIGH_SEAT), swinging)

@@ -31,11 +31,12 @@ On a seat too high for the feet to reach the floor, the leg hangs: no foot to dr
 L-sofa whose seat is 0.68 m high, the motion stage's thighs sloped down 16 degrees from the hip, as on
 the data's lower seats, and cut the seat's front edge (the thigh's middle 4.7 cm inside on every held
 frame). A person's thigh rests on such a seat, the shin hanging from the knee. So, on each frame
-where a still leg (``STILL``) of a sitting or reclined torso (``RECLINED_DEGREES``) has its ankle more than ``FOOT_DOWN`` over the floor
-and a point of its thigh more than ``TOLERANCE`` inside, the thigh turns up about its hip, the shin
-hanging from the knee as it hung, by the smallest of ``RAISES`` that leaves the leg and foot no deeper than
-``TOLERANCE`` (else the least deep, where that is ``GAIN`` less deep), held over the seated stretch
-and spread over time as the draws are (``raise_hanging_thighs``).
+where a still leg (``STILL``) of a sitting or reclined torso (``RECLINED_DEGREES``) hangs (its ankle
+more than ``FOOT_DOWN`` over the floor and ``SHIN_DROP`` below the knee) and a point of its thigh is
+more than ``TOLERANCE`` inside, the thigh turns up about its hip, the shin hanging from the knee as
+it hung, by the smallest of ``RAISES`` that leaves the leg and foot no deeper than ``TOLERANCE``
+(else the least deep, where that is ``GAIN`` less deep), held over the seated stretch and spread over
+time as the draws are (``raise_hanging_thighs``).
 Conventions: world metres, +Y up, joints of the 22-joint body; SDF positive inside.
 """
 
@@ -80,6 +81,9 @@ SITTING_DEGREES = 45.0  # a torso nearer vertical than this sits (a lying body i
 # ... and one nearer than this sits or reclines, where a hanging leg is raised (lying: 64 or more;
 # reclined 45-55 degrees in a high sofa's deep seat, the thighs went 4 cm into its front)
 RECLINED_DEGREES = 60.0
+# m: a hanging shin's ankle is this much lower than its knee, at least. Lying down onto a bed, the legs
+# lifted onto the mattress (ankle at the knee's height) were raised too, an ankle stepping 0.135 m
+SHIN_DROP = 0.15
 
 
 def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
@@ -239,7 +243,8 @@ def raise_hanging_thighs(positions: np.ndarray, field) -> np.ndarray:
         hip, knee, ankle, toe = leg
         speed = np.linalg.norm(np.gradient(out[:, ankle], axis=0), axis=-1)  # (T,) m a frame
         still = maximum_filter1d(speed, SPREAD) < STILL
-        hanging = np.flatnonzero(sitting & still & (out[:, ankle, 1] >= FLOOR + FOOT_DOWN))  # (F,)
+        hangs = (out[:, ankle, 1] >= FLOOR + FOOT_DOWN) & (out[:, knee, 1] - out[:, ankle, 1] > SHIN_DROP)
+        hanging = np.flatnonzero(sitting & still & hangs)  # (F,)
         if len(hanging) == 0:
             continue
         f = FRACTIONS[None, :, None]

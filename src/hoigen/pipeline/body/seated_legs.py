@@ -116,6 +116,21 @@ def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
     return out
 
 
+def _smallest_clearing(amounts: np.ndarray, moved, before: np.ndarray) -> np.ndarray:
+    """(H,) per frame the smallest of ``amounts`` (a draw, a raise) that leaves the leg no deeper than
+    ``TOLERANCE``, else the one leaving it least deep; 0 where that gains less than ``GAIN`` on its
+    depth ``before`` (H,). ``moved(amount)``: the (H,) amounts taken (a draw stops below the hip) and
+    the (H,) depths with them."""
+    best, best_depth = np.zeros(len(before)), before.copy()
+    for amount in amounts:
+        taken, depth = moved(amount)
+        take = (best_depth > TOLERANCE) & (depth < best_depth)
+        best = np.where(take, taken, best)
+        best_depth = np.where(take, depth, best_depth)
+    best[before - best_depth < GAIN] = 0.0
+    return best
+
+
 def _floor_way(hip: np.ndarray, ankle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The unit way (F, 3) along the floor from each ankle (F, 3) toward the point below its hip
     (F, 3), and how far that point is (F,)."""
@@ -145,17 +160,13 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
         before = before[before > TOLERANCE]
         hp, kn, an = out[hot, hip], out[hot, knee], out[hot, ankle]
         way, room = _floor_way(hp, an)
-        best = np.zeros(len(hot))  # (H,) the chosen draw, metres
-        best_depth = before.copy()
-        for draw in DRAWS:
+
+        def drawn(draw, hp=hp, kn=kn, an=an, way=way, room=room):
             d = np.minimum(draw, room)  # never past the point below the hip
             target = an + d[:, None] * way
-            depth = _leg_depth(field, hp, two_bone_ik(hp, kn, an, target), target)
-            # the shortest draw that clears; else the least deep one
-            take = (best_depth > TOLERANCE) & (depth < best_depth)
-            best = np.where(take, d, best)
-            best_depth = np.where(take, depth, best_depth)
-        best[before - best_depth < GAIN] = 0.0
+            return d, _leg_depth(field, hp, two_bone_ik(hp, kn, an, target), target)
+
+        best = _smallest_clearing(DRAWS, drawn, before)  # (H,) the chosen draw, metres
         if not best.any():
             continue
         draw = np.zeros(len(out))
@@ -254,15 +265,12 @@ def raise_hanging_thighs(positions: np.ndarray, field) -> np.ndarray:
         if len(hot) == 0:
             continue
         before = _raised_depth(field, out[hot], leg, np.zeros(len(hot)))
-        best, best_depth = np.zeros(len(hot)), before.copy()
-        for angle in RAISES:
-            depth = _raised_depth(field, out[hot], leg, np.full(len(hot), angle))
-            take = (best_depth > TOLERANCE) & (
-                depth < best_depth
-            )  # the smallest that clears, else least deep
-            best = np.where(take, angle, best)
-            best_depth = np.where(take, depth, best_depth)
-        best[before - best_depth < GAIN] = 0.0
+
+        def raised(angle, hot=hot, leg=leg):
+            a = np.full(len(hot), angle)
+            return a, _raised_depth(field, out[hot], leg, a)
+
+        best = _smallest_clearing(RAISES, raised, before)  # (H,) radians
         if not best.any():
             continue
         raise_by = np.zeros(len(out))

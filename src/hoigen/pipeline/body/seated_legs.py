@@ -31,8 +31,10 @@ On a seat too high for the feet to reach the floor, the leg hangs: no foot to dr
 L-sofa whose seat is 0.68 m high, the motion stage's thighs sloped down 16 degrees from the hip, as on
 the data's lower seats, and cut the seat's front edge (the thigh's middle 4.7 cm inside on every held
 frame). A person's thigh rests on such a seat, the shin hanging from the knee. So, on each frame
-where a still leg (``STILL``) of a sitting or reclined torso (``RECLINED_DEGREES``) hangs (its ankle
-more than ``FOOT_DOWN`` over the floor and ``SHIN_DROP`` below the knee) and a point of its thigh is
+where a still leg (``STILL``) of a sitting torso or a still reclined one (``RECLINED_DEGREES``,
+``TORSO_STILL``) hangs (its ankle
+more than ``FOOT_DOWN`` over the floor and ``SHIN_DROP`` below the knee, the knee below the hip)
+and a point of its thigh is
 more than ``TOLERANCE`` inside, the thigh turns up about its hip, the shin hanging from the knee as
 it hung, by the smallest of ``RAISES`` that leaves the leg and foot no deeper than ``TOLERANCE``
 (else the least deep, where that is ``GAIN`` less deep), held over the seated stretch and spread over
@@ -81,9 +83,13 @@ SITTING_DEGREES = 45.0  # a torso nearer vertical than this sits (a lying body i
 # ... and one nearer than this sits or reclines, where a hanging leg is raised (lying: 64 or more;
 # reclined 45-55 degrees in a high sofa's deep seat, the thighs went 4 cm into its front)
 RECLINED_DEGREES = 60.0
-# m: a hanging shin's ankle is this much lower than its knee, at least. Lying down onto a bed, the legs
-# lifted onto the mattress (ankle at the knee's height) were raised too, an ankle stepping 0.135 m
+# m: a hanging shin's ankle is this much lower than its knee, at least, and its thigh slopes down from
+# the hip. Lying down onto a bed, the legs lifted onto the mattress (the ankle at the knee's height, or
+# the knee lifted over the hip) were raised too, an ankle stepping 0.13-0.135 m in a frame
 SHIN_DROP = 0.15
+# degrees a frame: a reclined torso (``SITTING_DEGREES`` - ``RECLINED_DEGREES``) turning faster than this
+# is lying down (0.8 onto a validation bed, its legs raised 0.14 m as it went), not sitting back
+TORSO_STILL = 0.5
 
 
 def lift_out_of_seat(positions: np.ndarray, field) -> np.ndarray:
@@ -249,12 +255,15 @@ def raise_hanging_thighs(positions: np.ndarray, field) -> np.ndarray:
     out = np.array(positions, dtype=np.float64)
     if len(out) < 2:  # no speed to tell a still foot by
         return out
-    sitting = torso_from_vertical(out) < RECLINED_DEGREES  # (T,)
+    torso = torso_from_vertical(out)  # (T,) degrees
+    steady = maximum_filter1d(np.abs(np.gradient(torso)), SPREAD) < TORSO_STILL  # not lying down
+    sitting = (torso < SITTING_DEGREES) | ((torso < RECLINED_DEGREES) & steady)  # (T,)
     for leg in LEGS:
         hip, knee, ankle, toe = leg
         speed = np.linalg.norm(np.gradient(out[:, ankle], axis=0), axis=-1)  # (T,) m a frame
         still = maximum_filter1d(speed, SPREAD) < STILL
         hangs = (out[:, ankle, 1] >= FLOOR + FOOT_DOWN) & (out[:, knee, 1] - out[:, ankle, 1] > SHIN_DROP)
+        hangs &= out[:, knee, 1] < out[:, hip, 1]  # the thigh slopes down (not a knee lifted onto a bed)
         hanging = np.flatnonzero(sitting & still & hangs)  # (F,)
         if len(hanging) == 0:
             continue

@@ -181,3 +181,23 @@ def test_a_hanging_thigh_through_a_high_seats_edge_turns_up_and_the_shin_still_h
     swinging = pos.copy()
     swinging[:, [3, 4, 7, 8], 0] += 0.03 * np.arange(30)[:, None]  # 3 cm a frame: lying down
     np.testing.assert_array_equal(raise_hanging_thighs(swinging, HIGH_SEAT), swinging)
+
+
+def _reclined(pos: np.ndarray, degrees: np.ndarray) -> np.ndarray:
+    """``pos`` with the neck 0.5 m from the pelvis at ``degrees`` (T,) from vertical, leaning back."""
+    out = pos.copy()
+    a = np.radians(degrees)
+    out[:, 16] = out[:, 0] + 0.5 * np.stack([np.zeros_like(a), np.cos(a), -np.sin(a)], axis=-1)
+    return out
+
+
+def test_a_reclined_sitter_is_raised_and_a_body_lying_down_is_not():
+    """Reclined 52 degrees and holding still, the hanging thighs are raised out of the high seat's
+    edge; turning from 46 to 76 degrees over the 30 frames (1 degree a frame: lying down onto a bed)
+    the same legs are left alone."""
+    pos = _hanging((0.61, 0.38), (0.30, 0.48))
+    reclined = _reclined(pos, np.full(30, 52.0))
+    out = raise_hanging_thighs(reclined, HIGH_SEAT)
+    assert np.all(out[:, LEGS[0][1], 1] > reclined[:, LEGS[0][1], 1] + 0.03)
+    lying_down = _reclined(pos, np.linspace(46.0, 76.0, 30))
+    np.testing.assert_array_equal(raise_hanging_thighs(lying_down, HIGH_SEAT), lying_down)

@@ -383,6 +383,13 @@ def _uneven(pts: np.ndarray) -> bool:
     return bool(parked or seg.max() > RUSHED)
 
 
+def _paced_step(pts: np.ndarray) -> float:
+    """The interior segment (m) of a walk's milestones (n + 1, 2) spread to one pace along their
+    polyline (``_pace_profile``: the first and last segments half as long)."""
+    n = len(pts) - 1
+    return float(_arc_lengths(pts)[-1] / max(n - 1, 1))
+
+
 def _pace_profile(n: int) -> np.ndarray:
     """Arc-length fractions (n + 1,) of a walk's milestones over n segments: the first and the last
     segment half as long as the others (a person speeds up from standing and slows to a stop)."""
@@ -403,7 +410,7 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     the side of an L-sofa the sit-down walked 2 m across its corner, a foot 18 cm in) or where it
     lies more than ``SIT_STEP`` from the first seated milestone (the DDPM parked two milestones,
     then put 2.9 m into the 2 s of sitting down: a shuffle of 6 s, then a dash at 1.8 m/s, labelled
-    Sit at 1.3 m/s, onto an unseen sofa), and so does
+    Sit at 1.3 m/s, onto an unseen sofa) and the walk spread to it keeps to ``RUSHED``, and so does
     the first step after standing up from a seat, facing the way the seat faces, where it lies less
     than half that in front of the seat (the body stood up and walked off sideways along the seat's
     front, its knees 5-9 cm in it) or more to its side than in front (standing up from an unseen
@@ -435,8 +442,11 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
             behind = (pts[-1] - goal[:2]) @ goal[2:4] < 0.5 * APPROACH
             # or off to the side, with the object between it and the seat's front
             cut = floor is not None and _crosses(floor, ctx.field.target, np.stack([pts[-1], ahead]))
-            # or so far from the first seated milestone that the body dashes there as it sits
-            rushed = np.linalg.norm(r[b + 1, :2] - pts[-1]) > SIT_STEP
+            # or so far from the first seated milestone that the body dashes there as it sits, where
+            # the walk spread to the approach point keeps a walking pace (with too few milestones for
+            # the distance, the far part of an 8 m leg ran at 1.3-1.6 m/s)
+            dashes = np.linalg.norm(r[b + 1, :2] - pts[-1]) > SIT_STEP
+            rushed = dashes and _paced_step(np.concatenate([pts[:-1], ahead[None]])) <= RUSHED
             if behind or cut or rushed:
                 pts[-1], redo = ahead, True
         seat = leg.start_root[i]  # the first step after standing up: in front of the seat too

@@ -32,11 +32,10 @@ L-sofa whose seat is 0.68 m high, the motion stage's thighs sloped down 16 degre
 the data's lower seats, and cut the seat's front edge (the thigh's middle 4.7 cm inside on every held
 frame). A person's thigh rests on such a seat, the shin hanging from the knee. So, on each frame
 where a still leg (``STILL``) of a sitting torso or a still reclined one (``RECLINED_DEGREES``,
-``TORSO_STILL``) hangs (its ankle
-more than ``FOOT_DOWN`` over the floor and ``SHIN_DROP`` below the knee, the knee below the hip)
-and a point of its thigh is
-more than ``TOLERANCE`` inside, the thigh turns up about its hip, the shin hanging from the knee as
-it hung, by the smallest of ``RAISES`` that leaves the leg and foot no deeper than ``TOLERANCE``
+``TORSO_STILL``) hangs (its ankle more than ``FOOT_DOWN`` over the floor and ``SHIN_DROP`` below
+the knee, the knee below the hip) and a point of its thigh is more than ``TOLERANCE`` inside, the
+thigh turns up about its hip, the shin hanging from the knee as it hung, by the smallest of
+``RAISES`` that leaves the leg and foot no deeper than ``TOLERANCE``
 (else the least deep, where that is ``GAIN`` less deep), held over the seated stretch and spread over
 time as the draws are (``raise_hanging_thighs``).
 Conventions: world metres, +Y up, joints of the 22-joint body; SDF positive inside.
@@ -137,6 +136,12 @@ def _smallest_clearing(amounts: np.ndarray, moved, before: np.ndarray) -> np.nda
     return best
 
 
+def _still(ankle: np.ndarray) -> np.ndarray:
+    """(T,) whether an ankle (T, 3) moves slower than ``STILL`` a frame over ``SPREAD`` frames."""
+    speed = np.linalg.norm(np.gradient(ankle, axis=0), axis=-1)  # (T,) m a frame
+    return maximum_filter1d(speed, SPREAD) < STILL
+
+
 def _floor_way(hip: np.ndarray, ankle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The unit way (F, 3) along the floor from each ankle (F, 3) toward the point below its hip
     (F, 3), and how far that point is (F,)."""
@@ -154,8 +159,7 @@ def draw_in_feet(positions: np.ndarray, field) -> np.ndarray:
     for leg in LEGS:
         hip, knee, ankle, toe = leg
         low_hip = hip_height_ratio(out, leg) < FOLD_NONE  # (T,)
-        speed = np.linalg.norm(np.gradient(out[:, ankle], axis=0), axis=-1)  # (T,) m a frame
-        still = maximum_filter1d(speed, SPREAD) < STILL  # (T,) not swinging, about now
+        still = _still(out[:, ankle])  # (T,) not swinging, about now
         seated = np.flatnonzero(low_hip & still & (out[:, ankle, 1] < FLOOR + FOOT_DOWN))  # (F,)
         if len(seated) == 0:
             continue
@@ -233,8 +237,8 @@ def _raised(hip: np.ndarray, joints: np.ndarray, angle: np.ndarray) -> np.ndarra
     thigh = joints[:, 0] - hip  # (F, 3)
     axis = np.cross(thigh, [0.0, 1.0, 0.0])  # turning about it takes the thigh toward +Y
     axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-9)
-    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
-    turned = thigh * c + np.cross(axis, thigh) * s + axis * np.sum(axis * thigh, -1, keepdims=True) * (1 - c)
+    # Rodrigues' rotation; the axis is square to the thigh, so its term along the axis is zero
+    turned = thigh * np.cos(angle)[:, None] + np.cross(axis, thigh) * np.sin(angle)[:, None]
     return joints + (hip + turned - joints[:, 0])[:, None]
 
 
@@ -260,8 +264,7 @@ def raise_hanging_thighs(positions: np.ndarray, field) -> np.ndarray:
     sitting = (torso < SITTING_DEGREES) | ((torso < RECLINED_DEGREES) & steady)  # (T,)
     for leg in LEGS:
         hip, knee, ankle, toe = leg
-        speed = np.linalg.norm(np.gradient(out[:, ankle], axis=0), axis=-1)  # (T,) m a frame
-        still = maximum_filter1d(speed, SPREAD) < STILL
+        still = _still(out[:, ankle])
         hangs = (out[:, ankle, 1] >= FLOOR + FOOT_DOWN) & (out[:, knee, 1] - out[:, ankle, 1] > SHIN_DROP)
         hangs &= out[:, knee, 1] < out[:, hip, 1]  # the thigh slopes down (not a knee lifted onto a bed)
         hanging = np.flatnonzero(sitting & still & hangs)  # (F,)

@@ -298,3 +298,39 @@ def test_a_thin_back_standing_off_the_seat_is_a_backrest(monkeypatch, gap, with_
     assert all(g.forward[2] < -0.99 for g in offered())
     monkeypatch.setattr(gf, "BEHIND", np.array([0.0, 0.1, 0.2, 0.3]))
     assert not all(g.forward[2] < -0.99 for g in offered())
+
+
+def _two_wing_sofa():
+    """An L-sofa of two backed wings: a back row facing -Z (seats x -1.5..0.8, z -0.35..0.25, backrest
+    behind at +Z) and at its -X end a wing facing +X (seats x -1.5..-0.85, z -1.8..-0.35, backrest at
+    -X); an arm at each free end. Their inner corner is at x -0.85, z -0.35."""
+    return trimesh.util.concatenate(
+        [
+            _box((2.3, 0.42, 0.6), (-0.35, 0.21, -0.05)),  # the back row's seats
+            _box((2.5, 0.85, 0.2), (-0.45, 0.425, 0.35)),  # their backrest
+            _box((0.65, 0.42, 1.45), (-1.175, 0.21, -1.075)),  # the wing's seats
+            _box((0.2, 0.85, 2.25), (-1.6, 0.425, -0.775)),  # its backrest
+            _box((0.2, 0.6, 0.6), (0.9, 0.3, -0.05)),  # the back row's arm
+            _box((0.65, 0.6, 0.2), (-1.175, 0.3, -1.9)),  # the wing's arm
+        ]
+    )
+
+
+def test_an_l_sofas_inner_corner_is_not_sat_on_facing_along_a_wing(monkeypatch):
+    """The wing's seat next to the corner, facing +X, has its feet in front of the back row's seats
+    (within 0.24 m aside of the pelvis, where the SAMP clips' feet are): it is not offered, the wing's
+    other seats and the back row's are. Without the feet's check it is offered."""
+    import hoigen.geometry.goal_finder as gf
+
+    def offered():
+        goals = find_goals(_two_wing_sofa(), "sit")
+        return [g for g in goals if g.score >= 0.75 * goals[0].score]
+
+    def corner(goals):
+        return [g for g in goals if g.forward[0] > 0.99 and g.position[2] > -0.35 - 0.24 - 0.1]
+
+    goals = offered()
+    assert corner(goals) == []
+    assert any(g.forward[0] > 0.99 for g in goals) and any(g.forward[2] < -0.99 for g in goals)
+    monkeypatch.setattr(gf, "FEET_PENALTY", 0.0)
+    assert corner(offered()) != []

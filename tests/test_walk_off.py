@@ -11,6 +11,7 @@ from hoigen.pipeline.engine.chain import STYLE_PIVOT, Context, Leg, Milestones, 
 from hoigen.pipeline.engine.path_milestones import (
     APPROACH,
     SIT_STEP,
+    SLOWEST,
     WALK_CLEARANCE,
     even_pace,
     walk_off_object,
@@ -182,3 +183,48 @@ def test_a_leave_from_lying_sits_on_the_edge_first():
                   np.zeros((1, 264)), SIT)  # fmt: skip
     assert len(sit_up_on_the_edge(ctx, ms, walking).roots[0]) == len(ms.roots[0])
     assert sit_up_on_the_edge(Context(weights=None, field=BED, sampling=None), ms, lying) is ms
+
+
+def test_no_stand_up_between_lying_and_the_edge_sit():
+    """A trajectory segment from a lying milestone to the seated one on the bed's edge whose frames
+    the DDPM labelled Walk in the middle: those frames take the ends' action weights blended along
+    the segment (Lie, then Sit); the other frames stay. A segment with a walking end keeps its Walk."""
+    from hoigen.pipeline.engine.chain import seated_between
+
+    seg = np.zeros((61, 122))
+    labels = [LIEDOWN] * 10 + [WALK] * 19 + [SIT] * 32
+    seg[:, STYLE_PIVOT] = np.stack([one_hot(a) for a in labels])
+    lie, sit, walk = (np.zeros(122) for _ in range(3))
+    lie[STYLE_PIVOT], sit[STYLE_PIVOT], walk[STYLE_PIVOT] = one_hot(LIEDOWN), one_hot(SIT), one_hot(WALK)
+    out = seated_between(seg, lie, sit)
+    got = out[:, STYLE_PIVOT].argmax(1)
+    assert set(got[10:29]) <= {LIEDOWN, SIT} and np.all(np.diff(got[10:29] == SIT) >= 0)  # lie, then sit
+    np.testing.assert_array_equal(out[:10], seg[:10])
+    np.testing.assert_array_equal(out[29:], seg[29:])
+    np.testing.assert_array_equal(seated_between(seg, sit, walk), seg)
+
+
+def test_a_slow_walk_off_after_standing_up_walks_on_with_fewer_milestones():
+    """Standing up from lying (a seated milestone on the edge, then six walking ones over 2.1 m, one
+    of them parked: 0.18 m/s), re-paced: the walk keeps its ends and goes on with fewer milestones,
+    each segment at least SLOWEST, the first at the full pace (the stand-up's segment before it
+    sped up); the states go with their milestones. A walk at a walking pace keeps its milestones."""
+    from_seat = Leg(np.array([[3.0, 2.0, 1.0, 0.0]]), np.zeros((1, 264)), one_hot(SIT)[None],
+                    np.zeros((1, 4)), np.zeros((1, 264)), IDLE)  # fmt: skip
+
+    def paced(seg):
+        xz = np.stack([np.concatenate([[0.0], np.cumsum(seg)]) + 3.0, np.full(len(seg) + 1, 2.0)], axis=1)
+        ms = _walk(xz, [SIT] + [WALK] * (len(seg) - 1) + [IDLE])
+        leg = Leg(*(getattr(from_seat, f) for f in ("start_root", "start_pose", "start_action")),
+                  np.array([xz[-1].tolist() + [1.0, 0.0]]), from_seat.goal_pose, IDLE)  # fmt: skip
+        return ms, even_pace(context(), ms, leg)
+
+    ms, out = paced([0.37, 0.37, 0.1, 0.37, 0.37, 0.35, 0.17])
+    r, st = out.roots[0], out.states[0]
+    assert len(r) < len(ms.roots[0]) and len(st) == len(r)
+    np.testing.assert_array_equal(r[[0, 1, -1]], ms.roots[0][[0, 1, -1]])
+    step = np.linalg.norm(np.diff(r[1:, :2], axis=0), axis=1)
+    assert step[:-1].min() >= SLOWEST - 1e-9 and abs(step[0] - step[1]) < 1e-9  # the first at full pace
+    np.testing.assert_array_equal(st[:, STYLE_PIVOT].argmax(1), [SIT] + [WALK] * (len(r) - 2) + [IDLE])
+    ms, out = paced([0.8, 0.8, 0.1, 0.8, 0.8, 0.8, 0.4])  # over 0.3 m/s re-paced: as many milestones
+    assert len(out.roots[0]) == len(ms.roots[0])

@@ -32,12 +32,14 @@ Algorithm
    the back end (up to 0.42 m) of a single seat with a backrest (under 0.8 m across: chairs,
    armchairs; people sit back in them). There the thigh space (0.08-0.45 m above the seat, up to
    0.35 m past the edge) must be free, with no wall right past the edge. Score = 1 + b - blocked
-   thigh / leg space - off the 0.45 m seat height - less than 0.2 m room to the sides - off-centre -
-   shallow (< 0.4 m) - up to 0.5 for a seat much deeper than wide (a bench or step along its length:
-   the shins have nowhere to hang) - 0.7 for diagonals (1.7 on a backless seat) - 1 when oblique to
-   the front edge (a 45-degree neighbour leaves the seat as soon) - 1 for a seat facing away from
-   the floor its object wraps round (an L- or U-shaped sofa's inner floor: a chaise's end) + 0.3 for
-   a backless seat facing the open floor in front of the backrest seats (a sofa's chaise).
+   thigh / leg space - 1.5 x the feet's space taken (up to 0.45 m past the edge, 0.24 m aside:
+   another seat's front, the inner corner of an L-sofa) - off the 0.45 m seat height - less than
+   0.2 m room to the sides - off-centre - shallow (< 0.4 m) - up to 0.5 for a seat much deeper than
+   wide (a bench or step along its length: the shins have nowhere to hang) - 0.7 for diagonals (1.7
+   on a backless seat) - 1 when oblique to the front edge (a 45-degree neighbour leaves the seat as
+   soon) - 1 for a seat facing away from the floor its object wraps round (an L- or U-shaped sofa's
+   inner floor: a chaise's end) + 0.3 for a backless seat facing the open floor in front of the
+   backrest seats (a sofa's chaise).
 5. Lie, per candidate and axis: the run of the surface along the axis (>= 1.45 m) and across it
    (>= 0.5 m); the pelvis goes to the centre of both, shifted 0.1 m toward the head end; when the head
    end is unclear the reverse heading is offered too, with a lower score. An axis shorter than the
@@ -84,6 +86,18 @@ DEEP_BACK = 0.15
 SINGLE_SEAT = 0.8
 THIGHS = np.array([0.1, 0.2, 0.3, 0.35])  # m ahead of the pelvis: where the thighs rest on a seat
 THIGH_RISE = 0.01  # m: a seat rising more than this under the thighs is not sat back on
+# where the feet go (m past the seat's front edge, m aside: the SAMP clips' seated feet are 0.15 m
+# aside of the pelvis at the median, 0.30 m at the 90th percentile) no other seat may stand. The
+# check counts geometry from the legs' floor up to FEET_TOP over the seat, so the top of another seat
+# counts (the occupancy is a shell: a sofa's base is hollow). It finds the inner corner of an L-sofa
+# sat facing along one wing, the feet in the other's front (ankles 8.7 cm in it, hold penetration
+# 100 %); the SAMP annotations sit there diagonally or not at all. At a penalty of 1.0 the goals
+# offered on the train L-sofas faced more than 23.5 degrees off the annotations on 2.5 % of samples
+# (3.7 % without), at 1.5 on 2.1 %; every seat the check took out was at an inner corner
+FEET_AHEAD = np.array([0.15, 0.3, 0.45])
+FEET_ACROSS = np.array([-0.24, -0.12, 0.0, 0.12, 0.24])
+FEET_TOP = 0.03
+FEET_PENALTY = 1.5
 LIE_HEAD_SHIFT = 0.1  # pelvis shift from the centre of the lying surface toward the head
 # a person lies along a surface's length, never across it: on a 1.64 x 2.22 m double bed the across
 # lie scored 1.85 against 2.1 and went to half the samples (feet over the edge). An axis shorter than
@@ -398,6 +412,15 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
         np.full_like(h, grid.floor + 0.15),
         h - 0.1,
     )
+    feet = _fraction(
+        grid,
+        p,
+        d,
+        s[:, None] + FEET_AHEAD[None],
+        FEET_ACROSS,
+        np.full_like(h, grid.floor + 0.15),
+        h + FEET_TOP,
+    )
     left = np.minimum(_march(grid, seat, p, n, h, spec.tolerance, 1.0), 1.0)
     right = np.minimum(_march(grid, seat, p, -n, h, spec.tolerance, 1.0), 1.0)
     room = np.minimum(left, right)
@@ -409,6 +432,7 @@ def _sit_goals(grid: _Grid, seat: np.ndarray, spec: SurfaceSpec, deep: bool = Fa
         + b
         - 2.0 * blocked
         - legs
+        - FEET_PENALTY * feet
         - 2.0 * off_height
         - 5.0 * np.maximum(0.0, 0.2 - room)
         - 0.3 * np.abs(left - right) / np.maximum(left + right, 1e-6)

@@ -22,7 +22,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from hoigen.data import features as F
 from hoigen.data import windows as W
-from hoigen.data.clips import LIEDOWN
+from hoigen.data.clips import LIEDOWN, SIT
 from hoigen.data.skeleton import torso_from_vertical
 from hoigen.diffusion import SamplingOptions
 from hoigen.diffusion.sampling import eval_mode, sample, use_bf16
@@ -335,7 +335,7 @@ def trajectory_stage(ctx: Context, ms: Milestones, straight_last: bool = False) 
             seg = segs[p]
             if np.linalg.norm(a[p, :2] - b[p, :2]) < 1e-3 or (straight_last and n == len(idx) - 1):
                 seg = traj_ops.straight_segment(a[p], b[p], W.TRAJ_WINDOW)
-            ss = seg_states[p].copy()
+            ss = seated_between(seg_states[p], sa[p], sb[p])
             if stt:  # the shared boundary frame: average the two segments' states
                 stt[-1][-1] = 0.5 * (stt[-1][-1] + ss[0])
                 seg, ss = seg[1:], ss[1:]
@@ -345,6 +345,27 @@ def trajectory_stage(ctx: Context, ms: Milestones, straight_last: bool = False) 
         roots.append(full)
         states.append(blurred_contacts(recompute_states(full, np.concatenate(stt))))
     return Trajectory(roots, states)
+
+
+def seated_between(seg: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A segment's states (61, 122) with no stand-up between two seated milestones: where neither
+    end's state (122,) is labelled Idle, Walk or Run (a lie and the sit on the bed's edge after it),
+    the frames the trajectory DDPM labelled with neither end's action take the ends' action weights
+    blended along the segment.
+
+    Why: between the lying start and the edge sit (``path_milestones.sit_up_on_the_edge``) the DDPM
+    labelled 0.6 s Walk on some samples; the motion stage stood up for it on the mattress (knees
+    13-16 cm in it, upright) and sat down on the edge after. Every SAMP lying clip goes lie -> sit
+    (82-93 frames) -> walk."""
+    ends = (int(a[STYLE_PIVOT].argmax()), int(b[STYLE_PIVOT].argmax()))
+    if min(ends) < SIT:  # a walking end: the segment may stand up or sit down
+        return seg.copy()
+    out = seg.copy()
+    label = seg[:, STYLE_PIVOT].argmax(1)
+    stray = ~np.isin(label, ends)
+    t = np.linspace(0.0, 1.0, len(seg))[stray, None]
+    out[stray, STYLE_PIVOT] = (1 - t) * a[STYLE_PIVOT] + t * b[STYLE_PIVOT]
+    return out
 
 
 def blurred_contacts(states: np.ndarray) -> np.ndarray:

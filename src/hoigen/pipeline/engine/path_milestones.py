@@ -59,6 +59,11 @@ PARKED, RUSHED = 0.15, 2.2
 # m: the SAMP sit clips' step from their last walking milestone into the first seated one (every
 # 60-frame milestone phase): median 0.44, at most 1.25. A longer one walks on while sitting down
 SIT_STEP = 1.25
+# m a re-paced walk's 60-frame segment covers at least (0.3 m/s; the SAMP clips' slowest walk: 0.35
+# m/s on average): one with more milestones than that needs walks on with fewer (the leave from a
+# bed walked 2.2 m in 12 s, standing still 1 s of it labelled Walk). Only re-paced walks: applied to
+# every sampled walk, the held-out leave's FD rose 11.40 -> 12.51 (with this, 12.02)
+SLOWEST = 0.6
 
 
 def occupancy_map(field: ObjectField, lo: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -390,11 +395,16 @@ def _paced_step(pts: np.ndarray) -> float:
     return float(_arc_lengths(pts)[-1] / max(n - 1, 1))
 
 
-def _pace_profile(n: int) -> np.ndarray:
-    """Arc-length fractions (n + 1,) of a walk's milestones over n segments: the first and the last
-    segment half as long as the others (a person speeds up from standing and slows to a stop)."""
+def _pace_profile(n: int, from_rest: bool = True) -> np.ndarray:
+    """Arc-length fractions (n + 1,) of a walk's milestones over n segments: the last segment half as
+    long as the others (a person slows to a stop), and the first where the walk starts ``from_rest``
+    (speeding up from standing). A walk after standing up from a seat or a bed starts at the full
+    pace: the stand-up's own segment before it speeds up; at half a segment the body stood 0.7-1.5 s
+    beside the bed labelled Walk (the real lying clips: at most 0.37 s)."""
     weights = np.ones(n)
-    weights[[0, -1]] = 0.5
+    weights[-1] = 0.5
+    if from_rest:
+        weights[0] = 0.5
     return np.concatenate([[0.0], np.cumsum(weights)]) / weights.sum()
 
 
@@ -416,7 +426,8 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     front, its knees 5-9 cm in it) or more to its side than in front (standing up from an unseen
     armchair, the first step went 0.85 m aside and 0.67 m ahead, the thigh through the armrest).
     The polyline counts as crossing, too, where it passes within ``GRAZE`` of the footprint away
-    from its ends.
+    from its ends. A re-paced walk with more milestones than its length needs at ``SLOWEST`` a
+    segment drops the extra ones (their states with them) and is spread over the rest.
 
     Why: the milestone DDPM parks two or three walking milestones in one spot and then covers the
     rest in fewer segments: on unseen furniture the body stood still for 3.6 s labelled Walk (the
@@ -427,12 +438,13 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
     floor = getattr(ctx.field, "floor", None)
     sits = leg.goal_action == SIT
     from_seat = leg.start_action.argmax(1) == SIT  # (K,)
-    roots = []
+    roots, states = [], []
     for i, (r, st) in enumerate(zip(ms.roots, ms.states, strict=True)):
         walking = np.isin(st[:, STYLE_PIVOT].argmax(1), (IDLE, WALK))
         a, b = max(contact_runs(walking), key=lambda ab: ab[1] - ab[0], default=(0, 0))
         if b - a < 2:
             roots.append(r)
+            states.append(st)
             continue
         pts = r[a : b + 1, :2].copy()
         redo = _uneven(pts)
@@ -458,23 +470,25 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
         if floor is not None and _crosses(floor, ctx.field.target, pts):
             routed = _route(floor, pts[0], pts[-1])
             pts, redo = (pts, redo) if routed is None else (routed, True)
-        if not redo:  # the sampled walk as it is: its own pace is the data's (held-out FD)
-            roots.append(r)
-            continue
         s = _arc_lengths(pts)
-        if s[-1] < 1e-6:
+        if not redo or s[-1] < 1e-6:  # the sampled walk as it is: its own pace is the data's (held-out FD)
             roots.append(r)
+            states.append(st)
             continue
-        moved = _points_at(pts, s, s[-1] * _pace_profile(b - a))  # (n, 2)
+        # too many milestones for the walk's length: fewer, at the slowest walking pace (the pace
+        # profile's segments weigh n - 1 with a start from rest, n - 1/2 without)
+        n = min(b - a, max(2, int(s[-1] / SLOWEST + (1.0 if a == 0 else 0.5))))
+        r, st, b = np.concatenate([r[: a + n], r[b:]]), np.concatenate([st[: a + n], st[b:]]), a + n
+        moved = _points_at(pts, s, s[-1] * _pace_profile(b - a, from_rest=a == 0))  # (n, 2)
         tangent = moved[2:] - moved[:-2]  # (n - 2, 2) central differences at the interior points
         norm = np.linalg.norm(tangent, axis=1, keepdims=True)
-        r = r.copy()
         r[a + 1 : b + 1, :2] = moved[1:]
         if stood:  # standing up facing the way the seat faces
             r[a] = np.r_[pts[0], seat[2:4]]
         r[a + 1 : b, 2:4] = np.where(norm > 1e-6, tangent / np.maximum(norm, 1e-9), r[a + 1 : b, 2:4])
         roots.append(r)
-    return Milestones(roots, ms.states)
+        states.append(st)
+    return Milestones(roots, states)
 
 
 def walked_milestones(ctx: Context, leg: Leg) -> Milestones:

@@ -82,6 +82,25 @@ def test_a_lie_that_only_sits_up_fails_loudly():
     assert not [f for f in P.failures(dict(m, lie_torso_deg=80.0), "lie") if f.startswith("never")]
 
 
+def test_a_leg_hung_off_the_bed_is_measured():
+    """Lying flat (the rest body turned onto its back along +x at the pelvis's height): the lower
+    ankle's drop under the pelvis is about 0; with the right leg hung 0.4 m down it is 0.4."""
+    from hoigen.data.clips import LIEDOWN
+    from hoigen.data.skeleton import RIGHT_ANKLE, RIGHT_FOOT, RIGHT_KNEE
+
+    T = 150
+    body = rest_body() - rest_body()[PELVIS]
+    flat = np.stack([-body[:, 1], np.zeros(22), body[:, 0]], 1) + [1.8, 0.55, 0.0]  # head toward -x
+    pos = np.repeat(flat[None], T, 0)
+    root = np.tile([1.8, 0.0, 1.0, 0.0], (T, 1))
+    seq = MotionSequence(pos, np.repeat(np.eye(3)[None, None], T, 0).repeat(22, 1), root,
+                         np.full(T, LIEDOWN), np.zeros((T, 5)), np.zeros((22, 3)))  # fmt: skip
+    bed = P.Goals(np.array([[1.8, 0.55, 0.0]]), np.array([[1.0, 0.0, 0.0]]), "lie")
+    assert abs(P.measures(seq, FIELD, bed)["lie_legs_drop_m"]) < 0.05
+    seq.positions[:, [RIGHT_KNEE, RIGHT_ANKLE, RIGHT_FOOT], 1] -= [0.2, 0.4, 0.4]
+    assert P.measures(seq, FIELD, bed)["lie_legs_drop_m"] == pytest.approx(0.4)
+
+
 def test_a_hold_is_measured_against_the_nearest_goal():
     T = 150
     xs = np.concatenate([np.linspace(0.5, 1.8, 60), np.full(T - 60, 1.8)])

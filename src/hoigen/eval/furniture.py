@@ -16,10 +16,11 @@ same measures of every real SAMP clip at its own goal (``--real-data``), which g
 real range: [min, max] over the clips of the category (torso pitch and hold penetration) or over all
 sit (lie) clips; [0, max] for the measures where lower is better (``AT_MOST``). A sample passes a
 measure when its value lies in that range, and passes every measure when all of ``_measures_of`` its
-action do (``REPORTED`` and ``SIT_REPORTED`` are reported beside them). The seat is measured by the pelvis's
-clearance above the object's surface straight below it (on the mesh). Lying's body axis is
-measured against the bed's length: the annotated lie goals' forward on the objects, the long axis of
-the footprint for the capture clips (whose goals carry the root's heading instead).
+action do (``REPORTED``, ``SIT_REPORTED`` and ``LIE_REPORTED`` are reported beside them). The seat
+is measured by the pelvis's clearance above the object's surface straight below it (on the mesh).
+Lying's body axis is measured against the bed's length: the annotated lie goals' forward on the
+objects, the long axis of the footprint for the capture clips (whose goals carry the root's heading
+instead).
 
 Written: ``furniture.json`` (every sample's measures and failures, the real rows and ranges),
 ``furniture.md`` (per-category table), ``furniture.png`` (the measures against the real ranges) and
@@ -53,7 +54,7 @@ PER_CATEGORY = ("torso_pitch_deg", "hold_penetration_pct")  # ranges from the ca
 # facing error, or no penetration where the clips' proxy meshes are pressed into, is no failure)
 AT_MOST = (
     "max_step_m", "walk_through_pct", "still_walk_s", "facing_deg", "hold_penetration_pct", "lie_axis_deg",
-    "pelvis_rise_mps",
+    "pelvis_rise_mps", "lie_legs_drop_m",
 )  # fmt: skip
 SIT_MEASURES = ("seat_clearance_cm", "facing_deg", "torso_pitch_deg")
 # reported, not counted: a clip's goal is its own pelvis at its goal frame (meta.json), so the real
@@ -62,6 +63,10 @@ SIT_MEASURES = ("seat_clearance_cm", "facing_deg", "torso_pitch_deg")
 # clearance of the real clips: 3.8-19.2 cm), so no seat can be met within that wobble of them all
 SIT_REPORTED = ("seat_height_cm",)
 LIE_MEASURES = ("lie_torso_deg", "lie_axis_deg")
+# reported, not counted (not among the issue's measures; added where the pictures showed lying bodies
+# with a leg bent down into the mattress or hung off its side, which the counted ones pass): every
+# real lying clip holds its ankles within 0.06 m of the pelvis's height (median over the hold)
+LIE_REPORTED = ("lie_legs_drop_m",)
 COMMON = (
     "max_step_m", "walk_through_pct", "hold_penetration_pct", "approach_time_s", "still_walk_s",
     "pelvis_rise_mps",
@@ -69,7 +74,7 @@ COMMON = (
 # reported, not counted: the speed over the whole time to the interaction, which falls with a nearer
 # start (plausibility's module docstring); ``approach_time_s`` compares the time against the distance
 REPORTED = ("approach_speed_mps",)
-REAL_VERSION = 4
+REAL_VERSION = 5
 MIRROR_SAMPLES = 20000  # surface samples of the mirror test (their 95th-percentile spacing ~1 cm)
 MIRROR_SLACK = 0.005  # m: mirrored samples this much farther from the surface than the sampling's own
 SAME_GOAL = (0.05, 10.0)  # m, degrees: a mirrored goal this near and alike to one annotated is that one
@@ -94,7 +99,7 @@ def _measures_of(action: str) -> tuple[str, ...]:
 
 def _reported_of(action: str) -> tuple[str, ...]:
     """Those and the measures only reported."""
-    return _measures_of(action) + REPORTED + (SIT_REPORTED if action == "sit" else ())
+    return _measures_of(action) + REPORTED + (SIT_REPORTED if action == "sit" else LIE_REPORTED)
 
 
 def load_piece(folder: Path) -> Piece:
@@ -322,7 +327,7 @@ def aggregate(rows: list[dict], ranges: dict, real: list[dict]) -> dict:
                 "median": float(np.nanmedian(v)) if np.isfinite(v).any() else float("nan"),
                 "pass_pct": 100.0 * float(np.mean(ok)),
                 "real": ranges[cat][k] if cat in ranges else None,
-                "counted": k not in SIT_REPORTED + REPORTED,
+                "counted": k not in SIT_REPORTED + REPORTED + LIE_REPORTED,
             }
         entry["all_pass_pct"] = 100.0 * float(np.mean([sample_passes(r, ranges) for r in mine]))
         entry["flagged_pct"] = 100.0 * float(np.mean([bool(r["failures"]) for r in mine]))
@@ -344,7 +349,7 @@ def sample_passes(row: dict, ranges: dict) -> bool:
 
 
 def _order(k: str) -> int:
-    order = COMMON + REPORTED + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES
+    order = COMMON + REPORTED + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES + LIE_REPORTED
     return order.index(k) if k in order else len(order)
 
 
@@ -365,7 +370,8 @@ def markdown(report: dict, header: str) -> str:
         )
     lines += [
         "", "Per measure: hoigen's median, the share of samples in the real range [the range]; "
-        "(reported) is not counted in \"every measure\" (``REPORTED``, ``SIT_REPORTED``):", "",
+        "(reported) is not counted in \"every measure\" "
+        "(``REPORTED``, ``SIT_REPORTED``, ``LIE_REPORTED``):", "",
     ]  # fmt: skip
     for cat, e in a["categories"].items():
         if cat == "all":
@@ -455,7 +461,7 @@ def plot_measures(rows: list[dict], ranges: dict, png: Path) -> None:
 
     from hoigen.eval.plots import _save
 
-    keys = COMMON + REPORTED + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES
+    keys = COMMON + REPORTED + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES + LIE_REPORTED
     cats = sorted({r["category"] for r in rows})
     fig, axes = plt.subplots(2, -(-len(keys) // 2), figsize=(3.2 * -(-len(keys) // 2), 6.4), squeeze=False)
     for ax in axes.ravel()[len(keys) :]:

@@ -18,8 +18,10 @@ Per sample and target (``measures``):
     root's heading against that goal's forward; where one seat is annotated facing several ways,
     the one faced most alike), ``torso_pitch_deg`` (pelvis -> neck from vertical,
     positive leaning forward along the facing);
-  - lie: ``lie_torso_deg`` (pelvis -> neck from vertical) and ``lie_axis_deg`` (pelvis -> head on the
-    floor against the goal's forward, which runs along a bed's length; 0-90);
+  - lie: ``lie_torso_deg`` (pelvis -> neck from vertical), ``lie_axis_deg`` (pelvis -> head on the
+    floor against the goal's forward, which runs along a bed's length; 0-90) and
+    ``lie_legs_drop_m`` (the lower ankle's median height under the pelvis: a leg hung off or into
+    the bed);
   - ``hold_penetration_pct``: % of hold frames with a body point > 2 cm inside the target;
 - ``walk_through_pct``: % of upright frames (labelled Idle, Walk or Run, torso within 30 degrees of
   vertical) with a body point more than 5 cm inside the target;
@@ -45,7 +47,16 @@ import numpy as np
 
 from hoigen.data.clips import IDLE, LIEDOWN, SIT
 from hoigen.data.sequence import MotionSequence
-from hoigen.data.skeleton import HEAD, NECK, PELVIS, body_points, joint_steps, pelvis_rise
+from hoigen.data.skeleton import (
+    HEAD,
+    LEFT_ANKLE,
+    NECK,
+    PELVIS,
+    RIGHT_ANKLE,
+    body_points,
+    joint_steps,
+    pelvis_rise,
+)
 from hoigen.pipeline.body.foot_cleanup import contact_runs
 
 WALK, RUN = 1, 2
@@ -207,7 +218,7 @@ def measures(
     keys = (
         "seat_clearance_cm", "seat_height_cm", "facing_deg", "torso_pitch_deg", "lie_torso_deg",
         "lie_axis_deg", "hold_penetration_pct", "time_to_interaction_s", "approach_speed_mps",
-        "walk_speed_mps", "approach_time_s",
+        "walk_speed_mps", "approach_time_s", "lie_legs_drop_m",
     )  # fmt: skip
     out.update({k: nan for k in keys})
     held = held_frames(seq, goals.action_index, within)
@@ -243,6 +254,8 @@ def measures(
         out["lie_torso_deg"] = float(_angle_from_vertical(t))
         a = _heading_angle(axis, fwd)
         out["lie_axis_deg"] = min(a, 180.0 - a)
+        drop = pos[held, PELVIS, 1][:, None] - pos[held][:, [LEFT_ANKLE, RIGHT_ANKLE], 1]  # (H, 2)
+        out["lie_legs_drop_m"] = float(np.median(drop, axis=0).max())
     return out
 
 

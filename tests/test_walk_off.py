@@ -228,3 +228,20 @@ def test_a_slow_walk_off_after_standing_up_walks_on_with_fewer_milestones():
     np.testing.assert_array_equal(st[:, STYLE_PIVOT].argmax(1), [SIT] + [WALK] * (len(r) - 2) + [IDLE])
     ms, out = paced([0.8, 0.8, 0.1, 0.8, 0.8, 0.8, 0.4])  # over 0.3 m/s re-paced: as many milestones
     assert len(out.roots[0]) == len(ms.roots[0])
+
+
+def test_a_stop_right_after_standing_up_is_walked_on():
+    """Stood up beside a bed, the first walking segment 5 cm (the body stood 1.8 s labelled Walk):
+    the walk after it is re-paced, its first segment at the full pace. From a standing start the same
+    first segment is the walk's speed-up and stays."""
+    seg = [0.37, 0.05, 0.55, 1.15, 0.12]
+    xz = np.stack([3.0 + np.concatenate([[0.0], np.cumsum(seg)]), np.full(len(seg) + 1, 2.0)], axis=1)
+    end = np.array([xz[-1].tolist() + [1.0, 0.0]])
+    z = np.zeros((1, 264))
+    stood = Leg(np.array([[3.0, 2.0, 1.0, 0.0]]), z, one_hot(SIT)[None], end, z, IDLE)
+    ms = _walk(xz, [SIT, WALK, WALK, WALK, WALK, IDLE])
+    step = np.linalg.norm(np.diff(even_pace(context(), ms, stood).roots[0][1:, :2], axis=0), axis=1)
+    assert step.min() > 0.15 and abs(step[0] - step[1]) < 1e-9
+    standing = _walk(xz[1:], [IDLE, WALK, WALK, WALK, IDLE])
+    kept = even_pace(context(), standing, _leg(end[0], IDLE)).roots[0]
+    np.testing.assert_array_equal(kept, standing.roots[0])

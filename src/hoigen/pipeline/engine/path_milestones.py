@@ -380,11 +380,14 @@ def _crosses(floor, target: int, pts: np.ndarray) -> bool:
 STOP_SHARE = 0.15  # an interior segment this share of the longest one is a stop, too
 
 
-def _uneven(pts: np.ndarray) -> bool:
+def _uneven(pts: np.ndarray, from_rest: bool = True) -> bool:
     """Whether a walk's milestones (n + 1, 2) stop and rush: an interior segment shorter than
-    ``PARKED`` in a walk of at least 1 m, or a segment longer than ``RUSHED``."""
+    ``PARKED`` in a walk of at least 1 m, or a segment longer than ``RUSHED``. The first segment
+    counts too where the walk does not start ``from_rest`` (after standing up: the stand-up's own
+    segment speeds up; a first one of 5 cm stood the body still 1.8 s beside a bed labelled Walk)."""
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)  # (n,)
-    parked = len(seg) > 2 and seg[1:-1].min() < max(PARKED, STOP_SHARE * seg.max()) and seg.sum() > 1.0
+    inner = seg[1:-1] if from_rest else seg[:-1]
+    parked = len(seg) > 2 and inner.min() < max(PARKED, STOP_SHARE * seg.max()) and seg.sum() > 1.0
     return bool(parked or seg.max() > RUSHED)
 
 
@@ -447,7 +450,7 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
             states.append(st)
             continue
         pts = r[a : b + 1, :2].copy()
-        redo = _uneven(pts)
+        redo = _uneven(pts, from_rest=a == 0)
         if sits and b < len(r) - 1:  # the approach's last step: in front of the seat
             goal = leg.goal_root[i]
             ahead = goal[:2] + APPROACH * goal[2:4]

@@ -74,7 +74,7 @@ COMMON = (
 # reported, not counted: the speed over the whole time to the interaction, which falls with a nearer
 # start (plausibility's module docstring); ``approach_time_s`` compares the time against the distance
 REPORTED = ("approach_speed_mps",)
-REAL_VERSION = 5
+REAL_VERSION = 6
 MIRROR_SAMPLES = 20000  # surface samples of the mirror test (their 95th-percentile spacing ~1 cm)
 MIRROR_SLACK = 0.005  # m: mirrored samples this much farther from the surface than the sampling's own
 SAME_GOAL = (0.05, 10.0)  # m, degrees: a mirrored goal this near and alike to one annotated is that one

@@ -20,8 +20,8 @@ Per sample and target (``measures``):
     positive leaning forward along the facing);
   - lie: ``lie_torso_deg`` (pelvis -> neck from vertical), ``lie_axis_deg`` (pelvis -> head on the
     floor against the goal's forward, which runs along a bed's length; 0-90) and
-    ``lie_legs_drop_m`` (the lower ankle's median height under the pelvis: a leg hung off or into
-    the bed);
+    ``lie_legs_drop_m`` (the lower ankle's median height under the pelvis, 0 where both are above
+    it: a leg hung off or into the bed);
   - ``hold_penetration_pct``: % of hold frames with a body point > 2 cm inside the target;
 - ``walk_through_pct``: % of upright frames (labelled Idle, Walk or Run, torso within 30 degrees of
   vertical) with a body point more than 5 cm inside the target;
@@ -255,7 +255,7 @@ def measures(
         a = _heading_angle(axis, fwd)
         out["lie_axis_deg"] = min(a, 180.0 - a)
         drop = pos[held, PELVIS, 1][:, None] - pos[held][:, [LEFT_ANKLE, RIGHT_ANKLE], 1]  # (H, 2)
-        out["lie_legs_drop_m"] = float(np.median(drop, axis=0).max())
+        out["lie_legs_drop_m"] = max(0.0, float(np.median(drop, axis=0).max()))  # feet up: no drop
     return out
 
 

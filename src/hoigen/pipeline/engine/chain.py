@@ -23,7 +23,7 @@ from scipy.ndimage import gaussian_filter1d
 from hoigen.data import features as F
 from hoigen.data import windows as W
 from hoigen.data.clips import LIEDOWN, SIT
-from hoigen.data.skeleton import HEAD, LEFT_ANKLE, PELVIS, RIGHT_ANKLE, torso_from_vertical
+from hoigen.data.skeleton import torso_from_vertical
 from hoigen.diffusion import SamplingOptions
 from hoigen.diffusion.sampling import eval_mode, sample, use_bf16
 from hoigen.geometry import planar
@@ -150,12 +150,6 @@ def one_hot(action: int) -> np.ndarray:
 # a sitting pose (torso 10-55 degrees) for about 1 lie goal in 5 on the train and development lie
 # objects, and the motion then never lay down (torso 7-55 degrees) or lay askew (axis 12-85 degrees)
 LYING_TORSO_DEGREES = 64.0
-# ... and one whose legs leave the body's line by more than this (on the floor plane: pelvis -> the
-# ankles' middle against head -> pelvis) lies back from a sit on the side, its legs over the edge:
-# the real lying clips hold theirs 2-27 degrees off it (median over the hold); 7 of 24 poses drawn
-# on a validation bed were 51-66 degrees off, an ankle 0.16-0.28 m below the pelvis (the clips': at
-# most 0.06), and the lie-along turn (``goal.align_lying``) then hung both legs off the bed's side
-LEGS_OFF_AXIS_DEGREES = 45.0
 LIE_DRAWS = 8  # draws per lie goal at most; the most lying one is kept
 REDRAW_SEED = 7919  # the redraws' stream: the generation's seed plus this
 
@@ -167,8 +161,7 @@ def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray
 
     The code prior samples 6 part codes from the goal cylinder and the action, the VQ-VAE decodes
     them (a lie's pose is drawn again, up to ``LIE_DRAWS`` times, while its torso stays nearer
-    vertical than ``LYING_TORSO_DEGREES`` or its legs leave the body's line by more than
-    ``LEGS_OFF_AXIS_DEGREES``); then the pelvis height is averaged with the goal's and the
+    vertical than ``LYING_TORSO_DEGREES``); then the pelvis height is averaged with the goal's and the
     body lifted so that both feet are at least 2 cm above the floor; velocities are zeroed (a held pose).
     """
     k = len(goal_root)
@@ -176,19 +169,19 @@ def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray
     cyl_z = ctx.weights["goalpose-prior"].stats["cylinder"].z(cyl)
     act = np.repeat(one_hot(action)[None], k, 0)
     pose = _draw_goal_poses(ctx, cyl_z, act, ctx.sampling.generator)
-    if action == LIEDOWN:  # a sitting pose, or one with its legs off the body's line, is drawn again
-        off = _off_lying(pose)
+    if action == LIEDOWN:  # a sitting pose drawn for a lie is drawn again
+        tilt = torso_from_vertical(pose[..., :3])
         # from a stream of its own: the chain's stream, and so every other draw, stays as it was
         side = torch.Generator(device=ctx.sampling.generator.device)
         side.manual_seed(ctx.sampling.options.seed + REDRAW_SEED)
         for _ in range(LIE_DRAWS - 1):
-            again = np.flatnonzero(off > 0.0)
+            again = np.flatnonzero(tilt < LYING_TORSO_DEGREES)
             if len(again) == 0:
                 break
             drawn = _draw_goal_poses(ctx, cyl_z[again], act[again], side)
-            o = _off_lying(drawn)
-            better = o < off[again]
-            pose[again[better]], off[again[better]] = drawn[better], o[better]
+            t = torso_from_vertical(drawn[..., :3])
+            better = t > tilt[again]
+            pose[again[better]], tilt[again[better]] = drawn[better], t[better]
     # 1. pelvis height: the average of the predicted one and the goal's
     pose[:, :, 1] += (0.5 * (pose[:, 0, 1] + goal_height) - pose[:, 0, 1])[:, None]
     # 2. both feet at least 2 cm above the floor
@@ -196,22 +189,6 @@ def goal_pose_stage(ctx: Context, goal_root: np.ndarray, goal_height: np.ndarray
     pose[:, :, 1] += np.maximum(0.02 - feet, 0.0).mean(1)[:, None]
     pose[:, :, 9:] = 0.0
     return pose.reshape(k, 264)
-
-
-def _off_lying(pose: np.ndarray) -> np.ndarray:
-    """(K,) degrees by which (K, 22, 12) goal poses miss lying: the torso short of
-    ``LYING_TORSO_DEGREES`` from vertical plus the legs beyond ``LEGS_OFF_AXIS_DEGREES`` off the
-    body's line, where its head is 0.3 m or more from the pelvis on the floor (0 = lying)."""
-    p = pose[..., :3]
-    legs = (0.5 * (p[:, LEFT_ANKLE] + p[:, RIGHT_ANKLE]) - p[:, PELVIS])[:, [0, 2]]  # (K, 2) on the floor
-    body = (p[:, PELVIS] - p[:, HEAD])[:, [0, 2]]
-    cos = np.sum(legs * body, 1) / np.maximum(
-        np.linalg.norm(legs, axis=1) * np.linalg.norm(body, axis=1), 1e-9
-    )
-    legs_off = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    legs_off[np.linalg.norm(body, axis=1) < 0.3] = 0.0  # a body not lying flat has no line on the floor
-    short = np.maximum(0.0, LYING_TORSO_DEGREES - torso_from_vertical(p))
-    return short + np.maximum(0.0, legs_off - LEGS_OFF_AXIS_DEGREES)
 
 
 def _draw_goal_poses(ctx: Context, cyl_z: np.ndarray, act: np.ndarray, generator: torch.Generator):

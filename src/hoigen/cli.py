@@ -51,7 +51,7 @@ def _cmd_data_show(args) -> None:
 
 def _cmd_train(args) -> None:
     from hoigen.train import TrainOverrides
-    from hoigen.train.loop import train_all, train_stage
+    from hoigen.train.loop import finish_distributed, train_all, train_stage
 
     overrides = TrainOverrides(**{f.name: getattr(args, f.name) for f in fields(TrainOverrides)})
     kw = dict(
@@ -62,14 +62,15 @@ def _cmd_train(args) -> None:
         progress=not args.quiet,
         tensorboard=args.tensorboard,
     )
+    if args.stage == "all" and args.max_minutes is not None:
+        raise HoigenError("--max-minutes is for one stage (train the stages of `all` one by one)")
     if args.stage == "all":
-        if args.max_minutes is not None:
-            raise HoigenError("--max-minutes is for one stage (train the stages of `all` one by one)")
         objects = Path(args.objects) if args.objects else None
         result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
     else:
         extra = dict(max_minutes=args.max_minutes, workers=args.workers)
         result = train_stage(args.stage, Path(args.data), Path(args.out), **extra, **kw)
+    finish_distributed()  # not on an error: a rank waiting for a failed one would hang, not exit
     print(json.dumps(result, indent=1))
 
 

@@ -46,6 +46,15 @@ def _dist_info() -> tuple[int, int]:
     return rank, world
 
 
+def finish_distributed() -> None:
+    """Under torchrun: every rank waits for the others, then leaves the process group. Why: in one
+    fresh-clone CI run the two-process test's rank 1 was aborted (SIGABRT) as it exited (it passed
+    when run again); leaving together, no rank tears down a pair the other still uses."""
+    if torch.distributed.is_available() and torch.distributed.is_initialized():
+        torch.distributed.barrier()
+        torch.distributed.destroy_process_group()
+
+
 def _make_optimizer(model, tc: TrainConfig):
     cls = torch.optim.AdamW if tc.optimizer == "adamw" else torch.optim.Adam
     return cls(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)

@@ -92,8 +92,9 @@ THIGH_RISE = 0.01  # m: a seat rising more than this under the thighs is not sat
 # counts (the occupancy is a shell: a sofa's base is hollow). It finds the inner corner of an L-sofa
 # sat facing along one wing, the feet in the other's front (ankles 8.7 cm in it, hold penetration
 # 100 %); the SAMP annotations sit there diagonally or not at all. At a penalty of 1.0 the goals
-# offered on the train L-sofas faced more than 23.5 degrees off the annotations on 2.5 % of samples
-# (3.7 % without), at 1.5 on 2.1 %; every seat the check took out was at an inner corner
+# offered on the 100 train sit objects (tables aside) faced more than 23.5 degrees off the nearest
+# annotation on 2.5 % of samples (3.7 % without), at 1.5 on 2.1 %; only L-sofas' goals changed, and
+# the seats it took out on the 8 looked at were at inner corners
 FEET_AHEAD = np.array([0.15, 0.3, 0.45])
 FEET_ACROSS = np.array([-0.24, -0.12, 0.0, 0.12, 0.24])
 FEET_TOP = 0.03

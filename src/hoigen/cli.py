@@ -62,9 +62,9 @@ def _cmd_train(args) -> None:
         progress=not args.quiet,
         tensorboard=args.tensorboard,
     )
-    if args.stage == "all" and args.max_minutes is not None:
-        raise HoigenError("--max-minutes is for one stage (train the stages of `all` one by one)")
     if args.stage == "all":
+        if args.max_minutes is not None:
+            raise HoigenError("--max-minutes is for one stage (train the stages of `all` one by one)")
         objects = Path(args.objects) if args.objects else None
         result = train_all(Path(args.data), Path(args.out), objects=objects, **kw)
     else:

@@ -74,6 +74,8 @@ COMMON = (
 # reported, not counted: the speed over the whole time to the interaction, which falls with a nearer
 # start (plausibility's module docstring); ``approach_time_s`` compares the time against the distance
 REPORTED = ("approach_speed_mps",)
+NOT_COUNTED = REPORTED + SIT_REPORTED + LIE_REPORTED
+ORDER = COMMON + REPORTED + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES + LIE_REPORTED  # tables, plots
 REAL_VERSION = 6
 MIRROR_SAMPLES = 20000  # surface samples of the mirror test (their 95th-percentile spacing ~1 cm)
 MIRROR_SLACK = 0.005  # m: mirrored samples this much farther from the surface than the sampling's own
@@ -327,7 +329,7 @@ def aggregate(rows: list[dict], ranges: dict, real: list[dict]) -> dict:
                 "median": float(np.nanmedian(v)) if np.isfinite(v).any() else float("nan"),
                 "pass_pct": 100.0 * float(np.mean(ok)),
                 "real": ranges[cat][k] if cat in ranges else None,
-                "counted": k not in SIT_REPORTED + REPORTED + LIE_REPORTED,
+                "counted": k not in NOT_COUNTED,
             }
         entry["all_pass_pct"] = 100.0 * float(np.mean([sample_passes(r, ranges) for r in mine]))
         entry["flagged_pct"] = 100.0 * float(np.mean([bool(r["failures"]) for r in mine]))
@@ -349,8 +351,7 @@ def sample_passes(row: dict, ranges: dict) -> bool:
 
 
 def _order(k: str) -> int:
-    order = COMMON + REPORTED + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES + LIE_REPORTED
-    return order.index(k) if k in order else len(order)
+    return ORDER.index(k) if k in ORDER else len(ORDER)
 
 
 def markdown(report: dict, header: str) -> str:
@@ -461,7 +462,7 @@ def plot_measures(rows: list[dict], ranges: dict, png: Path) -> None:
 
     from hoigen.eval.plots import _save
 
-    keys = COMMON + REPORTED + SIT_MEASURES + SIT_REPORTED + LIE_MEASURES + LIE_REPORTED
+    keys = ORDER
     cats = sorted({r["category"] for r in rows})
     fig, axes = plt.subplots(2, -(-len(keys) // 2), figsize=(3.2 * -(-len(keys) // 2), 6.4), squeeze=False)
     for ax in axes.ravel()[len(keys) :]:

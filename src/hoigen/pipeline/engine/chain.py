@@ -357,10 +357,10 @@ def seated_between(seg: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     labelled 0.6 s Walk on some samples; the motion stage stood up for it on the mattress (knees
     13-16 cm in it, upright) and sat down on the edge after. Every SAMP lying clip goes lie -> sit
     (82-93 frames) -> walk."""
+    out = seg.copy()
     ends = (int(a[STYLE_PIVOT].argmax()), int(b[STYLE_PIVOT].argmax()))
     if min(ends) < SIT:  # a walking end: the segment may stand up or sit down
-        return seg.copy()
-    out = seg.copy()
+        return out
     label = seg[:, STYLE_PIVOT].argmax(1)
     stray = ~np.isin(label, ends)
     t = np.linspace(0.0, 1.0, len(seg))[stray, None]

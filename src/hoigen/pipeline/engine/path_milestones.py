@@ -450,7 +450,8 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
             states.append(st)
             continue
         pts = r[a : b + 1, :2].copy()
-        redo = _uneven(pts, from_rest=a == 0)
+        from_rest = a == 0  # the leg's start, not a stand-up
+        redo = _uneven(pts, from_rest)
         if sits and b < len(r) - 1:  # the approach's last step: in front of the seat
             goal = leg.goal_root[i]
             ahead = goal[:2] + APPROACH * goal[2:4]
@@ -480,9 +481,9 @@ def even_pace(ctx: Context, ms: Milestones, leg: Leg) -> Milestones:
             continue
         # too many milestones for the walk's length: fewer, at the slowest walking pace (the pace
         # profile's segments weigh n - 1 with a start from rest, n - 1/2 without)
-        n = min(b - a, max(2, int(s[-1] / SLOWEST + (1.0 if a == 0 else 0.5))))
+        n = min(b - a, max(2, int(s[-1] / SLOWEST + (1.0 if from_rest else 0.5))))
         r, st, b = np.concatenate([r[: a + n], r[b:]]), np.concatenate([st[: a + n], st[b:]]), a + n
-        moved = _points_at(pts, s, s[-1] * _pace_profile(b - a, from_rest=a == 0))  # (n, 2)
+        moved = _points_at(pts, s, s[-1] * _pace_profile(b - a, from_rest))  # (n, 2)
         tangent = moved[2:] - moved[:-2]  # (n - 2, 2) central differences at the interior points
         norm = np.linalg.norm(tangent, axis=1, keepdims=True)
         r[a + 1 : b + 1, :2] = moved[1:]
